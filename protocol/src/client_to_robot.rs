@@ -1,0 +1,52 @@
+//! Requests a client (a worker, a test, the demo) sends to one robot's `rpc` queryable.
+
+use crate::gait_params::GaitParams;
+use crate::ids::ClientId;
+use crate::sensors::Pose2;
+use crate::walk::{HeadRequest, WalkRequest};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Request {
+    /// Who asks. Every command but `Describe` and `Claim` must come from the robot's holder.
+    pub client: ClientId,
+    pub command: Command,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Command {
+    /// Who holds the robot, its clock and configuration. Anyone may ask.
+    Describe,
+    /// Takes the robot. The client must have declared its liveliness token
+    /// (`keys::client_alive`) first: the claim ends when that token goes.
+    Claim,
+    /// Gives the robot back.
+    Release,
+    /// Sets gait, surface, noise seed and start pose, and resets the robot to the start pose.
+    Configure(RobotConfig),
+    /// Puts the robot back at its configured start pose with fresh noise (simulation only).
+    Reset,
+    /// Lockstep clock: walk until the next camera frame and reply with its sensor data.
+    Step { walk: WalkRequest, head: HeadRequest },
+    /// Real-time clock: take these targets from now on; frames arrive on `keys::robot_sensors`.
+    Drive { walk: WalkRequest, head: HeadRequest },
+}
+
+/// Floor presets; the paper recalibrates per surface.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Surface {
+    /// The RoboCup field's carpet: high friction.
+    Carpet,
+    /// A smooth hard floor (linoleum, wood): paws slip more.
+    HardFloor,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotConfig {
+    pub gait: GaitParams,
+    pub surface: Surface,
+    /// Seeds the camera and sensor noise; the physics itself is deterministic.
+    pub seed: u64,
+    /// Where the robot starts, in the world frame.
+    pub start: Pose2,
+}

@@ -1,0 +1,170 @@
+//! The connection arguments every role shares, and the zenoh settings gaitfarm relies on.
+//!
+//! Multicast scouting is always off: endpoints are explicit, so a farm never joins a stranger's
+//! on the same network by accident.
+
+use std::path::PathBuf;
+use std::time::Duration;
+use zenoh::qos::CongestionControl;
+use zenoh::query::ConsolidationMode;
+use zenoh::{Config, Session, Wait};
+
+use crate::codec::{self, CodecError};
+
+/// The router a local farm listens on, and where a role connects when told nothing.
+pub const DEFAULT_ROUTER: &str = "tcp/127.0.0.1:7447";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Mode {
+    Peer,
+    Client,
+    Router,
+}
+
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ConnectArgs {
+    /// zenoh session mode [default: peer]
+    #[arg(long, value_enum)]
+    pub mode: Option<Mode>,
+    /// Endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable) [default: tcp/127.0.0.1:7447
+    /// when no --listen is given either]
+    #[arg(long, value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)
+    #[arg(long, value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// A zenoh configuration file (JSON5); the options above override it
+    #[arg(long, value_name = "FILE")]
+    pub zenoh_config: Option<PathBuf>,
+    /// Any other zenoh setting as KEY:VALUE, VALUE in JSON5 (repeatable), e.g.
+    /// transport/link/tx/lease:3000
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ConnectError {
+    #[error("cannot read zenoh configuration {path}: {reason}")]
+    ConfigFile { path: PathBuf, reason: String },
+    #[error("bad --cfg {entry:?}: expected KEY:VALUE with VALUE in JSON5")]
+    CfgSyntax { entry: String },
+    #[error("zenoh refused the setting {key} = {value}: {reason}")]
+    Setting { key: String, value: String, reason: String },
+    #[error("cannot open a zenoh session: {0}")]
+    Open(String),
+}
+
+impl ConnectArgs {
+    /// Arguments that connect to one endpoint, as tests and the farm's children use them.
+    pub fn connecting_to(endpoint: impl Into<String>) -> Self {
+        Self { connect: vec![endpoint.into()], ..Self::default() }
+    }
+
+    pub fn to_config(&self) -> Result<Config, ConnectError> {
+        let mut config = match &self.zenoh_config {
+            Some(path) => Config::from_file(path).map_err(|e| ConnectError::ConfigFile {
+                path: path.clone(),
+                reason: e.to_string(),
+            })?,
+            None => Config::default(),
+        };
+        let mode = match self.mode.unwrap_or(Mode::Peer) {
+            Mode::Peer => "peer",
+            Mode::Client => "client",
+            Mode::Router => "router",
+        };
+        set(&mut config, "mode", &json_string(mode))?;
+        set(&mut config, "scouting/multicast/enabled", "false")?;
+        let connect = if self.connect.is_empty() && self.listen.is_empty() && self.zenoh_config.is_none() {
+            vec![DEFAULT_ROUTER.to_owned()]
+        } else {
+            self.connect.clone()
+        };
+        if !connect.is_empty() {
+            set(&mut config, "connect/endpoints", &json_list(&connect))?;
+        }
+        if !self.listen.is_empty() {
+            set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        for entry in &self.cfg {
+            let (key, value) =
+                entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
+            set(&mut config, key, value)?;
+        }
+        Ok(config)
+    }
+
+    pub async fn open(&self) -> Result<Session, ConnectError> {
+        let config = self.to_config()?;
+        zenoh::open(config).await.map_err(|e| ConnectError::Open(e.to_string()))
+    }
+}
+
+fn set(config: &mut Config, key: &str, value: &str) -> Result<(), ConnectError> {
+    config.insert_json5(key, value).map_err(|e| ConnectError::Setting {
+        key: key.to_owned(),
+        value: value.to_owned(),
+        reason: e.to_string(),
+    })
+}
+
+fn json_string(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+fn json_list(items: &[String]) -> String {
+    let quoted: Vec<String> = items.iter().map(|s| json_string(s)).collect();
+    format!("[{}]", quoted.join(","))
+}
+
+/// Why a request over zenoh got no usable answer.
+#[derive(Debug, thiserror::Error)]
+pub enum RpcError {
+    #[error("no reply from {key} within {timeout:?}: is the peer running and connected?")]
+    NoReply { key: String, timeout: Duration },
+    #[error("the peer at {key} answered with an error: {reason}")]
+    Remote { key: String, reason: String },
+    #[error("cannot encode or decode a message for {key}: {source}")]
+    Codec { key: String, source: CodecError },
+    #[error("zenoh failed on {key}: {reason}")]
+    Zenoh { key: String, reason: String },
+}
+
+/// One request, one reply: a `get` on a single queryable, with nothing consolidated away and
+/// flow control that blocks rather than drops.
+pub async fn call<Req, Rep>(session: &Session, key: &str, request: &Req, timeout: Duration) -> Result<Rep, RpcError>
+where
+    Req: serde::Serialize,
+    Rep: serde::de::DeserializeOwned,
+{
+    let codec_error = |source| RpcError::Codec { key: key.to_owned(), source };
+    let payload = codec::encode(request).map_err(codec_error)?;
+    let replies = session
+        .get(key)
+        .payload(payload)
+        .consolidation(ConsolidationMode::None)
+        .congestion_control(CongestionControl::Block)
+        .timeout(timeout)
+        .await
+        .map_err(|e| RpcError::Zenoh { key: key.to_owned(), reason: e.to_string() })?;
+    match replies.recv_async().await {
+        Ok(reply) => match reply.result() {
+            Ok(sample) => codec::decode(&sample.payload().to_bytes()).map_err(codec_error),
+            Err(error) => Err(RpcError::Remote {
+                key: key.to_owned(),
+                reason: String::from_utf8_lossy(&error.payload().to_bytes()).into_owned(),
+            }),
+        },
+        Err(_) => Err(RpcError::NoReply { key: key.to_owned(), timeout }),
+    }
+}
+
+/// A publisher for data that must not be lost: it blocks under congestion rather than dropping
+/// (zenoh's default for `put` is to drop).
+pub fn reliable_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
+}

@@ -1,0 +1,51 @@
+//! What a robot answers on its `rpc` queryable.
+
+use crate::client_to_robot::RobotConfig;
+use crate::ids::{ClientId, RobotId};
+use crate::sensors::SensorFrame;
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Reply {
+    /// The command was carried out.
+    Done,
+    Info(RobotInfo),
+    Sensors(Box<SensorFrame>),
+    Error(RobotError),
+}
+
+/// How a robot's time advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Clock {
+    /// Each `Step` advances one camera frame, as fast as the CPU allows.
+    Lockstep,
+    /// Frames are published at 30 Hz of wall-clock time; `Drive` sets the targets.
+    Realtime,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RobotInfo {
+    pub robot: RobotId,
+    pub clock: Clock,
+    pub holder: Option<ClientId>,
+    pub config: RobotConfig,
+    pub time_s: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]
+pub enum RobotError {
+    #[error("the robot is not claimed by {client}; send Claim first")]
+    NotHolder { client: ClientId },
+    #[error("the robot is held by {holder}; wait for it to release the robot or to go away")]
+    HeldByOther { holder: ClientId },
+    #[error("client {client} has no liveliness token; declare it before claiming")]
+    ClientNotAlive { client: ClientId },
+    #[error("invalid gait parameters: {0}")]
+    InvalidParams(String),
+    #[error("invalid request: {0}")]
+    InvalidRequest(String),
+    #[error("this robot runs the {clock:?} clock; {hint}")]
+    WrongClock { clock: Clock, hint: String },
+    #[error("malformed request: {0}")]
+    Malformed(String),
+}

@@ -1,0 +1,240 @@
+//! The walking engine: every 8 ms motor frame it turns the current walk request and the
+//! parameter set into paw targets (wheel model, rhomboids) and those into joint targets
+//! (inverse kinematics). A change of request is blended in over several frames, and the engine
+//! keeps the odometry: the motion it believes it made.
+
+use crate::ers7::Leg;
+use crate::kinematics::{self, IkOutcome, LegAngles};
+use crate::rhomboid::Rhomboid;
+use crate::wheel;
+use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
+use gaitfarm_protocol::{GaitParams, WalkRequest};
+use nalgebra::{Vector2, Vector3};
+
+/// The longest ground stroke (mm) the legs can make; requests beyond it are scaled down.
+pub const MAX_STROKE_MM: f64 = 110.0;
+/// Blending limits: how fast the executed request may change, per second.
+const MAX_LINEAR_ACCEL_MM_S2: f64 = 1500.0;
+const MAX_TURN_ACCEL_RAD_S2: f64 = 8.0;
+
+/// Joint targets for one motor frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MotorFrame {
+    pub legs: [LegAngles; 4],
+    /// Which paws the gait means to have on the ground.
+    pub stance: [bool; 4],
+}
+
+#[derive(Debug, Clone)]
+pub struct GaitEngine {
+    params: GaitParams,
+    /// The request as the client gave it, limited to what this gait can step.
+    target: WalkRequest,
+    /// The request being executed, moving toward `target`.
+    current: WalkRequest,
+    /// Motor frames since the start; the step phase is this over T, computed afresh each frame
+    /// so that it never drifts.
+    frames: u64,
+    /// How much of the step height is used: 0 standing, 1 walking.
+    lift: f64,
+    odometry: Pose2,
+    ik_clamps: u64,
+}
+
+impl GaitEngine {
+    pub fn new(params: GaitParams, start: Pose2) -> Self {
+        Self {
+            params,
+            target: WalkRequest::STAND,
+            current: WalkRequest::STAND,
+            frames: 0,
+            lift: 0.0,
+            odometry: start,
+            ik_clamps: 0,
+        }
+    }
+
+    pub fn params(&self) -> &GaitParams {
+        &self.params
+    }
+
+    /// Takes a new request; it is limited to the longest stroke this gait can make.
+    pub fn set_request(&mut self, request: WalkRequest) {
+        self.target = self.limited(request);
+    }
+
+    /// The request being executed now (after blending and limiting).
+    pub fn executed(&self) -> WalkRequest {
+        self.current
+    }
+
+    pub fn odometry(&self) -> Pose2 {
+        self.odometry
+    }
+
+    pub fn ik_clamps(&self) -> u64 {
+        self.ik_clamps
+    }
+
+    fn stance_seconds(&self, leg: Leg) -> f64 {
+        let gp = if leg.is_front() { self.params.gp_f } else { self.params.gp_h };
+        gp * self.params.step_seconds()
+    }
+
+    /// Neutral paw position of a leg: in the body frame (for the wheel model) and relative to
+    /// its J1 pivot (for the kinematics).
+    fn neutral(&self, leg: Leg) -> (Vector2<f64>, Vector3<f64>) {
+        let p = &self.params;
+        let (x, y, z) = if leg.is_front() { (p.x_f, p.y_f, p.z_f) } else { (p.x_h, p.y_h, p.z_h) };
+        let shoulder = leg.shoulder();
+        let body = Vector2::new(shoulder[0] + x, leg.side() * y);
+        let relative = Vector3::new(x, leg.side() * y - shoulder[1], z);
+        (body, relative)
+    }
+
+    fn limited(&self, request: WalkRequest) -> WalkRequest {
+        let longest = Leg::ALL
+            .iter()
+            .map(|&leg| wheel::ground_stroke(&request, self.neutral(leg).0, self.stance_seconds(leg)).norm())
+            .fold(0.0, f64::max);
+        if longest <= MAX_STROKE_MM {
+            return request;
+        }
+        let scale = MAX_STROKE_MM / longest;
+        WalkRequest {
+            forward_mm_s: request.forward_mm_s * scale,
+            left_mm_s: request.left_mm_s * scale,
+            turn_rad_s: request.turn_rad_s * scale,
+        }
+    }
+
+    /// Advances one 8 ms motor frame and returns its joint targets.
+    pub fn next_frame(&mut self) -> MotorFrame {
+        let dt = MOTOR_FRAME_SECONDS;
+        self.current = blend(self.current, self.target, dt);
+        let walking = self.target != WalkRequest::STAND || self.current != WalkRequest::STAND;
+        let lift_rate = dt / self.params.step_seconds();
+        self.lift = if walking { (self.lift + lift_rate).min(1.0) } else { (self.lift - lift_rate).max(0.0) };
+        self.frames += 1;
+        let phase = self.frames as f64 / self.params.step_frames;
+        self.integrate_odometry(dt);
+
+        let mut frame = MotorFrame {
+            legs: [LegAngles { j1: 0.0, j2: 0.0, j3: 0.0 }; 4],
+            stance: [true; 4],
+        };
+        for leg in Leg::ALL {
+            let (body_position, relative) = self.neutral(leg);
+            let front = leg.is_front();
+            let p = &self.params;
+            let rhomboid = Rhomboid {
+                neutral: relative,
+                stroke: wheel::ground_stroke(&self.current, body_position, self.stance_seconds(leg)),
+                height: self.lift * if front { p.h_f } else { p.h_h },
+                tilt: if front { p.tilt_f } else { p.tilt_h },
+                ground_fraction: if front { p.gp_f } else { p.gp_h },
+            };
+            let (paw, on_ground) = rhomboid.at(phase - p.lift_phase[leg.index()]);
+            let (angles, outcome) = kinematics::inverse(leg, paw);
+            if outcome != IkOutcome::Exact {
+                self.ik_clamps += 1;
+            }
+            frame.legs[leg.index()] = angles;
+            frame.stance[leg.index()] = on_ground || self.lift == 0.0;
+        }
+        frame
+    }
+
+    fn integrate_odometry(&mut self, dt: f64) {
+        let (s, c) = self.odometry.theta_rad.sin_cos();
+        let v = &self.current;
+        self.odometry.x_mm += (c * v.forward_mm_s - s * v.left_mm_s) * dt;
+        self.odometry.y_mm += (s * v.forward_mm_s + c * v.left_mm_s) * dt;
+        self.odometry.theta_rad += v.turn_rad_s * dt;
+    }
+}
+
+fn blend(current: WalkRequest, target: WalkRequest, dt: f64) -> WalkRequest {
+    let step = |from: f64, to: f64, rate: f64| from + (to - from).clamp(-rate * dt, rate * dt);
+    WalkRequest {
+        forward_mm_s: step(current.forward_mm_s, target.forward_mm_s, MAX_LINEAR_ACCEL_MM_S2),
+        left_mm_s: step(current.left_mm_s, target.left_mm_s, MAX_LINEAR_ACCEL_MM_S2),
+        turn_rad_s: step(current.turn_rad_s, target.turn_rad_s, MAX_TURN_ACCEL_RAD_S2),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::known_gait::known_gait;
+
+    fn walking_engine(request: WalkRequest) -> GaitEngine {
+        let mut engine = GaitEngine::new(known_gait(), Pose2::default());
+        engine.set_request(request);
+        for _ in 0..200 {
+            engine.next_frame();
+        }
+        engine
+    }
+
+    #[test]
+    fn contact_fractions_and_lift_phases_match_the_parameters() {
+        let mut params = known_gait();
+        params.gp_f = 0.7;
+        params.gp_h = 0.55;
+        params.lift_phase = [0.0, 0.5, 0.25, 0.75];
+        params.step_frames = 50.0;
+        let mut engine = GaitEngine::new(params, Pose2::default());
+        engine.set_request(WalkRequest { forward_mm_s: 150.0, ..WalkRequest::STAND });
+        for _ in 0..500 {
+            engine.next_frame();
+        }
+        // Record ten steps, frame by frame; the phase is 500/50 = 10 steps here, so frame k of
+        // the recording is at phase 10 + (k + 1) / 50.
+        let frames: Vec<MotorFrame> = (0..500).map(|_| engine.next_frame()).collect();
+        for leg in Leg::ALL {
+            let on_ground = frames.iter().filter(|f| f.stance[leg.index()]).count() as f64 / 500.0;
+            let gp = if leg.is_front() { params.gp_f } else { params.gp_h };
+            assert!((on_ground - gp).abs() < 0.021, "{leg:?} on ground {on_ground}, gp {gp}");
+            // The first frame of each swing comes right after the leg's lift phase.
+            let lift_frames: Vec<usize> = (1..500)
+                .filter(|&k| frames[k - 1].stance[leg.index()] && !frames[k].stance[leg.index()])
+                .collect();
+            assert_eq!(lift_frames.len(), 10, "{leg:?}");
+            for k in lift_frames {
+                let phase = ((k + 1) as f64 / 50.0).fract();
+                let distance = (phase - params.lift_phase[leg.index()]).rem_euclid(1.0);
+                assert!(distance < 1.0 / 50.0 + 1e-9, "{leg:?} lifted at phase {phase}");
+            }
+        }
+    }
+
+    #[test]
+    fn requests_blend_in_and_are_limited_to_the_stroke() {
+        let mut engine = GaitEngine::new(known_gait(), Pose2::default());
+        engine.set_request(WalkRequest { forward_mm_s: 300.0, ..WalkRequest::STAND });
+        engine.next_frame();
+        let first = engine.executed().forward_mm_s;
+        assert!(first > 0.0 && first <= MAX_LINEAR_ACCEL_MM_S2 * MOTOR_FRAME_SECONDS + 1e-9);
+        let engine = walking_engine(WalkRequest { forward_mm_s: 800.0, ..WalkRequest::STAND });
+        let top = engine.executed().forward_mm_s;
+        let stance = known_gait().gp_f * known_gait().step_seconds();
+        assert!((top - MAX_STROKE_MM / stance).abs() < 1e-6, "limited to {top}");
+    }
+
+    #[test]
+    fn odometry_integrates_the_executed_request() {
+        let engine = walking_engine(WalkRequest { turn_rad_s: 1.0, ..WalkRequest::STAND });
+        // 200 frames = 1.6 s; the ramp to 1 rad/s takes 0.125 s, losing 0.0625 rad.
+        assert!((engine.odometry().theta_rad - (1.6 - 0.0625)).abs() < 0.01);
+    }
+
+    #[test]
+    fn standing_puts_all_paws_down() {
+        let mut engine = GaitEngine::new(known_gait(), Pose2::default());
+        let frame = engine.next_frame();
+        assert_eq!(frame.stance, [true; 4]);
+        assert_eq!(engine.ik_clamps(), 0);
+    }
+}

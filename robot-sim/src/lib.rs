@@ -1,0 +1,16 @@
+//! A simulated Sony Aibo ERS-7: the parametric walking engine of Duffert and Hoffmann (wheel
+//! model, rhomboid foot paths, inverse kinematics), a rapier3d body with servo-driven joints,
+//! the head camera looking at the localization pattern, and a zenoh server that lets workers
+//! drive many such robots.
+//!
+//! Data flows top-down: a walk request enters the [`gait`] engine, which uses [`wheel`],
+//! [`rhomboid`] and [`kinematics`] to make joint targets; [`world`] steps the physics;
+//! [`camera`] renders the [`pattern`]; [`robot`] ties one robot together; [`server`] serves
+//! robots over zenoh.
+
+pub mod ers7;
+pub mod gait;
+pub mod kinematics;
+pub mod known_gait;
+pub mod rhomboid;
+pub mod wheel;
