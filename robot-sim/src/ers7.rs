@@ -47,7 +47,7 @@ pub const J3_LIMITS: (f64, f64) = (deg(-25.0), deg(122.0));
 /// Position servos: stiffness (N m / rad), damping (N m s / rad) and the torque limit (N m).
 /// The ERS-7's leg servos hold the 1.6 kg robot in a deep crouch and swing a leg in well under
 /// 0.1 s; these reproduce that without the tiny links ringing.
-pub const LEG_SERVO: Servo = Servo { stiffness: 12.0, damping: 0.12, max_torque: 1.6 };
+pub const LEG_SERVO: Servo = Servo { stiffness: 30.0, damping: 0.3, max_torque: 3.0 };
 pub const HEAD_SERVO: Servo = Servo { stiffness: 6.0, damping: 0.08, max_torque: 0.8 };
 
 #[derive(Debug, Clone, Copy)]

@@ -8,9 +8,14 @@
 //! [`camera`] renders the [`pattern`]; [`robot`] ties one robot together; [`server`] serves
 //! robots over zenoh.
 
+pub mod camera;
 pub mod ers7;
 pub mod gait;
 pub mod kinematics;
 pub mod known_gait;
+pub mod pattern;
 pub mod rhomboid;
+pub mod robot;
+pub mod surface;
 pub mod wheel;
+pub mod world;

@@ -1,0 +1,190 @@
+//! One simulated robot: the walking engine driving the physics, the camera and the body
+//! sensors, advanced one camera frame at a time.
+
+use crate::camera::{Camera, CameraPose, SHUTTER_S};
+use crate::ers7;
+use crate::gait::GaitEngine;
+use crate::surface;
+use crate::world::{SolverSettings, World};
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::sensors::{GroundTruth, JointAngles, Pose2, Pose3, SensorFrame};
+use gaitfarm_protocol::walk::{CAMERA_FPS, MOTOR_FRAME_SECONDS};
+use gaitfarm_protocol::{HeadRequest, ParamError, WalkRequest};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::collections::VecDeque;
+use std::time::Instant;
+
+/// Simulated time the robot stands before frame 0, to settle from its drop into the crouch.
+const SETTLE_S: f64 = 0.6;
+/// Accelerometer noise, m/s^2 (one standard deviation, roughly).
+const ACCEL_NOISE: f32 = 0.05;
+/// The body has fallen when it rolls or pitches past this (cosine of 60 degrees).
+const FALLEN_UP_COSINE: f64 = 0.5;
+
+pub struct SimRobot {
+    config: RobotConfig,
+    settings: SolverSettings,
+    world: World,
+    gait: GaitEngine,
+    camera: Camera,
+    noise: ChaCha8Rng,
+    head: HeadRequest,
+    /// Motor frames since frame 0 (the settling frames are not counted).
+    motor_frames: u64,
+    frame: u64,
+    previous_velocity: Vector3<f64>,
+    /// Camera poses at each physics step of the last shutter interval, oldest first.
+    camera_history: VecDeque<CameraPose>,
+}
+
+impl SimRobot {
+    pub fn new(config: RobotConfig, settings: SolverSettings) -> Result<Self, ParamError> {
+        config.gait.validate()?;
+        let world = World::build(config.surface, config.start, settings);
+        let mut robot = Self {
+            gait: GaitEngine::new(config.gait, config.start),
+            camera: Camera::new(surface::gray_level(config.surface)),
+            noise: ChaCha8Rng::seed_from_u64(config.seed),
+            head: HeadRequest::default(),
+            motor_frames: 0,
+            frame: 0,
+            previous_velocity: Vector3::zeros(),
+            camera_history: VecDeque::new(),
+            world,
+            config,
+            settings,
+        };
+        robot.settle();
+        Ok(robot)
+    }
+
+    pub fn config(&self) -> &RobotConfig {
+        &self.config
+    }
+
+    /// Back to the start pose with the noise generator reseeded: the same as a new robot.
+    pub fn reset(&mut self) {
+        let config = self.config.clone();
+        *self = Self::new(config, self.settings).unwrap_or_else(|_| unreachable!("validated before"));
+    }
+
+    pub fn time_s(&self) -> f64 {
+        self.motor_frames as f64 * MOTOR_FRAME_SECONDS
+    }
+
+    fn settle(&mut self) {
+        let frames = (SETTLE_S / MOTOR_FRAME_SECONDS).round() as u64;
+        for _ in 0..frames {
+            self.motor_frame(&mut Vec::new());
+        }
+        self.motor_frames = 0;
+        self.gait = GaitEngine::new(self.config.gait, self.config.start);
+        self.previous_velocity = to_na(self.world.torso_velocity());
+    }
+
+    /// Walks until the next camera frame is due and returns that frame's sensor data.
+    pub fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> SensorFrame {
+        let started = Instant::now();
+        self.gait.set_request(walk);
+        self.head = head;
+        self.frame += 1;
+        let due = self.frame as f64 / CAMERA_FPS;
+        let mut accel = Vec::with_capacity(5);
+        while self.time_s() < due - 1e-9 {
+            self.motor_frame(&mut accel);
+            self.motor_frames += 1;
+        }
+        let open = self.camera_history.front().copied().unwrap_or_else(|| self.camera_pose());
+        let close = self.camera_pose();
+        let image = self.camera.render(&open, &close, &mut self.noise);
+        let (legs, head_tilt, head_pan) = self.world.joint_angles();
+        SensorFrame {
+            frame: self.frame,
+            time_s: self.time_s(),
+            image,
+            accel,
+            joints: JointAngles { legs, head_tilt, head_pan },
+            paw_contact: self.world.paw_contacts(),
+            odometry: self.gait.odometry(),
+            ik_clamps: self.gait.ik_clamps(),
+            work_us: started.elapsed().as_micros().min(u32::MAX as u128) as u32,
+            ground_truth: self.ground_truth(close),
+        }
+    }
+
+    /// One 8 ms motor frame: new joint targets, the physics steps, an accelerometer sample.
+    fn motor_frame(&mut self, accel: &mut Vec<[f32; 3]>) {
+        let targets = self.gait.next_frame();
+        self.world.set_leg_targets(&targets.legs);
+        self.world.set_head_targets(self.head.tilt_rad, self.head.pan_rad);
+        let history = (SHUTTER_S / self.settings.dt() as f64).round() as usize + 1;
+        for _ in 0..self.settings.substeps {
+            self.world.step();
+            self.camera_history.push_back(self.camera_pose());
+            while self.camera_history.len() > history {
+                self.camera_history.pop_front();
+            }
+        }
+        let velocity = to_na(self.world.torso_velocity());
+        let gravity = to_na(self.world.gravity());
+        let world_accel = (velocity - self.previous_velocity) / MOTOR_FRAME_SECONDS - gravity;
+        self.previous_velocity = velocity;
+        let body = self.torso_isometry().rotation.inverse() * world_accel;
+        let mut sample = [0f32; 3];
+        for (value, axis) in sample.iter_mut().zip(body.iter()) {
+            let n = (self.noise.random::<f32>() + self.noise.random::<f32>() - 1.0) * ACCEL_NOISE * 2.45;
+            *value = *axis as f32 + n;
+        }
+        accel.push(sample);
+    }
+
+    fn torso_isometry(&self) -> Isometry3<f64> {
+        to_isometry(self.world.torso_pose())
+    }
+
+    fn camera_pose(&self) -> CameraPose {
+        let head = to_isometry(self.world.head_pose());
+        let o = ers7::CAMERA_OFFSET;
+        head * Translation3::new(o[0], o[1], o[2])
+    }
+
+    fn ground_truth(&self, camera: CameraPose) -> GroundTruth {
+        let body = self.torso_isometry();
+        let forward = body.rotation * Vector3::x();
+        let up = body.rotation * Vector3::z();
+        GroundTruth {
+            body: to_pose3(&body),
+            camera: to_pose3(&camera),
+            planar: Pose2 {
+                x_mm: body.translation.x,
+                y_mm: body.translation.y,
+                theta_rad: forward.y.atan2(forward.x),
+            },
+            fallen: up.z < FALLEN_UP_COSINE || self.world.torso_touches_floor(),
+        }
+    }
+}
+
+use rand::Rng;
+
+fn to_na(v: rapier3d::math::Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+/// A rapier pose (metres) as an isometry in millimetres.
+fn to_isometry(pose: rapier3d::math::Pose) -> Isometry3<f64> {
+    let t = to_na(pose.translation) * 1000.0;
+    let q = pose.rotation;
+    let rotation = UnitQuaternion::from_quaternion(Quaternion::new(q.w as f64, q.x as f64, q.y as f64, q.z as f64));
+    Isometry3::from_parts(Translation3::from(t), rotation)
+}
+
+fn to_pose3(pose: &Isometry3<f64>) -> Pose3 {
+    let q = pose.rotation.quaternion();
+    Pose3 {
+        position_mm: [pose.translation.x, pose.translation.y, pose.translation.z],
+        rotation_wxyz: [q.w, q.i, q.j, q.k],
+    }
+}

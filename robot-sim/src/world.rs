@@ -1,0 +1,286 @@
+//! The physics scene: a floor and one ERS-7 built from multibody joints with force-based
+//! position servos. A pure builder plus the few accessors the robot needs; the loop that steps
+//! it lives in `robot`.
+//!
+//! Units here are rapier's: metres, kilograms, seconds; the world frame has z up.
+
+use crate::ers7::{self, Leg, Servo};
+use crate::kinematics::LegAngles;
+use crate::surface;
+use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::sensors::Pose2;
+use rapier3d::prelude::*;
+
+const MM: f32 = 0.001;
+const GRAVITY: f32 = -9.81;
+
+/// Physics step and solver effort. The walk depends on them, so the production settings were
+/// chosen against a fine reference (see `docs/benchmarks.md`), not by speed alone.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SolverSettings {
+    /// Physics steps per 8 ms motor frame.
+    pub substeps: u32,
+    pub iterations: usize,
+}
+
+impl SolverSettings {
+    pub const PRODUCTION: SolverSettings = SolverSettings { substeps: 2, iterations: 1 };
+    pub const REFERENCE: SolverSettings = SolverSettings { substeps: 16, iterations: 4 };
+
+    pub fn dt(&self) -> f32 {
+        (gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS / self.substeps as f64) as f32
+    }
+}
+
+/// Handles of one leg's three joints, J1 to J3.
+#[derive(Debug, Clone, Copy)]
+struct LegJoints([MultibodyJointHandle; 3]);
+
+pub struct World {
+    physics: PhysicsWorld,
+    floor: ColliderHandle,
+    torso: RigidBodyHandle,
+    torso_collider: ColliderHandle,
+    head: RigidBodyHandle,
+    legs: [LegJoints; 4],
+    paws: [ColliderHandle; 4],
+    neck_tilt: MultibodyJointHandle,
+    head_pan: MultibodyJointHandle,
+}
+
+fn v(x: f64, y: f64, z: f64) -> Vector {
+    Vector::new(x as f32 * MM, y as f32 * MM, z as f32 * MM)
+}
+
+/// A link body's mass: a point-like mass with a small inertia so that the tiny links stay well
+/// conditioned.
+fn mass(kg: f64, com: Vector, radius_m: f32) -> MassProperties {
+    let kg = kg as f32;
+    let inertia = 0.4 * kg * radius_m * radius_m;
+    MassProperties::new(com, kg, Vector::splat(inertia))
+}
+
+/// A solid box's mass properties from its half extents.
+fn box_mass(kg: f64, half: Vector) -> MassProperties {
+    let kg = kg as f32;
+    let h2 = half * half;
+    let inertia = Vector::new(h2.y + h2.z, h2.x + h2.z, h2.x + h2.y) * (kg / 3.0);
+    MassProperties::new(Vector::ZERO, kg, inertia)
+}
+
+fn servo_joint(axis: Vector, anchor1: Vector, anchor2: Vector, limits: (f64, f64), servo: Servo) -> RevoluteJointBuilder {
+    RevoluteJointBuilder::new(axis)
+        .local_anchor1(anchor1)
+        .local_anchor2(anchor2)
+        .limits([limits.0 as f32, limits.1 as f32])
+        .motor_model(MotorModel::ForceBased)
+        .motor_position(0.0, servo.stiffness as f32, servo.damping as f32)
+        .motor_max_force(servo.max_torque as f32)
+}
+
+impl World {
+    /// Builds the floor and the robot standing at `start`, legs straight, torso level and high
+    /// enough for the paws to clear the floor; the servos then lower it into the gait's crouch.
+    pub fn build(surface: Surface, start: Pose2, settings: SolverSettings) -> Self {
+        let mut physics = PhysicsWorld::new();
+        physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
+        physics.integration_parameters.dt = settings.dt();
+        physics.integration_parameters.num_solver_iterations = settings.iterations;
+
+        let ground = physics.insert_body(RigidBodyBuilder::fixed());
+        let floor = physics.insert_collider(
+            ColliderBuilder::cuboid(20.0, 20.0, 0.05)
+                .translation(Vector::new(0.0, 0.0, -0.05))
+                .friction(surface::friction(surface))
+                .friction_combine_rule(CoefficientCombineRule::Min),
+            Some(ground),
+        );
+
+        let leg_length = (ers7::UPPER_LEG + ers7::LOWER_LEG_HIND) as f32 * MM;
+        let height = leg_length + ers7::PAW_RADIUS as f32 * MM + 0.005;
+        let rotation = Rotation::from_rotation_z(start.theta_rad as f32);
+        let origin = Vector::new(start.x_mm as f32 * MM, start.y_mm as f32 * MM, height);
+        let place = |offset: Vector| Pose::from_parts(origin + rotation * offset, rotation);
+
+        let half = ers7::TORSO_HALF;
+        let torso = physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(place(Vector::ZERO))
+                .additional_mass_properties(box_mass(ers7::TORSO_MASS, v(half[0], half[1], half[2])))
+                .can_sleep(false),
+        );
+        let torso_collider = physics.insert_collider(
+            ColliderBuilder::cuboid(half[0] as f32 * MM, half[1] as f32 * MM, half[2] as f32 * MM)
+                .density(0.0)
+                .friction(0.5),
+            Some(torso),
+        );
+
+        let mut legs = Vec::with_capacity(4);
+        let mut paws = Vec::with_capacity(4);
+        for leg in Leg::ALL {
+            let shoulder = leg.shoulder();
+            let pivot = v(shoulder[0], shoulder[1], shoulder[2]);
+            let lower = leg.lower_leg();
+            let hip = physics.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(place(pivot))
+                    .additional_mass_properties(mass(ers7::HIP_MASS, Vector::ZERO, 0.01)),
+            );
+            let upper = physics.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(place(pivot))
+                    .additional_mass_properties(mass(ers7::UPPER_LEG_MASS, v(0.0, 0.0, -ers7::UPPER_LEG / 2.0), 0.02)),
+            );
+            let knee = v(0.0, 0.0, -ers7::UPPER_LEG);
+            let shank = physics.insert_body(
+                RigidBodyBuilder::dynamic()
+                    .pose(place(pivot + knee))
+                    .additional_mass_properties(mass(ers7::LOWER_LEG_MASS, v(0.0, 0.0, -lower * 0.6), 0.02)),
+            );
+            let paw = physics.insert_collider(
+                ColliderBuilder::ball(ers7::PAW_RADIUS as f32 * MM)
+                    .translation(v(0.0, 0.0, -lower))
+                    .density(0.0)
+                    .friction(1.0),
+                Some(shank),
+            );
+            let side = leg.side() as f32;
+            let j1 = servo_joint(Vector::new(0.0, -1.0, 0.0), pivot, Vector::ZERO, ers7::J1_LIMITS, ers7::LEG_SERVO);
+            let j2 = servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS, ers7::LEG_SERVO);
+            let j3 = servo_joint(
+                Vector::new(0.0, -leg.knee_sign() as f32, 0.0),
+                knee,
+                Vector::ZERO,
+                ers7::J3_LIMITS,
+                ers7::LEG_SERVO,
+            );
+            let joints = [
+                physics.multibody_joints.insert(torso, hip, j1, true),
+                physics.multibody_joints.insert(hip, upper, j2, true),
+                physics.multibody_joints.insert(upper, shank, j3, true),
+            ]
+            .map(|handle| handle.expect("a fresh link joins the multibody"));
+            legs.push(LegJoints(joints));
+            paws.push(paw);
+        }
+
+        let neck_base = v(ers7::NECK_BASE[0], ers7::NECK_BASE[1], ers7::NECK_BASE[2]);
+        let neck = physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(place(neck_base))
+                .additional_mass_properties(mass(ers7::NECK_MASS, v(0.0, 0.0, ers7::NECK_LENGTH / 2.0), 0.02)),
+        );
+        let pan_point = v(0.0, 0.0, ers7::NECK_LENGTH);
+        let head = physics.insert_body(
+            RigidBodyBuilder::dynamic()
+                .pose(place(neck_base + pan_point))
+                .additional_mass_properties(mass(ers7::HEAD_MASS, v(40.0, 0.0, 10.0), 0.03)),
+        );
+        let tilt_limits = gaitfarm_protocol::walk::HEAD_TILT_RANGE;
+        let pan_limits = gaitfarm_protocol::walk::HEAD_PAN_RANGE;
+        let neck_tilt = physics
+            .multibody_joints
+            .insert(torso, neck, servo_joint(Vector::new(0.0, -1.0, 0.0), neck_base, Vector::ZERO, tilt_limits, ers7::HEAD_SERVO), true)
+            .expect("the neck joins the multibody");
+        let head_pan = physics
+            .multibody_joints
+            .insert(neck, head, servo_joint(Vector::Z, pan_point, Vector::ZERO, pan_limits, ers7::HEAD_SERVO), true)
+            .expect("the head joins the multibody");
+
+        Self {
+            physics,
+            floor,
+            torso,
+            torso_collider,
+            head,
+            legs: legs.try_into().unwrap_or_else(|_| unreachable!("four legs")),
+            paws: paws.try_into().unwrap_or_else(|_| unreachable!("four paws")),
+            neck_tilt,
+            head_pan,
+        }
+    }
+
+    pub fn step(&mut self) {
+        self.physics.step();
+    }
+
+    fn set_target(&mut self, joint: MultibodyJointHandle, angle: f64, servo: Servo) {
+        if let Some((multibody, link)) = self.physics.multibody_joints.get_mut(joint) {
+            if let Some(link) = multibody.link_mut(link) {
+                link.joint.data.set_motor_position(
+                    JointAxis::AngX,
+                    angle as f32,
+                    servo.stiffness as f32,
+                    servo.damping as f32,
+                );
+            }
+        }
+    }
+
+    fn angle(&self, joint: MultibodyJointHandle) -> f32 {
+        self.physics
+            .multibody_joints
+            .get(joint)
+            .and_then(|(multibody, link)| multibody.link(link))
+            .map(|link| link.joint.coords()[3])
+            .unwrap_or(f32::NAN)
+    }
+
+    pub fn set_leg_targets(&mut self, targets: &[LegAngles; 4]) {
+        for leg in Leg::ALL {
+            let joints = self.legs[leg.index()].0;
+            let t = targets[leg.index()];
+            for (joint, angle) in joints.into_iter().zip([t.j1, t.j2, t.j3]) {
+                self.set_target(joint, angle, ers7::LEG_SERVO);
+            }
+        }
+    }
+
+    pub fn set_head_targets(&mut self, tilt: f64, pan: f64) {
+        self.set_target(self.neck_tilt, tilt, ers7::HEAD_SERVO);
+        self.set_target(self.head_pan, pan, ers7::HEAD_SERVO);
+    }
+
+    /// Measured joint angles: per leg J1..J3, then neck tilt and head pan.
+    pub fn joint_angles(&self) -> ([[f32; 3]; 4], f32, f32) {
+        let legs = self.legs.map(|joints| joints.0.map(|joint| self.angle(joint)));
+        (legs, self.angle(self.neck_tilt), self.angle(self.head_pan))
+    }
+
+    pub fn paw_contacts(&self) -> [bool; 4] {
+        self.paws.map(|paw| self.touches_floor(paw))
+    }
+
+    fn touches_floor(&self, collider: ColliderHandle) -> bool {
+        self.physics
+            .narrow_phase
+            .contact_pair(collider, self.floor)
+            .is_some_and(|pair| pair.has_any_active_contact())
+    }
+
+    pub fn torso_touches_floor(&self) -> bool {
+        self.touches_floor(self.torso_collider)
+    }
+
+    pub fn torso_pose(&self) -> Pose {
+        *self.physics.bodies[self.torso].position()
+    }
+
+    pub fn torso_velocity(&self) -> Vector {
+        self.physics.bodies[self.torso].linvel()
+    }
+
+    pub fn head_pose(&self) -> Pose {
+        *self.physics.bodies[self.head].position()
+    }
+
+    /// World position of a paw centre, for checks against the kinematics.
+    pub fn paw_position(&self, leg: Leg) -> Vector {
+        self.physics.colliders[self.paws[leg.index()]].position().translation
+    }
+
+    pub fn gravity(&self) -> Vector {
+        self.physics.gravity
+    }
+}
