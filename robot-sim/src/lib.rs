@@ -9,6 +9,7 @@
 //! robots over zenoh.
 
 pub mod camera;
+pub mod client;
 pub mod ers7;
 pub mod gait;
 pub mod kinematics;
@@ -16,6 +17,7 @@ pub mod known_gait;
 pub mod pattern;
 pub mod rhomboid;
 pub mod robot;
+pub mod server;
 pub mod surface;
 pub mod wheel;
 pub mod world;

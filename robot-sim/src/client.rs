@@ -1,0 +1,131 @@
+//! A typed client of one robot over zenoh: what a worker uses to claim and drive a robot,
+//! simulated or real, through the robot protocol.
+
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig};
+use gaitfarm_protocol::connect::{RpcError, call};
+use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo};
+use gaitfarm_protocol::sensors::SensorFrame;
+use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, keys};
+use std::time::Duration;
+use zenoh::Session;
+use zenoh::liveliness::LivelinessToken;
+
+/// How long a request may take; a step of a simulated robot takes about a millisecond.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(10);
+
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    #[error(transparent)]
+    Rpc(#[from] RpcError),
+    #[error("robot {robot} refused: {error}")]
+    Refused { robot: RobotId, error: RobotError },
+    #[error("robot {robot} gave an unexpected answer to {command}")]
+    Unexpected { robot: RobotId, command: &'static str },
+    #[error("cannot declare the liveliness token of client {client}: {reason}")]
+    Token { client: ClientId, reason: String },
+}
+
+/// A client's presence on the network. Claims made under this id last as long as it does.
+pub struct Presence {
+    pub client: ClientId,
+    _token: LivelinessToken,
+}
+
+impl Presence {
+    pub async fn declare(session: &Session, client: ClientId) -> Result<Self, ClientError> {
+        let token = session
+            .liveliness()
+            .declare_token(keys::client_alive(&client))
+            .await
+            .map_err(|e| ClientError::Token { client: client.clone(), reason: e.to_string() })?;
+        Ok(Self { client, _token: token })
+    }
+}
+
+pub struct RobotClient {
+    session: Session,
+    client: ClientId,
+    robot: RobotId,
+    key: String,
+    pub timeout: Duration,
+}
+
+impl RobotClient {
+    pub fn new(session: &Session, presence: &Presence, robot: RobotId) -> Self {
+        Self {
+            session: session.clone(),
+            client: presence.client.clone(),
+            key: keys::robot_rpc(&robot),
+            robot,
+            timeout: DEFAULT_TIMEOUT,
+        }
+    }
+
+    pub fn robot(&self) -> &RobotId {
+        &self.robot
+    }
+
+    /// Sends one command and returns the raw reply, errors included.
+    pub async fn send(&self, command: Command) -> Result<Reply, RpcError> {
+        let request = Request { client: self.client.clone(), command };
+        call(&self.session, &self.key, &request, self.timeout).await
+    }
+
+    async fn expect_done(&self, command: Command, name: &'static str) -> Result<(), ClientError> {
+        match self.send(command).await? {
+            Reply::Done => Ok(()),
+            Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
+            _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: name }),
+        }
+    }
+
+    pub async fn claim(&self) -> Result<(), ClientError> {
+        self.expect_done(Command::Claim, "Claim").await
+    }
+    pub async fn release(&self) -> Result<(), ClientError> {
+        self.expect_done(Command::Release, "Release").await
+    }
+    pub async fn configure(&self, config: RobotConfig) -> Result<(), ClientError> {
+        self.expect_done(Command::Configure(config), "Configure").await
+    }
+    pub async fn reset(&self) -> Result<(), ClientError> {
+        self.expect_done(Command::Reset, "Reset").await
+    }
+    pub async fn drive(&self, walk: WalkRequest, head: HeadRequest) -> Result<(), ClientError> {
+        self.expect_done(Command::Drive { walk, head }, "Drive").await
+    }
+
+    pub async fn step(&self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, ClientError> {
+        match self.send(Command::Step { walk, head }).await? {
+            Reply::Sensors(frame) => Ok(*frame),
+            Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
+            _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: "Step" }),
+        }
+    }
+
+    pub async fn describe(&self) -> Result<RobotInfo, ClientError> {
+        match self.send(Command::Describe).await? {
+            Reply::Info(info) => Ok(info),
+            Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
+            _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: "Describe" }),
+        }
+    }
+}
+
+/// Waits until the robot's liveliness token is visible, which the server declares only once its
+/// queryable is ready: after this, requests are not lost to the declaration race.
+pub async fn wait_for_robot(session: &Session, robot: &RobotId, timeout: Duration) -> bool {
+    let deadline = tokio::time::Instant::now() + timeout;
+    let key = keys::robot_alive(robot);
+    while tokio::time::Instant::now() < deadline {
+        if let Ok(replies) = session.liveliness().get(&key).timeout(Duration::from_millis(500)).await {
+            if let Ok(reply) = replies.recv_async().await {
+                if reply.result().is_ok() {
+                    return true;
+                }
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    false
+}

@@ -1,0 +1,337 @@
+//! Serves simulated robots over zenoh: each robot under its own key prefix, driven by one
+//! thread that owns it, so that robots run in parallel and a robot's requests are handled in
+//! order.
+//!
+//! Per robot: a queryable on `keys::robot_rpc` for requests, in `--realtime` mode a publisher on
+//! `keys::robot_sensors`, and a liveliness token on `keys::robot_alive`, declared last so that
+//! whoever sees it can be sure the queryable is there. One liveliness subscriber on every
+//! client's token releases the claims of clients that vanish.
+
+use crate::known_gait::known_gait;
+use crate::robot::SimRobot;
+use crate::world::SolverSettings;
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
+use gaitfarm_protocol::connect::reliable_publisher;
+use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo};
+use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::walk::CAMERA_FPS;
+use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
+use std::sync::mpsc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::query::{Query, Queryable};
+use zenoh::sample::SampleKind;
+use zenoh::{Session, Wait};
+
+/// How long a claim waits to see the client's liveliness token.
+const CLAIM_CHECK_TIMEOUT: Duration = Duration::from_secs(2);
+
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Robots are named `{name}-0` .. `{name}-{robots-1}`.
+    pub name: String,
+    pub robots: usize,
+    pub clock: Clock,
+    pub settings: SolverSettings,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    #[error("{0}")]
+    Id(#[from] gaitfarm_protocol::IdError),
+    #[error("zenoh refused to declare {key}: {reason}")]
+    Declare { key: String, reason: String },
+}
+
+/// The configuration a robot has until a client configures it.
+pub fn default_config() -> RobotConfig {
+    RobotConfig {
+        gait: known_gait(),
+        surface: Surface::Carpet,
+        seed: 0,
+        start: Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 },
+    }
+}
+
+enum Input {
+    Query(Query),
+    ClientGone(ClientId),
+    Shutdown,
+}
+
+/// Robots being served. Dropping it without [`RobotServer::shutdown`] leaves the threads to end
+/// with the process.
+pub struct RobotServer {
+    robots: Vec<ServedRobot>,
+    _clients: zenoh::pubsub::Subscriber<()>,
+}
+
+struct ServedRobot {
+    id: RobotId,
+    inputs: mpsc::Sender<Input>,
+    thread: Option<JoinHandle<()>>,
+    _queryable: Queryable<()>,
+    _token: LivelinessToken,
+}
+
+impl RobotServer {
+    pub async fn start(session: &Session, options: &ServeOptions) -> Result<Self, ServeError> {
+        let declare_error = |key: &str, e: zenoh::Error| ServeError::Declare { key: key.to_owned(), reason: e.to_string() };
+        let mut robots = Vec::with_capacity(options.robots);
+        for index in 0..options.robots {
+            let id = RobotId::new(format!("{}-{index}", options.name))?;
+            let (inputs, receiver) = mpsc::channel();
+            let sensors = match options.clock {
+                Clock::Realtime => {
+                    let key = keys::robot_sensors(&id);
+                    Some(reliable_publisher(session, key.clone()).map_err(|e| ServeError::Declare { key, reason: e.to_string() })?)
+                }
+                Clock::Lockstep => None,
+            };
+            let worker = RobotThread {
+                id: id.clone(),
+                clock: options.clock,
+                settings: options.settings,
+                session: session.clone(),
+                sensors,
+                robot: SimRobot::new(default_config(), options.settings).unwrap_or_else(|_| unreachable!("the known gait is valid")),
+                holder: None,
+                drive: (WalkRequest::STAND, HeadRequest::default()),
+            };
+            let thread = std::thread::Builder::new()
+                .name(format!("robot {id}"))
+                .spawn(move || worker.run(receiver))
+                .map_err(|e| ServeError::Declare { key: id.to_string(), reason: e.to_string() })?;
+            let rpc_key = keys::robot_rpc(&id);
+            let to_robot = inputs.clone();
+            let queryable = session
+                .declare_queryable(rpc_key.clone())
+                .callback(move |query| {
+                    let _ = to_robot.send(Input::Query(query));
+                })
+                .await
+                .map_err(|e| declare_error(&rpc_key, e))?;
+            let alive_key = keys::robot_alive(&id);
+            let token = session.liveliness().declare_token(alive_key.clone()).await.map_err(|e| declare_error(&alive_key, e))?;
+            tracing::info!(robot = %id, clock = ?options.clock, "serving");
+            robots.push(ServedRobot { id, inputs, thread: Some(thread), _queryable: queryable, _token: token });
+        }
+        let notify: Vec<mpsc::Sender<Input>> = robots.iter().map(|r| r.inputs.clone()).collect();
+        let clients_key = keys::all_clients_alive();
+        let clients = session
+            .liveliness()
+            .declare_subscriber(clients_key.clone())
+            .callback(move |sample| {
+                if sample.kind() == SampleKind::Delete {
+                    if let Some(client) = keys::client_from_alive_key(sample.key_expr().as_str()) {
+                        for robot in &notify {
+                            let _ = robot.send(Input::ClientGone(client.clone()));
+                        }
+                    }
+                }
+            })
+            .await
+            .map_err(|e| declare_error(&clients_key, e))?;
+        Ok(Self { robots, _clients: clients })
+    }
+
+    pub fn robot_ids(&self) -> Vec<RobotId> {
+        self.robots.iter().map(|r| r.id.clone()).collect()
+    }
+
+    /// Withdraws every robot (tokens first, so clients stop sending) and joins the threads.
+    pub fn shutdown(mut self) {
+        for robot in &mut self.robots {
+            let _ = robot.inputs.send(Input::Shutdown);
+        }
+        for robot in &mut self.robots {
+            if let Some(thread) = robot.thread.take() {
+                let _ = thread.join();
+            }
+        }
+    }
+}
+
+struct RobotThread {
+    id: RobotId,
+    clock: Clock,
+    settings: SolverSettings,
+    session: Session,
+    sensors: Option<zenoh::pubsub::Publisher<'static>>,
+    robot: SimRobot,
+    holder: Option<ClientId>,
+    drive: (WalkRequest, HeadRequest),
+}
+
+impl RobotThread {
+    fn run(mut self, inputs: mpsc::Receiver<Input>) {
+        let frame = Duration::from_secs_f64(1.0 / CAMERA_FPS);
+        let mut next_frame = Instant::now() + frame;
+        loop {
+            let input = match (self.clock, &self.holder) {
+                (Clock::Realtime, Some(_)) => {
+                    match inputs.recv_timeout(next_frame.saturating_duration_since(Instant::now())) {
+                        Ok(input) => input,
+                        Err(mpsc::RecvTimeoutError::Timeout) => {
+                            self.publish_frame();
+                            // Keep the 30 Hz grid; if the machine fell behind, do not try to catch up.
+                            next_frame = (next_frame + frame).max(Instant::now());
+                            continue;
+                        }
+                        Err(mpsc::RecvTimeoutError::Disconnected) => return,
+                    }
+                }
+                _ => match inputs.recv() {
+                    Ok(input) => {
+                        next_frame = Instant::now() + frame;
+                        input
+                    }
+                    Err(_) => return,
+                },
+            };
+            match input {
+                Input::Query(query) => self.answer(query),
+                Input::ClientGone(client) => {
+                    if self.holder.as_ref() == Some(&client) {
+                        tracing::info!(robot = %self.id, %client, "holder vanished; claim released");
+                        self.release();
+                    }
+                }
+                Input::Shutdown => return,
+            }
+        }
+    }
+
+    fn publish_frame(&mut self) {
+        let (walk, head) = self.drive;
+        let frame = self.robot.step(walk, head);
+        if let (Some(publisher), Ok(bytes)) = (&self.sensors, codec::encode(&frame)) {
+            if let Err(error) = publisher.put(bytes).wait() {
+                tracing::warn!(robot = %self.id, %error, "cannot publish a sensor frame");
+            }
+        }
+    }
+
+    fn release(&mut self) {
+        self.holder = None;
+        self.drive = (WalkRequest::STAND, HeadRequest::default());
+    }
+
+    fn answer(&mut self, query: Query) {
+        let reply = match query.payload().map(|p| codec::decode::<Request>(&p.to_bytes())) {
+            None => Reply::Error(RobotError::Malformed("the request has no payload".into())),
+            Some(Err(error)) => Reply::Error(RobotError::Malformed(error.to_string())),
+            Some(Ok(request)) => self.handle(request),
+        };
+        if let Reply::Error(error) = &reply {
+            tracing::debug!(robot = %self.id, %error, "request refused");
+        }
+        match codec::encode(&reply) {
+            Ok(bytes) => {
+                if let Err(error) = query.reply(query.key_expr().clone(), bytes).wait() {
+                    tracing::warn!(robot = %self.id, %error, "cannot send a reply");
+                }
+            }
+            Err(error) => tracing::error!(robot = %self.id, %error, "cannot encode a reply"),
+        }
+    }
+
+    fn handle(&mut self, Request { client, command }: Request) -> Reply {
+        match command {
+            Command::Describe => return Reply::Info(self.info()),
+            Command::Claim => return self.claim(client),
+            _ => {}
+        }
+        if self.holder.as_ref() != Some(&client) {
+            return Reply::Error(match &self.holder {
+                Some(holder) => RobotError::HeldByOther { holder: holder.clone() },
+                None => RobotError::NotHolder { client },
+            });
+        }
+        match command {
+            Command::Describe | Command::Claim => unreachable!("answered above"),
+            Command::Release => {
+                self.release();
+                Reply::Done
+            }
+            Command::Configure(config) => match config.gait.validate() {
+                Err(error) => Reply::Error(RobotError::InvalidParams(error.to_string())),
+                Ok(()) if !pose_is_sane(&config.start) => Reply::Error(RobotError::InvalidRequest(format!(
+                    "start pose {:?} must be finite, in front of the pattern (x < -300 mm) and within 5 m of it",
+                    config.start
+                ))),
+                Ok(()) => match SimRobot::new(config, self.settings) {
+                    Ok(robot) => {
+                        self.robot = robot;
+                        Reply::Done
+                    }
+                    Err(error) => Reply::Error(RobotError::InvalidParams(error.to_string())),
+                },
+            },
+            Command::Reset => {
+                self.robot.reset();
+                Reply::Done
+            }
+            Command::Step { walk, head } => {
+                if self.clock != Clock::Lockstep {
+                    return Reply::Error(RobotError::WrongClock {
+                        clock: self.clock,
+                        hint: "send Drive and read frames from the sensors key".into(),
+                    });
+                }
+                if let Err(error) = walk.validate().and_then(|()| head.validate()) {
+                    return Reply::Error(RobotError::InvalidRequest(error.to_string()));
+                }
+                Reply::Sensors(Box::new(self.robot.step(walk, head)))
+            }
+            Command::Drive { walk, head } => {
+                if self.clock != Clock::Realtime {
+                    return Reply::Error(RobotError::WrongClock { clock: self.clock, hint: "send Step to advance a frame".into() });
+                }
+                if let Err(error) = walk.validate().and_then(|()| head.validate()) {
+                    return Reply::Error(RobotError::InvalidRequest(error.to_string()));
+                }
+                self.drive = (walk, head);
+                Reply::Done
+            }
+        }
+    }
+
+    fn claim(&mut self, client: ClientId) -> Reply {
+        match &self.holder {
+            Some(holder) if *holder == client => return Reply::Done,
+            Some(holder) => return Reply::Error(RobotError::HeldByOther { holder: holder.clone() }),
+            None => {}
+        }
+        let alive = self
+            .session
+            .liveliness()
+            .get(keys::client_alive(&client))
+            .timeout(CLAIM_CHECK_TIMEOUT)
+            .wait()
+            .map(|replies| replies.recv().is_ok_and(|reply| reply.result().is_ok()))
+            .unwrap_or(false);
+        if !alive {
+            return Reply::Error(RobotError::ClientNotAlive { client });
+        }
+        tracing::info!(robot = %self.id, %client, "claimed");
+        self.holder = Some(client);
+        Reply::Done
+    }
+
+    fn info(&self) -> RobotInfo {
+        RobotInfo {
+            robot: self.id.clone(),
+            clock: self.clock,
+            holder: self.holder.clone(),
+            config: self.robot.config().clone(),
+            time_s: self.robot.time_s(),
+        }
+    }
+}
+
+fn pose_is_sane(pose: &Pose2) -> bool {
+    let finite = pose.x_mm.is_finite() && pose.y_mm.is_finite() && pose.theta_rad.is_finite();
+    finite && pose.x_mm < -300.0 && pose.x_mm.hypot(pose.y_mm) < 5000.0
+}

@@ -1,0 +1,129 @@
+//! Do the production solver settings walk like a fine reference? The known gait's forward speed
+//! under both, and over perturbed parameter sets the rank correlation of their speeds: the
+//! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
+
+use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest, gait_params::GENE_NAMES};
+use gaitfarm_robot_sim::robot::SimRobot;
+use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_robot_sim::known_gait::known_gait;
+use rand::{Rng, SeedableRng};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// How many perturbed parameter sets besides the known gait
+    #[arg(long, default_value_t = 10)]
+    pub sets: usize,
+    /// Largest relative change of each gene in a perturbed set
+    #[arg(long, default_value_t = 0.15)]
+    pub spread: f64,
+    /// Seed of the perturbations
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Simulated seconds per walk; the speed is measured over all but the first two
+    #[arg(long, default_value_t = 8.0)]
+    pub seconds: f64,
+}
+
+/// Forward speed (mm/s, ground truth) of a walk request of 300 mm/s, after a 2 s run-up.
+pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64) -> f64 {
+    let config = gaitfarm_protocol::client_to_robot::RobotConfig { gait, ..default_config() };
+    let Ok(mut robot) = SimRobot::new(config, settings) else { return f64::NAN };
+    let walk = WalkRequest { forward_mm_s: 300.0, ..WalkRequest::STAND };
+    let run_up = 60;
+    let frames = (seconds * 30.0).round() as usize;
+    let mut start = None;
+    let mut end = None;
+    for i in 0..frames {
+        let frame = robot.step(walk, HeadRequest::default());
+        if frame.ground_truth.fallen {
+            return 0.0;
+        }
+        if i + 1 == run_up {
+            start = Some((frame.time_s, frame.ground_truth.planar));
+        }
+        end = Some((frame.time_s, frame.ground_truth.planar));
+    }
+    match (start, end) {
+        (Some((t0, p0)), Some((t1, p1))) => ((p1.x_mm - p0.x_mm) * p0.theta_rad.cos() + (p1.y_mm - p0.y_mm) * p0.theta_rad.sin()) / (t1 - t0),
+        _ => f64::NAN,
+    }
+}
+
+fn perturbed(rng: &mut impl Rng, spread: f64) -> GaitParams {
+    let mut genes = known_gait().genes();
+    for (gene, name) in genes.iter_mut().zip(GENE_NAMES) {
+        // The leg phases define the trot; perturbing them makes a different gait, not a variant.
+        if !name.starts_with("l_") {
+            *gene *= 1.0 + rng.random_range(-spread..=spread);
+        }
+    }
+    GaitParams::from_genes(&genes).unwrap_or_else(|_| {
+        let clamped: Vec<f64> = genes.iter().zip(gaitfarm_protocol::gait_params::GENE_BOUNDS).map(|(g, (lo, hi))| g.clamp(lo, hi)).collect();
+        GaitParams::from_genes(&clamped).unwrap_or_else(|_| known_gait())
+    })
+}
+
+/// Spearman's rank correlation (ties get their mean rank).
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    fn ranks(values: &[f64]) -> Vec<f64> {
+        let mut order: Vec<usize> = (0..values.len()).collect();
+        order.sort_by(|&i, &j| values[i].total_cmp(&values[j]));
+        let mut ranks = vec![0.0; values.len()];
+        let mut i = 0;
+        while i < order.len() {
+            let mut j = i;
+            while j + 1 < order.len() && values[order[j + 1]] == values[order[i]] {
+                j += 1;
+            }
+            for k in i..=j {
+                ranks[order[k]] = (i + j) as f64 / 2.0;
+            }
+            i = j + 1;
+        }
+        ranks
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = a.len() as f64;
+    let mean = (n - 1.0) / 2.0;
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - mean) * (y - mean)).sum();
+    let var_a: f64 = ra.iter().map(|x| (x - mean).powi(2)).sum();
+    let var_b: f64 = rb.iter().map(|y| (y - mean).powi(2)).sum();
+    cov / (var_a * var_b).sqrt()
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    let mut sets = vec![known_gait()];
+    sets.extend((0..args.sets).map(|_| perturbed(&mut rng, args.spread)));
+    let measure = |settings: SolverSettings| -> Vec<f64> { sets.iter().map(|s| forward_speed(*s, settings, args.seconds)).collect() };
+    // The two settings run side by side, one per core.
+    let (production, reference) = std::thread::scope(|scope| {
+        let reference = scope.spawn(|| measure(SolverSettings::REFERENCE));
+        let production = measure(SolverSettings::PRODUCTION);
+        (production, reference.join())
+    });
+    let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
+    let p = SolverSettings::PRODUCTION;
+    let r = SolverSettings::REFERENCE;
+    println!("production: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations", p.dt() * 1e3, p.iterations, r.dt() * 1e3, r.iterations);
+    println!("{:>4} {:>18} {:>18}", "set", "production mm/s", "reference mm/s");
+    for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
+        println!("{:>4} {a:>18.1} {b:>18.1}{}", i, if i == 0 { "   (known gait)" } else { "" });
+    }
+    let deviation = (production[0] - reference[0]) / reference[0] * 100.0;
+    println!("known gait: production is {deviation:+.1} % off the reference (goal within 10 %)");
+    println!("rank correlation over all {} sets: {:.3} (goal at least 0.8)", sets.len(), spearman(&production, &reference));
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spearman;
+
+    #[test]
+    fn spearman_of_monotone_and_reversed() {
+        assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 35.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,31 @@
+//! `gaitfarm bench`: the measurements behind `docs/benchmarks.md`. Each prints its figures with
+//! the settings it ran under.
+
+mod cpu_time;
+mod fidelity;
+mod roundtrip;
+mod sim_speed;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub which: Which,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum Which {
+    /// Simulated seconds per CPU second for one robot walking with its camera
+    Sim(sim_speed::Args),
+    /// The production solver settings against a fine reference: forward speeds and their ranks
+    Fidelity(fidelity::Args),
+    /// Lockstep step request to sensor reply over zenoh on loopback, less the simulation work
+    Roundtrip(roundtrip::Args),
+}
+
+pub async fn run(args: Args) -> anyhow::Result<()> {
+    match args.which {
+        Which::Sim(args) => sim_speed::run(args),
+        Which::Fidelity(args) => fidelity::run(args),
+        Which::Roundtrip(args) => roundtrip::run(args).await,
+    }
+}

@@ -1,0 +1,57 @@
+//! The lockstep round trip over zenoh on loopback: from sending a step request to holding the
+//! sensor reply, less the simulation work the robot reports for that frame. The robot runs in a
+//! robot-sim child process; this process holds the router and, in a session of its own, the
+//! client.
+
+use crate::children::ChildProcess;
+use anyhow::{Context, bail};
+use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
+use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Step requests to time
+    #[arg(long, default_value_t = 3000)]
+    pub steps: usize,
+}
+
+pub async fn run(args: Args) -> anyhow::Result<()> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }.open().await?;
+    let _robot_sim = ChildProcess::spawn("robot-sim", &["robot-sim".into(), "--connect".into(), endpoint.clone(), "--name".into(), "rtt".into()], true)?;
+    let session = ConnectArgs::connecting_to(endpoint).open().await?;
+    let robot = RobotId::new("rtt-0")?;
+    if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
+        bail!("robot {robot} did not appear");
+    }
+    let presence = Presence::declare(&session, ClientId::new("rtt-bench")?).await?;
+    let client = RobotClient::new(&session, &presence, robot);
+    client.claim().await.context("cannot claim the robot")?;
+    let walk = WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND };
+    let mut overhead_us = Vec::with_capacity(args.steps);
+    let mut work_us = Vec::with_capacity(args.steps);
+    for i in 0..args.steps + 100 {
+        let sent = Instant::now();
+        let frame = client.step(walk, HeadRequest::default()).await?;
+        let total = sent.elapsed().as_secs_f64() * 1e6;
+        if i >= 100 {
+            overhead_us.push(total - frame.work_us as f64);
+            work_us.push(frame.work_us as f64);
+        }
+        if i % 600 == 599 {
+            client.reset().await?;
+        }
+    }
+    overhead_us.sort_by(f64::total_cmp);
+    let at = |q: f64| overhead_us[((overhead_us.len() - 1) as f64 * q).round() as usize];
+    let mean_work = work_us.iter().sum::<f64>() / work_us.len() as f64;
+    println!("{} steps through a router, client and robot-sim in separate sessions on loopback", overhead_us.len());
+    println!("round trip less simulation work: median {:.0} us, p99 {:.0} us (goal: median under 100 us)", at(0.5), at(0.99));
+    println!("simulation work per frame (mean): {mean_work:.0} us");
+    client.release().await?;
+    drop(router);
+    Ok(())
+}

@@ -1,0 +1,55 @@
+//! Child processes of this same executable, killed when their handle drops, so that neither an
+//! error nor Ctrl-C leaves orphans behind.
+
+use anyhow::Context;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub struct ChildProcess {
+    name: String,
+    child: Child,
+}
+
+impl ChildProcess {
+    /// Starts `gaitfarm ARGS...`; its log goes to our stderr unless `quiet`.
+    pub fn spawn(name: &str, args: &[String], quiet: bool) -> anyhow::Result<Self> {
+        let exe = std::env::current_exe().context("cannot find the gaitfarm executable")?;
+        let child = Command::new(exe)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(if quiet { Stdio::null() } else { Stdio::inherit() })
+            .spawn()
+            .with_context(|| format!("cannot start {name}"))?;
+        Ok(Self { name: name.to_owned(), child })
+    }
+
+    /// Whether the child is still running.
+    pub fn is_running(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+}
+
+/// How long a child may take to stop after SIGTERM before it is killed.
+const GRACE: Duration = Duration::from_secs(3);
+
+impl Drop for ChildProcess {
+    fn drop(&mut self) {
+        if !self.is_running() {
+            let _ = self.child.wait();
+            return;
+        }
+        tracing::debug!(child = %self.name, "stopping");
+        // SIGTERM first, so that the child withdraws its tokens and closes its session cleanly.
+        if let Ok(pid) = i32::try_from(self.child.id()) {
+            // SAFETY: kill(2) on our own child's pid has no memory effects.
+            unsafe { libc::kill(pid, libc::SIGTERM) };
+        }
+        let deadline = Instant::now() + GRACE;
+        while self.is_running() && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

@@ -1,0 +1,73 @@
+//! `gaitfarm robot-sim`: serve simulated robots until Ctrl-C or SIGTERM.
+
+use anyhow::Context;
+use gaitfarm_protocol::connect::ConnectArgs;
+use gaitfarm_protocol::robot_to_client::Clock;
+use gaitfarm_robot_sim::server::{RobotServer, ServeOptions};
+use gaitfarm_robot_sim::world::SolverSettings;
+use std::time::Duration;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(flatten)]
+    pub connect: ConnectArgs,
+    /// How many robots to serve; each runs on its own thread
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=256))]
+    pub robots: u16,
+    /// This process's name; robots are NAME-0, NAME-1, ... (must be unique on the farm)
+    #[arg(long, default_value = "sim0")]
+    pub name: String,
+    /// Publish sensor frames at 30 Hz of wall-clock time instead of stepping on request, as a
+    /// real robot would
+    #[arg(long)]
+    pub realtime: bool,
+    /// Physics steps per 8 ms motor frame (expert: the walk depends on it)
+    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps, value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub substeps: u32,
+    /// Solver iterations per physics step (expert: the walk depends on it)
+    #[arg(long, default_value_t = SolverSettings::PRODUCTION.iterations as u32, value_parser = clap::value_parser!(u32).range(1..=32))]
+    pub iterations: u32,
+}
+
+pub async fn run(args: Args) -> anyhow::Result<()> {
+    let session = args.connect.open().await?;
+    let options = ServeOptions {
+        name: args.name,
+        robots: args.robots as usize,
+        clock: if args.realtime { Clock::Realtime } else { Clock::Lockstep },
+        settings: SolverSettings { substeps: args.substeps, iterations: args.iterations as usize },
+    };
+    let server = RobotServer::start(&session, &options).await.context("cannot serve the robots")?;
+    let ids: Vec<String> = server.robot_ids().iter().map(|id| id.to_string()).collect();
+    tracing::info!(robots = %ids.join(","), "robot-sim ready");
+    wait_for_stop_signal().await;
+    tracing::info!("stopping");
+    server.shutdown();
+    if tokio::time::timeout(Duration::from_secs(3), session.close()).await.is_err() {
+        tracing::warn!("the zenoh session did not close within 3 s");
+    }
+    Ok(())
+}
+
+/// Ctrl-C, or SIGTERM from a supervisor.
+pub async fn wait_for_stop_signal() {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::terminate()) {
+            Ok(mut term) => {
+                tokio::select! {
+                    _ = tokio::signal::ctrl_c() => {}
+                    _ = term.recv() => {}
+                }
+            }
+            Err(_) => {
+                let _ = tokio::signal::ctrl_c().await;
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = tokio::signal::ctrl_c().await;
+    }
+}
