@@ -66,7 +66,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         bail!("robot {robot} did not appear within 20 s");
     }
     let presence = Presence::declare(&session, ClientId::new(format!("demo-{}", std::process::id()))?).await?;
-    let client = RobotClient::new(&session, &presence, robot.clone());
+    let client = RobotClient::connect(&session, &presence, robot.clone(), Duration::from_secs(20)).await?;
     client.claim().await?;
     let config = RobotConfig { seed: args.seed, surface: args.surface.into(), ..default_config() };
     client.configure(config).await?;

@@ -21,6 +21,8 @@ pub enum ClientError {
     Refused { robot: RobotId, error: RobotError },
     #[error("robot {robot} gave an unexpected answer to {command}")]
     Unexpected { robot: RobotId, command: &'static str },
+    #[error("robot {robot} did not appear within {timeout:?}: is its robot-sim running and connected?")]
+    NotFound { robot: RobotId, timeout: Duration },
     #[error("cannot declare the liveliness token of client {client}: {reason}")]
     Token { client: ClientId, reason: String },
 }
@@ -51,6 +53,16 @@ pub struct RobotClient {
 }
 
 impl RobotClient {
+    /// A client of `robot`, once this session sees the robot's liveliness token: a session that
+    /// sends before it has learned of the robot's queryable gets no reply.
+    pub async fn connect(session: &Session, presence: &Presence, robot: RobotId, timeout: Duration) -> Result<Self, ClientError> {
+        if !wait_for_robot(session, &robot, timeout).await {
+            return Err(ClientError::NotFound { robot, timeout });
+        }
+        Ok(Self::new(session, presence, robot))
+    }
+
+    /// A client of `robot` without waiting for it; see [`RobotClient::connect`].
     pub fn new(session: &Session, presence: &Presence, robot: RobotId) -> Self {
         Self {
             session: session.clone(),

@@ -140,6 +140,16 @@ impl SimRobot {
         accel.push(sample);
     }
 
+    /// Paw centres in the body frame (mm), measured in the physics, for checks against the
+    /// kinematics.
+    pub fn paw_positions_in_body_frame(&self) -> [Vector3<f64>; 4] {
+        let body = self.torso_isometry();
+        ers7::Leg::ALL.map(|leg| {
+            let p = to_na(self.world.paw_position(leg)) * 1000.0;
+            body.inverse_transform_point(&p.into()).coords
+        })
+    }
+
     fn torso_isometry(&self) -> Isometry3<f64> {
         to_isometry(self.world.torso_pose())
     }

@@ -1,0 +1,93 @@
+//! The simulated robot walks: the known gait carries it forward for 20 s without a fall, and
+//! sideways and turning requests move the body the requested way. The physics here is the real
+//! rapier world at the production settings.
+
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
+use gaitfarm_protocol::{HeadRequest, WalkRequest};
+use gaitfarm_robot_sim::ers7::Leg;
+use gaitfarm_robot_sim::robot::SimRobot;
+use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::world::SolverSettings;
+
+fn walk_for(walk: WalkRequest, seconds: f64) -> Vec<SensorFrame> {
+    let mut robot = SimRobot::new(default_config(), SolverSettings::PRODUCTION).unwrap();
+    (0..(seconds * 30.0) as usize).map(|_| robot.step(walk, HeadRequest::default())).collect()
+}
+
+fn displacement(frames: &[SensorFrame], from_s: f64) -> (Pose2, f64) {
+    let start = frames.iter().find(|f| f.time_s >= from_s).unwrap();
+    let end = frames.last().unwrap();
+    let (a, b) = (start.ground_truth.planar, end.ground_truth.planar);
+    let turn = (b.theta_rad - a.theta_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    (Pose2 { x_mm: b.x_mm - a.x_mm, y_mm: b.y_mm - a.y_mm, theta_rad: turn }, end.time_s - start.time_s)
+}
+
+#[test]
+fn the_known_gait_walks_forward_for_20_s_at_over_180_mm_s() {
+    let frames = walk_for(WalkRequest { forward_mm_s: 250.0, ..WalkRequest::STAND }, 20.0);
+    assert!(frames.iter().all(|f| !f.ground_truth.fallen), "the robot fell");
+    let (moved, seconds) = displacement(&frames, 1.0);
+    // Forward is +x at the start; the robot drifts a little sideways, so measure the distance.
+    let speed = moved.x_mm.hypot(moved.y_mm) / seconds;
+    assert!(moved.x_mm > 0.0);
+    assert!(speed > 180.0, "walked at {speed:.0} mm/s for 250 requested");
+}
+
+#[test]
+fn sideways_requests_move_the_body_sideways() {
+    for sign in [1.0, -1.0] {
+        let frames = walk_for(WalkRequest { left_mm_s: 120.0 * sign, ..WalkRequest::STAND }, 4.0);
+        let (moved, seconds) = displacement(&frames, 1.0);
+        assert!(moved.y_mm * sign / seconds > 60.0, "sideways {sign}: moved {moved:?}");
+        assert!(moved.y_mm.abs() > moved.x_mm.abs(), "sideways {sign}: moved {moved:?}");
+    }
+}
+
+#[test]
+fn turning_requests_turn_the_body_the_requested_way() {
+    for sign in [1.0, -1.0] {
+        let frames = walk_for(WalkRequest { turn_rad_s: 1.0 * sign, ..WalkRequest::STAND }, 3.0);
+        let (moved, seconds) = displacement(&frames, 1.0);
+        let rate = moved.theta_rad * sign / seconds;
+        assert!(rate > 0.6 && rate < 1.4, "turn {sign}: {rate:.2} rad/s for 1 requested");
+    }
+}
+
+#[test]
+fn the_body_obeys_the_kinematics() {
+    // Standing still, each paw is where forward kinematics of the measured angles puts it.
+    let mut robot = SimRobot::new(RobotConfig { ..default_config() }, SolverSettings::PRODUCTION).unwrap();
+    let frame = robot.step(WalkRequest::STAND, HeadRequest::default());
+    let paws = robot.paw_positions_in_body_frame();
+    for leg in Leg::ALL {
+        let [j1, j2, j3] = frame.joints.legs[leg.index()].map(f64::from);
+        let predicted = gaitfarm_robot_sim::kinematics::forward(leg, gaitfarm_robot_sim::kinematics::LegAngles { j1, j2, j3 });
+        let shoulder = leg.shoulder();
+        let measured = paws[leg.index()] - nalgebra::Vector3::new(shoulder[0], shoulder[1], shoulder[2]);
+        assert!((measured - predicted).norm() < 1.0, "{leg:?}: measured {measured:?}, kinematics {predicted:?}");
+    }
+}
+
+#[test]
+fn the_same_seed_gives_bit_identical_frames() {
+    let walk = WalkRequest { forward_mm_s: 200.0, left_mm_s: 30.0, turn_rad_s: 0.3 };
+    let mut a = SimRobot::new(default_config(), SolverSettings::PRODUCTION).unwrap();
+    let mut b = SimRobot::new(default_config(), SolverSettings::PRODUCTION).unwrap();
+    for _ in 0..60 {
+        let (mut fa, mut fb) = (a.step(walk, HeadRequest::default()), b.step(walk, HeadRequest::default()));
+        fa.work_us = 0;
+        fb.work_us = 0;
+        assert_eq!(fa, fb);
+    }
+    // A reset replays the same frames.
+    let first = a.step(walk, HeadRequest::default());
+    a.reset();
+    b.reset();
+    let (mut fa, mut fb) = (a.step(walk, HeadRequest::default()), b.step(walk, HeadRequest::default()));
+    fa.work_us = 0;
+    fb.work_us = 0;
+    assert_eq!(fa, fb);
+    assert_eq!(fa.frame, 1);
+    assert_ne!(first.frame, fa.frame);
+}

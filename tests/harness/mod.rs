@@ -1,0 +1,108 @@
+//! A deployment of real gaitfarm processes for a test: a zenoh router in the test process on a
+//! free loopback port, and child processes of the built `gaitfarm` binary connected to it,
+//! each logging to its own file. Dropping the deployment kills the children; if the test is
+//! failing, every child's log is printed first.
+
+#![allow(dead_code)]
+
+use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use gaitfarm_protocol::{ClientId, RobotId};
+use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+use zenoh::Session;
+
+pub struct Deployment {
+    pub endpoint: String,
+    pub router: Session,
+    logs: tempfile::TempDir,
+    children: Vec<(String, Child)>,
+}
+
+impl Deployment {
+    pub async fn new() -> Self {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
+            .open()
+            .await
+            .expect("the test router opens");
+        Self { endpoint, router, logs: tempfile::tempdir().unwrap(), children: Vec::new() }
+    }
+
+    /// Starts `gaitfarm ARGS... --connect ENDPOINT`, logging to `NAME.log`.
+    pub fn spawn(&mut self, name: &str, args: &[&str]) {
+        let log = std::fs::File::create(self.log_path(name)).unwrap();
+        let child = Command::new(env!("CARGO_BIN_EXE_gaitfarm"))
+            .args(args)
+            .args(["--connect", &self.endpoint])
+            .env("RUST_LOG", "debug,zenoh=warn")
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().unwrap())
+            .stderr(log)
+            .spawn()
+            .expect("gaitfarm starts");
+        self.children.push((name.to_owned(), child));
+    }
+
+    /// Starts a robot-sim process serving robots NAME-0 .. NAME-(robots-1) and waits until all
+    /// of them are ready.
+    pub async fn robot_sim(&mut self, name: &str, robots: usize, extra: &[&str]) -> Vec<RobotId> {
+        let count = robots.to_string();
+        let mut args = vec!["robot-sim", "--name", name, "--robots", &count];
+        args.extend_from_slice(extra);
+        self.spawn(name, &args);
+        let ids: Vec<RobotId> = (0..robots).map(|i| RobotId::new(format!("{name}-{i}")).unwrap()).collect();
+        for id in &ids {
+            assert!(wait_for_robot(&self.router, id, Duration::from_secs(30)).await, "robot {id} did not appear");
+        }
+        ids
+    }
+
+    /// A client in a session of its own, connected to the router.
+    pub async fn client(&self, name: &str) -> Client {
+        let session = ConnectArgs::connecting_to(self.endpoint.clone()).open().await.expect("a client session opens");
+        let presence = Presence::declare(&session, ClientId::new(name).unwrap()).await.unwrap();
+        Client { session, presence }
+    }
+
+    fn log_path(&self, name: &str) -> PathBuf {
+        self.logs.path().join(format!("{name}.log"))
+    }
+
+    /// Kills a child with SIGKILL, as a crash would.
+    pub fn kill(&mut self, name: &str) {
+        if let Some((_, child)) = self.children.iter_mut().find(|(n, _)| n == name) {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+impl Drop for Deployment {
+    fn drop(&mut self) {
+        for (_, child) in &mut self.children {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+        if std::thread::panicking() {
+            for (name, _) in &self.children {
+                let log = std::fs::read_to_string(self.log_path(name)).unwrap_or_default();
+                eprintln!("===== log of {name} =====\n{log}");
+            }
+        }
+    }
+}
+
+pub struct Client {
+    pub session: Session,
+    pub presence: Presence,
+}
+
+impl Client {
+    /// A client of `robot`, once this session has seen it.
+    pub async fn robot(&self, robot: &RobotId) -> RobotClient {
+        RobotClient::connect(&self.session, &self.presence, robot.clone(), Duration::from_secs(20)).await.expect("the robot is visible")
+    }
+}

@@ -1,0 +1,181 @@
+//! robot-sim as a process: what a worker sees over zenoh.
+
+mod harness;
+
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
+use gaitfarm_protocol::connect::call;
+use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError};
+use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
+use gaitfarm_protocol::{ClientId, HeadRequest, WalkRequest, codec, keys};
+use gaitfarm_robot_sim::client::ClientError;
+use gaitfarm_robot_sim::server::default_config;
+use harness::Deployment;
+use std::time::Duration;
+use zenoh::query::ConsolidationMode;
+
+fn walk(i: usize) -> WalkRequest {
+    // A request that changes every second, so that blending and all three speeds are exercised.
+    let t = i as f64 / 30.0;
+    WalkRequest { forward_mm_s: 200.0 * (t * 0.7).cos(), left_mm_s: 60.0 * (t * 0.4).sin(), turn_rad_s: 0.6 * (t * 0.5).sin() }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_processes_with_the_same_seed_produce_bit_identical_sensor_data() {
+    let mut deployment = Deployment::new().await;
+    let a = deployment.robot_sim("alpha", 1, &[]).await.remove(0);
+    let b = deployment.robot_sim("beta", 1, &[]).await.remove(0);
+    let client = deployment.client("twin-tester").await;
+    let (ra, rb) = (client.robot(&a).await, client.robot(&b).await);
+    let config = RobotConfig { seed: 99, surface: Surface::HardFloor, start: Pose2 { x_mm: -1200.0, y_mm: 150.0, theta_rad: -0.2 }, ..default_config() };
+    for robot in [&ra, &rb] {
+        robot.claim().await.unwrap();
+        robot.configure(config.clone()).await.unwrap();
+    }
+    for i in 0..150 {
+        let head = HeadRequest { tilt_rad: -0.1, pan_rad: 0.2 * (i as f64 * 0.05).sin() };
+        let mut fa = ra.step(walk(i), head).await.unwrap();
+        let mut fb = rb.step(walk(i), head).await.unwrap();
+        // Wall-clock work time is the only field allowed to differ.
+        fa.work_us = 0;
+        fb.work_us = 0;
+        assert_eq!(codec::encode(&fa).unwrap(), codec::encode(&fb).unwrap(), "frame {} differs", fa.frame);
+    }
+}
+
+async fn raw_request(session: &zenoh::Session, key: String, payload: Vec<u8>) -> Reply {
+    let replies = session.get(&key).payload(payload).consolidation(ConsolidationMode::None).timeout(Duration::from_secs(10)).await.unwrap();
+    let reply = replies.recv_async().await.expect("a reply");
+    codec::decode::<Reply>(&reply.result().unwrap().payload().to_bytes()).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
+    let mut deployment = Deployment::new().await;
+    let robot = deployment.robot_sim("target", 1, &[]).await.remove(0);
+    let session = &deployment.router;
+    let key = keys::robot_rpc(&robot);
+
+    // Raw bytes that are no request at all, and a request of another protocol version.
+    let raw = |payload: Vec<u8>| raw_request(session, key.clone(), payload);
+    assert!(matches!(raw(b"hello robot".to_vec()).await, Reply::Error(RobotError::Malformed(_))));
+    let mut other_version = codec::encode(&Request { client: ClientId::new("x").unwrap(), command: Command::Describe }).unwrap();
+    other_version[2] = 0xEE;
+    match raw(other_version).await {
+        Reply::Error(RobotError::Malformed(reason)) => assert!(reason.contains("version"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+
+    // A claim without a liveliness token.
+    let anonymous = Request { client: ClientId::new("ghost").unwrap(), command: Command::Claim };
+    let reply: Reply = call(session, &keys::robot_rpc(&robot), &anonymous, Duration::from_secs(10)).await.unwrap();
+    assert!(matches!(reply, Reply::Error(RobotError::ClientNotAlive { .. })), "{reply:?}");
+
+    let client = deployment.client("tester").await;
+    let rc = client.robot(&robot).await;
+    let refused = |result: Result<(), ClientError>| match result {
+        Err(ClientError::Refused { error, .. }) => error,
+        other => panic!("expected a refusal, got {other:?}"),
+    };
+    // Commands before a claim.
+    assert!(matches!(refused(rc.reset().await), RobotError::NotHolder { .. }));
+    rc.claim().await.unwrap();
+    // Out-of-range and non-finite values.
+    let mut gait = default_config().gait;
+    gait.gp_f = f64::NAN;
+    let error = refused(rc.configure(RobotConfig { gait, ..default_config() }).await);
+    assert!(matches!(&error, RobotError::InvalidParams(m) if m.contains("gp_f")), "{error}");
+    gait.gp_f = 2.0;
+    assert!(matches!(refused(rc.configure(RobotConfig { gait, ..default_config() }).await), RobotError::InvalidParams(_)));
+    let far = RobotConfig { start: Pose2 { x_mm: 1e9, y_mm: 0.0, theta_rad: 0.0 }, ..default_config() };
+    assert!(matches!(refused(rc.configure(far).await), RobotError::InvalidRequest(_)));
+    let bad_walk = WalkRequest { forward_mm_s: f64::INFINITY, ..WalkRequest::STAND };
+    match rc.step(bad_walk, HeadRequest::default()).await {
+        Err(ClientError::Refused { error: RobotError::InvalidRequest(m), .. }) => assert!(m.contains("forward_mm_s")),
+        other => panic!("{other:?}"),
+    }
+    let bad_head = HeadRequest { tilt_rad: 1.0, pan_rad: 0.0 };
+    assert!(rc.step(WalkRequest::STAND, bad_head).await.is_err());
+    // The wrong clock.
+    assert!(matches!(refused(rc.drive(WalkRequest::STAND, HeadRequest::default()).await), RobotError::WrongClock { clock: Clock::Lockstep, .. }));
+
+    // Still serving, and nothing of the above changed the robot.
+    let frame = rc.step(WalkRequest::STAND, HeadRequest::default()).await.unwrap();
+    assert_eq!(frame.frame, 1);
+    let info = rc.describe().await.unwrap();
+    assert_eq!(info.config, default_config());
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_claim_dies_with_its_holders_liveliness() {
+    let mut deployment = Deployment::new().await;
+    let robot = deployment.robot_sim("shared", 1, &[]).await.remove(0);
+    let first = deployment.client("first").await;
+    let second = deployment.client("second").await;
+    first.robot(&robot).await.claim().await.unwrap();
+    match second.robot(&robot).await.claim().await {
+        Err(ClientError::Refused { error: RobotError::HeldByOther { holder }, .. }) => assert_eq!(holder.as_str(), "first"),
+        other => panic!("{other:?}"),
+    }
+    // The holder goes away: its session closes and its token with it.
+    first.session.close().await.unwrap();
+    let mut claimed = false;
+    for _ in 0..100 {
+        if second.robot(&robot).await.claim().await.is_ok() {
+            claimed = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert!(claimed, "the claim outlived its holder");
+    let info = second.robot(&robot).await.describe().await.unwrap();
+    assert_eq!(info.holder.map(|h| h.to_string()), Some("second".to_string()));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn one_process_serves_several_robots_each_under_its_own_key() {
+    let mut deployment = Deployment::new().await;
+    let robots = deployment.robot_sim("multi", 3, &[]).await;
+    let client = deployment.client("counter").await;
+    for (i, robot) in robots.iter().enumerate() {
+        let rc = client.robot(robot).await;
+        rc.claim().await.unwrap();
+        // Step each robot a different number of times; each keeps its own clock.
+        for _ in 0..=i {
+            rc.step(WalkRequest::STAND, HeadRequest::default()).await.unwrap();
+        }
+    }
+    for (i, robot) in robots.iter().enumerate() {
+        let info = client.robot(robot).await.describe().await.unwrap();
+        assert_eq!(&info.robot, robot);
+        assert!((info.time_s - (i + 1) as f64 / 30.0).abs() < 0.01, "{robot}: {}", info.time_s);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_realtime_robot_publishes_frames_as_wall_time_passes() {
+    let mut deployment = Deployment::new().await;
+    let robot = deployment.robot_sim("live", 1, &["--realtime"]).await.remove(0);
+    let client = deployment.client("driver").await;
+    let rc = client.robot(&robot).await;
+    let frames = client.session.declare_subscriber(keys::robot_sensors(&robot)).await.unwrap();
+    rc.claim().await.unwrap();
+    rc.drive(WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND }, HeadRequest::default()).await.unwrap();
+    assert!(matches!(
+        rc.step(WalkRequest::STAND, HeadRequest::default()).await,
+        Err(ClientError::Refused { error: RobotError::WrongClock { clock: Clock::Realtime, .. }, .. })
+    ));
+    let started = tokio::time::Instant::now();
+    let mut received: Vec<SensorFrame> = Vec::new();
+    while started.elapsed() < Duration::from_secs(2) {
+        if let Ok(Ok(sample)) = tokio::time::timeout(Duration::from_millis(200), frames.recv_async()).await {
+            received.push(codec::decode(&sample.payload().to_bytes()).unwrap());
+        }
+    }
+    // About 60 frames in 2 s of wall time; a loaded machine may lag, never run ahead.
+    assert!(received.len() >= 20 && received.len() <= 66, "{} frames in 2 s", received.len());
+    for pair in received.windows(2) {
+        assert_eq!(pair[1].frame, pair[0].frame + 1, "a frame was lost");
+    }
+    let last = received.last().unwrap();
+    assert!(last.ground_truth.planar.x_mm > default_config().start.x_mm + 50.0, "the robot did not walk");
+}
