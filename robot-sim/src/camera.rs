@@ -32,13 +32,25 @@ pub fn ray(column: f64, row: f64) -> Vector3<f64> {
     Vector3::new(f, IMAGE_WIDTH as f64 / 2.0 - column, IMAGE_HEIGHT as f64 / 2.0 - row)
 }
 
+#[derive(Debug, Clone, Copy)]
+struct EdgeHit {
+    y: f64,
+    z: f64,
+    integral: f64,
+}
+
 pub struct Camera {
     profile: Profile,
     floor_level: f32,
-    /// Per column edge (0..=208): the wall y of the edge's ray at the closing pose, reused
-    /// between rows.
-    edges_close: Vec<Option<(f64, f64)>>,
-    edges_open: Vec<Option<(f64, f64)>>,
+    /// Per column edge (0..=208) of the current row: where the edge's ray meets the wall at the
+    /// closing and at the opening pose, and the profile's integral there. Each pixel's
+    /// footprint is bounded by four of these, so its mean level needs no search.
+    edges_close: Vec<Option<EdgeHit>>,
+    edges_open: Vec<Option<EdgeHit>>,
+    /// Gaussian noise of [`NOISE_SIGMA`] at the 256 quantiles (k + 0.5) / 256: a uniform random
+    /// byte indexes it.
+    noise_quantiles: [f32; 256],
+    noise_bytes: Vec<u8>,
 }
 
 impl Camera {
@@ -49,6 +61,8 @@ impl Camera {
             floor_level,
             edges_close: vec![None; edges],
             edges_open: vec![None; edges],
+            noise_quantiles: std::array::from_fn(|k| NOISE_SIGMA * normal_quantile((k as f64 + 0.5) / 256.0) as f32),
+            noise_bytes: vec![0; IMAGE_WIDTH as usize * IMAGE_HEIGHT as usize],
         }
     }
 
@@ -56,48 +70,97 @@ impl Camera {
     pub fn render(&mut self, open: &CameraPose, close: &CameraPose, noise: &mut impl RngCore) -> Image {
         let (width, height) = (IMAGE_WIDTH as usize, IMAGE_HEIGHT as usize);
         let mut pixels = vec![0u8; width * height];
-        let mut noise_bits = 0u64;
+        // One random byte per pixel, turned into Gaussian noise by the quantile table.
+        noise.fill_bytes(&mut self.noise_bytes);
         let (close_rows, open_rows) = (RowRays::new(close), RowRays::new(open));
         for row in 0..height {
             let r = row as f64 + 0.5;
             let (close_row, open_row) = (close_rows.row(r), open_rows.row(r));
+            let row_pixels = &mut pixels[row * width..(row + 1) * width];
+            if misses_board(&close_row, &open_row) {
+                let row_noise = &self.noise_bytes[row * width..(row + 1) * width];
+                for (column, (pixel, &n)) in row_pixels.iter_mut().zip(row_noise).enumerate() {
+                    let level = close_row.elsewhere_or_wall(column as f64 + 0.5, self.floor_level);
+                    *pixel = self.with_noise(level, n);
+                }
+                continue;
+            }
+            let (mut close_segment, mut open_segment) = (0, 0);
             for edge in 0..=width {
-                self.edges_close[edge] = close_row.wall(edge as f64);
-                self.edges_open[edge] = open_row.wall(edge as f64);
+                let profile = &self.profile;
+                self.edges_close[edge] = close_row
+                    .wall(edge as f64)
+                    .map(|(y, z)| EdgeHit { y, z, integral: profile.integral_near(y, &mut close_segment) });
+                self.edges_open[edge] = open_row
+                    .wall(edge as f64)
+                    .map(|(y, z)| EdgeHit { y, z, integral: profile.integral_near(y, &mut open_segment) });
             }
             for column in 0..width {
                 let level = self.pixel(&close_row, column);
-                if column % 4 == 0 {
-                    noise_bits = noise.next_u64();
-                }
-                let shift = (column % 4) * 16;
-                let (a, b) = ((noise_bits >> shift) as u8, (noise_bits >> (shift + 8)) as u8);
-                // The sum of two uniform bytes: a triangular distribution, 104 levels wide at one
-                // standard deviation, scaled to the sensor's noise.
-                let n = (a as f32 + b as f32 - 255.0) * (NOISE_SIGMA / 104.1);
-                pixels[row * width + column] = (level + n + 0.5).clamp(0.0, 255.0) as u8;
+                row_pixels[column] = self.with_noise(level, self.noise_bytes[row * width + column]);
             }
         }
         Image { width: IMAGE_WIDTH, height: IMAGE_HEIGHT, pixels }
     }
 
+    /// A gray level plus the noise that a uniform random byte stands for.
+    #[inline]
+    fn with_noise(&self, level: f32, random: u8) -> u8 {
+        (level + self.noise_quantiles[random as usize] + 0.5).clamp(0.0, 255.0) as u8
+    }
+
     fn pixel(&self, close_row: &Row, column: usize) -> f32 {
-        let corners = [
-            self.edges_close[column],
-            self.edges_close[column + 1],
-            self.edges_open[column],
-            self.edges_open[column + 1],
-        ];
-        let Some(centre_z) = corners[0].zip(corners[1]).map(|(a, b)| 0.5 * (a.1 + b.1)) else {
+        let (Some(left), Some(right)) = (self.edges_close[column], self.edges_close[column + 1]) else {
             return close_row.elsewhere(column as f64 + 0.5, self.floor_level);
         };
+        let centre_z = 0.5 * (left.z + right.z);
         if centre_z < pattern::BOARD_Z_MM.0 || centre_z > pattern::BOARD_Z_MM.1 {
             return pattern::WALL;
         }
-        let ys = corners.iter().flatten().map(|c| c.0);
-        let (low, high) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), y| (l.min(y), h.max(y)));
-        self.profile.mean(low, high)
+        let (mut low, mut high) = if left.y <= right.y { (left, right) } else { (right, left) };
+        for corner in [self.edges_open[column], self.edges_open[column + 1]].into_iter().flatten() {
+            if corner.y < low.y {
+                low = corner;
+            }
+            if corner.y > high.y {
+                high = corner;
+            }
+        }
+        if high.y - low.y < 1e-9 {
+            return self.profile.level(low.y);
+        }
+        ((high.integral - low.integral) / (high.y - low.y)) as f32
     }
+}
+
+/// The standard normal distribution's quantile function (Acklam's rational approximation,
+/// relative error below 1.2e-9).
+fn normal_quantile(p: f64) -> f64 {
+    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
+    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
+    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    if p < 0.02425 {
+        tail((-2.0 * p.ln()).sqrt())
+    } else if p > 1.0 - 0.02425 {
+        -tail((-2.0 * (1.0 - p).ln()).sqrt())
+    } else {
+        let q = p - 0.5;
+        let r = q * q;
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+    }
+}
+
+/// Whether a row cannot see the board: its rays meet the wall at both ends, at both poses,
+/// all above or all below the board. The height of the wall hit is monotonic along a row (a
+/// straight line in the image maps to a straight line on the wall), so the ends decide.
+fn misses_board(close: &Row, open: &Row) -> bool {
+    let ends = [close.wall(0.0), close.wall(IMAGE_WIDTH as f64), open.wall(0.0), open.wall(IMAGE_WIDTH as f64)];
+    let Some(heights) = ends.iter().map(|hit| hit.map(|(_, z)| z)).collect::<Option<Vec<f64>>>() else {
+        return false;
+    };
+    heights.iter().all(|&z| z < pattern::BOARD_Z_MM.0) || heights.iter().all(|&z| z > pattern::BOARD_Z_MM.1)
 }
 
 /// The rays of one camera pose, in world coordinates, as a linear function of the image
@@ -141,6 +204,12 @@ impl Row {
             return None;
         }
         Some((self.origin.y + d.y * to_wall, self.origin.z + d.z * to_wall))
+    }
+
+    /// The level of a ray in a row that does not see the board: the plain wall, the floor, or
+    /// whatever lies beyond.
+    fn elsewhere_or_wall(&self, column: f64, floor: f32) -> f32 {
+        if self.wall(column).is_some() { pattern::WALL } else { self.elsewhere(column, floor) }
     }
 
     /// The level of a ray that misses the wall: the floor, or whatever lies beyond.
@@ -197,6 +266,16 @@ mod tests {
                 .expect("an edge near the projected column");
             assert!((crossing - column).abs() < 0.5, "landmark {y}: rendered {crossing}, projected {column}");
         }
+    }
+
+    #[test]
+    fn noise_has_the_stated_spread() {
+        let camera = Camera::new(100.0);
+        let mean = camera.noise_quantiles.iter().sum::<f32>() / 256.0;
+        let sd = (camera.noise_quantiles.iter().map(|n| n * n).sum::<f32>() / 256.0).sqrt();
+        assert!(mean.abs() < 1e-4);
+        assert!((sd - NOISE_SIGMA).abs() < 0.05 * NOISE_SIGMA, "sd {sd}");
+        assert!((normal_quantile(0.975) - 1.959964).abs() < 1e-6);
     }
 
     #[test]

@@ -71,8 +71,24 @@ impl Profile {
     }
 
     /// Integral of the level from the board's left edge to y (negative left of it).
-    fn integral(&self, y: f64) -> f64 {
-        let i = self.starts.partition_point(|&s| s <= y).saturating_sub(1);
+    pub fn integral(&self, y: f64) -> f64 {
+        let mut segment = 0;
+        self.integral_near(y, &mut segment)
+    }
+
+    /// [`Profile::integral`], starting the search for y's segment at `segment` and leaving the
+    /// segment found there: neighbouring pixels find theirs in a step or two.
+    #[inline]
+    pub fn integral_near(&self, y: f64, segment: &mut usize) -> f64 {
+        let last = self.starts.len() - 1;
+        let mut i = (*segment).min(last);
+        while i > 0 && y < self.starts[i] {
+            i -= 1;
+        }
+        while i < last && y >= self.starts[i + 1] {
+            i += 1;
+        }
+        *segment = i;
         if i == 0 {
             return (y - self.starts[1]) * self.levels[0] as f64;
         }
@@ -118,5 +134,9 @@ mod tests {
         assert!((p.mean(-10.0, 10.0) - 0.5 * (BLACK + WHITE)).abs() < 1e-3);
         assert!((p.mean(-310.0, -290.0) - 0.5 * (WALL + WHITE)).abs() < 1e-3);
         assert!((p.mean(10.0, 10.0) - BLACK).abs() < 1e-6);
+        let mut segment = 7;
+        for y in [-500.0, -250.0, 0.5, 99.0, 240.0, 320.0, -301.0] {
+            assert!((p.integral_near(y, &mut segment) - p.integral(y)).abs() < 1e-9);
+        }
     }
 }
