@@ -217,7 +217,7 @@ mod tests {
         engine.next_frame();
         let first = engine.executed().forward_mm_s;
         assert!(first > 0.0 && first <= MAX_LINEAR_ACCEL_MM_S2 * MOTOR_FRAME_SECONDS + 1e-9);
-        let engine = walking_engine(WalkRequest { forward_mm_s: 800.0, ..WalkRequest::STAND });
+        let engine = walking_engine(WalkRequest { forward_mm_s: 2000.0, ..WalkRequest::STAND });
         let top = engine.executed().forward_mm_s;
         let stance = known_gait().gp_f * known_gait().step_seconds();
         assert!((top - MAX_STROKE_MM / stance).abs() < 1e-6, "limited to {top}");

@@ -3,24 +3,27 @@
 
 use gaitfarm_protocol::GaitParams;
 
-/// A trot (front left with hind right, then the other pair) in a low crouch: shoulders 100 mm
-/// and hips 132 mm above the floor, as the ERS-7 stands while walking, 0.32 s per step.
+/// A trot (front left with hind right, then the other pair) in the ERS-7's walking crouch:
+/// shoulders about 110 mm and hips 135 mm above the floor (paw centres 13 mm up), body pitched
+/// nose-down, 0.256 s per step, each foot half the step on the ground. Tuned by hand in the
+/// simulation at the production solver settings for speeds up to about 300 mm/s; it drifts
+/// sideways and turns a little, which the evolution and the calibration are there to fix.
 pub fn known_gait() -> GaitParams {
     GaitParams {
-        x_f: 10.0,
+        x_f: 20.0,
         y_f: 72.0,
-        z_f: -87.0,
-        x_h: -12.0,
+        z_f: -97.0,
+        x_h: -20.0,
         y_h: 75.0,
-        z_h: -119.0,
-        h_f: 18.0,
-        h_h: 20.0,
+        z_h: -122.0,
+        h_f: 22.0,
+        h_h: 22.0,
         tilt_f: 0.2,
         tilt_h: 0.2,
-        gp_f: 0.6,
-        gp_h: 0.6,
+        gp_f: 0.5,
+        gp_h: 0.5,
         lift_phase: [0.0, 0.5, 0.5, 0.0],
-        step_frames: 40.0,
+        step_frames: 32.0,
     }
 }
 

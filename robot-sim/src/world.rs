@@ -24,7 +24,7 @@ pub struct SolverSettings {
 }
 
 impl SolverSettings {
-    pub const PRODUCTION: SolverSettings = SolverSettings { substeps: 2, iterations: 1 };
+    pub const PRODUCTION: SolverSettings = SolverSettings { substeps: 2, iterations: 2 };
     pub const REFERENCE: SolverSettings = SolverSettings { substeps: 16, iterations: 4 };
 
     pub fn dt(&self) -> f32 {

@@ -23,13 +23,22 @@ pub struct Args {
     /// Simulated seconds per walk; the speed is measured over all but the first two
     #[arg(long, default_value_t = 8.0)]
     pub seconds: f64,
+    /// Forward speed requested (mm/s); the gait engine limits it to what each set can step
+    #[arg(long, default_value_t = 300.0)]
+    pub request: f64,
+    /// Physics steps per motor frame of the settings under test
+    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps)]
+    pub substeps: u32,
+    /// Solver iterations of the settings under test
+    #[arg(long, default_value_t = SolverSettings::PRODUCTION.iterations)]
+    pub iterations: usize,
 }
 
-/// Forward speed (mm/s, ground truth) of a walk request of 300 mm/s, after a 2 s run-up.
-pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64) -> f64 {
+/// Forward speed (mm/s, ground truth) under a constant forward request, after a 2 s run-up.
+pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64, request: f64) -> f64 {
     let config = gaitfarm_protocol::client_to_robot::RobotConfig { gait, ..default_config() };
     let Ok(mut robot) = SimRobot::new(config, settings) else { return f64::NAN };
-    let walk = WalkRequest { forward_mm_s: 300.0, ..WalkRequest::STAND };
+    let walk = WalkRequest { forward_mm_s: request, ..WalkRequest::STAND };
     let run_up = 60;
     let frames = (seconds * 30.0).round() as usize;
     let mut start = None;
@@ -96,23 +105,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     let mut sets = vec![known_gait()];
     sets.extend((0..args.sets).map(|_| perturbed(&mut rng, args.spread)));
-    let measure = |settings: SolverSettings| -> Vec<f64> { sets.iter().map(|s| forward_speed(*s, settings, args.seconds)).collect() };
+    let measure = |settings: SolverSettings| -> Vec<f64> { sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect() };
     // The two settings run side by side, one per core.
+    let tested = SolverSettings { substeps: args.substeps, iterations: args.iterations };
     let (production, reference) = std::thread::scope(|scope| {
         let reference = scope.spawn(|| measure(SolverSettings::REFERENCE));
-        let production = measure(SolverSettings::PRODUCTION);
+        let production = measure(tested);
         (production, reference.join())
     });
     let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
-    let p = SolverSettings::PRODUCTION;
+    let p = tested;
     let r = SolverSettings::REFERENCE;
-    println!("production: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations", p.dt() * 1e3, p.iterations, r.dt() * 1e3, r.iterations);
-    println!("{:>4} {:>18} {:>18}", "set", "production mm/s", "reference mm/s");
+    println!("request {:.0} mm/s forward; tested: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations", args.request, p.dt() * 1e3, p.iterations, r.dt() * 1e3, r.iterations);
+    println!("{:>4} {:>18} {:>18}", "set", "tested mm/s", "reference mm/s");
     for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
         println!("{:>4} {a:>18.1} {b:>18.1}{}", i, if i == 0 { "   (known gait)" } else { "" });
     }
     let deviation = (production[0] - reference[0]) / reference[0] * 100.0;
-    println!("known gait: production is {deviation:+.1} % off the reference (goal within 10 %)");
+    println!("known gait: the tested settings are {deviation:+.1} % off the reference (goal within 10 %)");
     println!("rank correlation over all {} sets: {:.3} (goal at least 0.8)", sets.len(), spearman(&production, &reference));
     Ok(())
 }

@@ -15,14 +15,29 @@ pub struct Args {
     /// Step requests to time
     #[arg(long, default_value_t = 3000)]
     pub steps: usize,
+    /// zenoh settings as KEY:VALUE for every session of the benchmark, the robot-sim child's
+    /// included (repeatable), e.g. transport/unicast/lowlatency:true
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+    /// Connect the client straight to the robot-sim process (peer to peer) instead of through
+    /// the router
+    #[arg(long)]
+    pub direct: bool,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }.open().await?;
-    let _robot_sim = ChildProcess::spawn("robot-sim", &["robot-sim".into(), "--connect".into(), endpoint.clone(), "--name".into(), "rtt".into()], true)?;
-    let session = ConnectArgs::connecting_to(endpoint).open().await?;
+    let free_port = || -> anyhow::Result<u16> { Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port()) };
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let robot_endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], cfg: args.cfg.clone(), ..ConnectArgs::default() }.open().await?;
+    let mut child_args: Vec<String> =
+        vec!["robot-sim".into(), "--connect".into(), endpoint.clone(), "--listen".into(), robot_endpoint.clone(), "--name".into(), "rtt".into()];
+    for entry in &args.cfg {
+        child_args.extend(["--cfg".into(), entry.clone()]);
+    }
+    let _robot_sim = ChildProcess::spawn("robot-sim", &child_args, true)?;
+    let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
+    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear");
@@ -45,12 +60,23 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             client.reset().await?;
         }
     }
+    // The same path with a small reply and no simulation: what the transport alone costs.
+    let mut describe_us = Vec::with_capacity(args.steps);
+    for _ in 0..args.steps {
+        let sent = Instant::now();
+        client.describe().await?;
+        describe_us.push(sent.elapsed().as_secs_f64() * 1e6);
+    }
+    describe_us.sort_by(f64::total_cmp);
     overhead_us.sort_by(f64::total_cmp);
-    let at = |q: f64| overhead_us[((overhead_us.len() - 1) as f64 * q).round() as usize];
+    let quantile = |sorted: &[f64], q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
+    let at = |q: f64| quantile(&overhead_us, q);
     let mean_work = work_us.iter().sum::<f64>() / work_us.len() as f64;
-    println!("{} steps through a router, client and robot-sim in separate sessions on loopback", overhead_us.len());
+    let path = if args.direct { "client connected straight to robot-sim" } else { "through a router" };
+    println!("{} steps {path}, client and robot-sim in separate sessions on loopback", overhead_us.len());
     println!("round trip less simulation work: median {:.0} us, p99 {:.0} us (goal: median under 100 us)", at(0.5), at(0.99));
-    println!("simulation work per frame (mean): {mean_work:.0} us");
+    println!("simulation work per frame (mean): {mean_work:.0} us; a sensor reply is about 34 KB");
+    println!("Describe (small reply, no simulation): median {:.0} us, p99 {:.0} us", quantile(&describe_us, 0.5), quantile(&describe_us, 0.99));
     client.release().await?;
     drop(router);
     Ok(())
