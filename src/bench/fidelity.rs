@@ -15,7 +15,7 @@ pub struct Args {
     #[arg(long, default_value_t = 10)]
     pub sets: usize,
     /// Largest relative change of each gene in a perturbed set
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.2)]
     pub spread: f64,
     /// Seed of the perturbations
     #[arg(long, default_value_t = 7)]
