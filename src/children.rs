@@ -14,7 +14,20 @@ impl ChildProcess {
     /// Starts `gaitfarm ARGS...`; its log goes to our stderr unless `quiet`.
     pub fn spawn(name: &str, args: &[String], quiet: bool) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("cannot find the gaitfarm executable")?;
-        let child = Command::new(exe)
+        let mut command = Command::new(exe);
+        #[cfg(target_os = "linux")]
+        {
+            use std::os::unix::process::CommandExt;
+            // SAFETY: prctl is async-signal-safe; the closure allocates nothing. It makes the
+            // kernel send SIGTERM to the child if this process dies without dropping the handle.
+            unsafe {
+                command.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                    Ok(())
+                });
+            }
+        }
+        let child = command
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())

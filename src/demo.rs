@@ -23,6 +23,9 @@ pub struct Args {
     /// Floor the robot walks on
     #[arg(long, value_enum, default_value_t = SurfaceArg::Carpet)]
     pub surface: SurfaceArg,
+    /// Save the camera image at the end of each part of the script as PNG files in this folder
+    #[arg(long, value_name = "DIR")]
+    pub snapshots: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -54,6 +57,16 @@ fn script() -> Vec<(&'static str, WalkRequest, f64)> {
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
+    tokio::select! {
+        result = run_script(args) => result,
+        () = crate::robot_sim::wait_for_stop_signal() => {
+            println!("interrupted; stopping robot-sim");
+            Ok(())
+        }
+    }
+}
+
+async fn run_script(args: Args) -> anyhow::Result<()> {
     let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![args.listen.clone()], ..ConnectArgs::default() };
     let session = router
         .open()
@@ -75,7 +88,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let mut frames = 0u64;
     let mut previous: Option<SensorFrame> = None;
-    for (label, walk, seconds) in script() {
+    if let Some(dir) = &args.snapshots {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    for (part, (label, walk, seconds)) in script().into_iter().enumerate() {
         let count = (seconds * 30.0).round() as u64;
         for i in 0..count {
             let frame = client.step(walk, HeadRequest::default()).await?;
@@ -86,6 +102,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             }
             if frame.ground_truth.fallen {
                 bail!("the robot fell at t = {:.2} s", frame.time_s);
+            }
+            if let (Some(dir), true) = (&args.snapshots, i + 1 == count) {
+                let name: String = label.chars().map(|c| if c.is_ascii_alphanumeric() { c } else { '-' }).collect();
+                let path = dir.join(format!("{part:02}-{name}.png"));
+                crate::snapshot::save_png(&frame.image, &path)?;
+                println!("        camera image saved to {}", path.display());
             }
         }
     }

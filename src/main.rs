@@ -6,6 +6,7 @@ mod children;
 mod demo;
 mod logging;
 mod robot_sim;
+mod snapshot;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
