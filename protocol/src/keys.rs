@@ -29,11 +29,14 @@ pub fn all_robots_alive() -> String {
     format!("{ROOT}/robot/*/alive")
 }
 
+/// The `{id}` of a key `gaitfarm/{kind}/{id}/alive`.
+fn alive_key_id<'a>(key: &'a str, kind: &str) -> Option<&'a str> {
+    key.strip_prefix(ROOT)?.strip_prefix('/')?.strip_prefix(kind)?.strip_prefix('/')?.strip_suffix("/alive")
+}
+
 /// Recovers the robot id from a key matched by [`all_robots_alive`].
 pub fn robot_from_alive_key(key: &str) -> Option<RobotId> {
-    let rest = key.strip_prefix(ROOT)?.strip_prefix("/robot/")?;
-    let id = rest.strip_suffix("/alive")?;
-    RobotId::new(id).ok()
+    RobotId::new(alive_key_id(key, "robot")?).ok()
 }
 
 pub fn client_alive(client: &ClientId) -> String {
@@ -47,9 +50,7 @@ pub fn all_clients_alive() -> String {
 
 /// Recovers the client id from a key matched by [`all_clients_alive`].
 pub fn client_from_alive_key(key: &str) -> Option<ClientId> {
-    let rest = key.strip_prefix(ROOT)?.strip_prefix("/client/")?;
-    let id = rest.strip_suffix("/alive")?;
-    ClientId::new(id).ok()
+    ClientId::new(alive_key_id(key, "client")?).ok()
 }
 
 #[cfg(test)]
