@@ -92,3 +92,27 @@ fn the_same_seed_gives_bit_identical_frames() {
     assert_eq!(fa.frame, 1);
     assert_ne!(first.frame, fa.frame);
 }
+
+#[test]
+fn the_camera_pose_follows_from_the_head_joint_angles() {
+    let mut robot = SimRobot::new(default_config(), SolverSettings::PRODUCTION).unwrap();
+    let head = HeadRequest { tilt_rad: -0.4, pan_rad: 0.5 };
+    let mut frame = robot.step(WalkRequest::STAND, head);
+    for _ in 0..20 {
+        frame = robot.step(WalkRequest::STAND, head);
+    }
+    let truth = frame.ground_truth;
+    let pose = |p: gaitfarm_protocol::sensors::Pose3| {
+        let [w, x, y, z] = p.rotation_wxyz;
+        nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(p.position_mm[0], p.position_mm[1], p.position_mm[2]),
+            nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z)),
+        )
+    };
+    let (tilt, pan) = (frame.joints.head_tilt as f64, frame.joints.head_pan as f64);
+    assert!((tilt + 0.4).abs() < 0.05 && (pan - 0.5).abs() < 0.05, "head at {tilt}, {pan}");
+    let predicted = pose(truth.body) * gaitfarm_robot_sim::kinematics::camera_in_body(tilt, pan);
+    let actual = pose(truth.camera);
+    assert!((predicted.translation.vector - actual.translation.vector).norm() < 2.0);
+    assert!(predicted.rotation.angle_to(&actual.rotation) < 0.01);
+}

@@ -1,0 +1,11 @@
+//! The worker's side of an evaluation: what a robot can know from its own sensors. For now,
+//! localization from the bar-code pattern (the paper's section 2.2): [`pattern_detector`] finds
+//! the landmark edges in the pixels, [`bearings`] turns them into horizontal directions with
+//! the head's joint angles and the accelerometer's gravity, [`resection`] applies the sine
+//! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together.
+
+pub mod bearings;
+pub mod localizer;
+pub mod pattern_detector;
+pub mod resection;
+pub mod smoothing;

@@ -1,0 +1,204 @@
+//! Finds the localization pattern in a camera image and the image lines of its three landmark
+//! edges.
+//!
+//! Row by row: the dark runs (below the midpoint between the pattern's black and white) are
+//! found with sub-pixel ends; every five consecutive runs are tried against the bar code's ten
+//! edges by fitting a one-dimensional homography (column as a projective function of the wall's
+//! y), which holds exactly for a pinhole camera at any angle to the wall. A row that fits
+//! within a fraction of a pixel gives the columns of A, M and B from the fitted map, so all ten
+//! edges steady each landmark. Across rows, a straight line is fitted to each landmark's
+//! columns: the landmarks are vertical edges, straight lines in the image.
+
+use gaitfarm_protocol::sensors::Image;
+use gaitfarm_robot_sim::pattern::{BARS_MM, LANDMARKS_MM};
+
+/// Gray level separating the bars from the board: halfway between black (25) and white (230).
+const DARK_BELOW: f32 = 128.0;
+/// Largest RMS residual (px) of a row's ten edges against the fitted homography.
+const MAX_ROW_RESIDUAL_PX: f64 = 0.6;
+/// Rows needed before the pattern counts as seen.
+pub const MIN_ROWS: usize = 3;
+/// A row whose landmark columns sit further than this (px) from the fitted lines is dropped.
+const MAX_LINE_RESIDUAL_PX: f64 = 1.5;
+
+/// A landmark edge in the image: column = `column` + `slope` * (row - `row`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EdgeLine {
+    pub row: f64,
+    pub column: f64,
+    pub slope: f64,
+}
+
+impl EdgeLine {
+    pub fn column_at(&self, row: f64) -> f64 {
+        self.column + self.slope * (row - self.row)
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// A, M and B, in the order of `pattern::LANDMARKS_MM`.
+    pub landmarks: [EdgeLine; 3],
+    /// The first and last image rows (pixel centres) the pattern was found in.
+    pub rows: (f64, f64),
+    pub rows_used: usize,
+}
+
+/// The bar code's edges in image order (left to right: decreasing wall y), millimetres.
+fn model_edges() -> [f64; 10] {
+    let mut edges = [0.0; 10];
+    for (i, (low, high)) in BARS_MM.iter().rev().enumerate() {
+        edges[2 * i] = *high;
+        edges[2 * i + 1] = *low;
+    }
+    edges
+}
+
+/// Dark runs of one row as (left end, right end), sub-pixel, in pixel coordinates whose
+/// integer k is the left edge of pixel k (so pixel k's centre is k + 0.5).
+fn dark_runs(row: &[u8]) -> Vec<(f64, f64)> {
+    let mut runs = Vec::new();
+    let mut start = None;
+    let crossing = |i: usize| {
+        // Between the centres of pixels i - 1 and i.
+        let (a, b) = (row[i - 1] as f32, row[i] as f32);
+        (i as f64 - 0.5) + ((DARK_BELOW - a) / (b - a)) as f64
+    };
+    for i in 1..row.len() {
+        let (was_dark, is_dark) = ((row[i - 1] as f32) < DARK_BELOW, (row[i] as f32) < DARK_BELOW);
+        if !was_dark && is_dark {
+            start = Some(crossing(i));
+        } else if was_dark && !is_dark {
+            if let Some(left) = start.take() {
+                runs.push((left, crossing(i)));
+            }
+        }
+    }
+    runs
+}
+
+/// Least-squares fit of column = (h0 y + h1) / (h2 y + 1); returns the map and its RMS residual.
+fn fit_homography(ys: &[f64], columns: &[f64]) -> Option<([f64; 3], f64)> {
+    // Linear in h: h0 y + h1 - column y h2 = column. Scale y to keep the system well conditioned.
+    let scale = 1.0 / 300.0;
+    let mut ata = nalgebra::Matrix3::<f64>::zeros();
+    let mut atb = nalgebra::Vector3::<f64>::zeros();
+    for (&y, &c) in ys.iter().zip(columns) {
+        let ys = y * scale;
+        let row = nalgebra::Vector3::new(ys, 1.0, -c * ys);
+        ata += row * row.transpose();
+        atb += row * c;
+    }
+    let h = ata.lu().solve(&atb)?;
+    let map = [h[0] * scale, h[1], h[2] * scale];
+    let residual = ys.iter().zip(columns).map(|(&y, &c)| (apply(&map, y) - c).powi(2)).sum::<f64>() / ys.len() as f64;
+    Some((map, residual.sqrt()))
+}
+
+fn apply(map: &[f64; 3], y: f64) -> f64 {
+    (map[0] * y + map[1]) / (map[2] * y + 1.0)
+}
+
+/// Columns of A, M and B in one row, if the row shows the bar code.
+fn match_row(row: &[u8]) -> Option<[f64; 3]> {
+    let runs = dark_runs(row);
+    let model = model_edges();
+    let mut best: Option<(f64, [f64; 3])> = None;
+    for window in runs.windows(5) {
+        let edges: Vec<f64> = window.iter().flat_map(|&(l, r)| [l, r]).collect();
+        // A cheap affine check first: normalised edge positions near the model's.
+        let (first, span) = (edges[0], edges[9] - edges[0]);
+        if span < 8.0 {
+            continue;
+        }
+        let affine_ok = edges.iter().zip(model).all(|(&e, m)| ((e - first) / span - (model[0] - m) / (model[0] - model[9])).abs() < 0.1);
+        if !affine_ok {
+            continue;
+        }
+        let Some((map, residual)) = fit_homography(&model, &edges) else { continue };
+        if residual > MAX_ROW_RESIDUAL_PX || best.is_some_and(|(r, _)| r <= residual) {
+            continue;
+        }
+        best = Some((residual, LANDMARKS_MM.map(|y| apply(&map, y))));
+    }
+    best.map(|(_, columns)| columns)
+}
+
+fn fit_line(points: &[(f64, f64)]) -> EdgeLine {
+    let n = points.len() as f64;
+    let row = points.iter().map(|p| p.0).sum::<f64>() / n;
+    let column = points.iter().map(|p| p.1).sum::<f64>() / n;
+    let sxx: f64 = points.iter().map(|p| (p.0 - row).powi(2)).sum();
+    let sxy: f64 = points.iter().map(|p| (p.0 - row) * (p.1 - column)).sum();
+    let slope = if sxx > 1e-9 { sxy / sxx } else { 0.0 };
+    EdgeLine { row, column, slope }
+}
+
+/// Finds the pattern, or `None` if fewer than [`MIN_ROWS`] rows show it consistently.
+pub fn detect(image: &Image) -> Option<Detection> {
+    if !image.is_consistent() {
+        return None;
+    }
+    let width = image.width as usize;
+    let mut matches: Vec<(f64, [f64; 3])> = image
+        .pixels
+        .chunks_exact(width)
+        .enumerate()
+        .filter_map(|(r, row)| match_row(row).map(|columns| (r as f64 + 0.5, columns)))
+        .collect();
+    for _ in 0..2 {
+        if matches.len() < MIN_ROWS {
+            return None;
+        }
+        let lines: [EdgeLine; 3] = std::array::from_fn(|k| fit_line(&matches.iter().map(|(r, c)| (*r, c[k])).collect::<Vec<_>>()));
+        let before = matches.len();
+        matches.retain(|(r, c)| (0..3).all(|k| (lines[k].column_at(*r) - c[k]).abs() <= MAX_LINE_RESIDUAL_PX));
+        if matches.len() == before {
+            break;
+        }
+    }
+    if matches.len() < MIN_ROWS {
+        return None;
+    }
+    let landmarks = std::array::from_fn(|k| fit_line(&matches.iter().map(|(r, c)| (*r, c[k])).collect::<Vec<_>>()));
+    let rows = (matches.first()?.0, matches.last()?.0);
+    Some(Detection { landmarks, rows, rows_used: matches.len() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gaitfarm_robot_sim::camera::{Camera, CameraPose, project};
+    use nalgebra::{Point3, Translation3, UnitQuaternion};
+    use rand::SeedableRng;
+
+    fn render(pose: &CameraPose) -> Image {
+        Camera::new(100.0).render(pose, pose, &mut rand_chacha::ChaCha8Rng::seed_from_u64(3))
+    }
+
+    #[test]
+    fn finds_the_landmarks_where_the_projection_puts_them() {
+        for (x, y, yaw, roll) in [(-800.0, 0.0, 0.0, 0.0), (-1500.0, 300.0, -0.15, 0.05), (-2500.0, -600.0, 0.2, -0.03), (-700.0, -250.0, 0.3, 0.1)] {
+            let pose = CameraPose::from_parts(Translation3::new(x, y, 260.0), UnitQuaternion::from_euler_angles(roll, 0.02, yaw));
+            let detection = detect(&render(&pose)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
+            let row = 0.5 * (detection.rows.0 + detection.rows.1);
+            for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
+                // Where the landmark's vertical edge crosses this image row: intersect the
+                // projected edge (two points) with the row.
+                let (c0, r0) = project(&pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
+                let (c1, r1) = project(&pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
+                let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
+                let found = detection.landmarks[k].column_at(row);
+                assert!((found - expected).abs() < 0.3, "from ({x}, {y}): landmark {landmark} at {found}, projected {expected}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_image_without_the_pattern_gives_nothing() {
+        let away = CameraPose::from_parts(Translation3::new(-1000.0, 0.0, 260.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 2.5));
+        assert!(detect(&render(&away)).is_none());
+        let broken = Image { width: 208, height: 160, pixels: vec![0; 10] };
+        assert!(detect(&broken).is_none());
+    }
+}
