@@ -3,6 +3,7 @@
 
 mod cpu_time;
 mod fidelity;
+mod localization;
 mod roundtrip;
 mod sim_speed;
 
@@ -18,6 +19,8 @@ pub enum Which {
     Sim(sim_speed::Args),
     /// The production solver settings against a fine reference: forward speeds and their ranks
     Fidelity(fidelity::Args),
+    /// Localization from the pattern while walking, against ground truth, from 0.6 to 2.6 m
+    Localization(localization::Args),
     /// Lockstep step request to sensor reply over zenoh on loopback, less the simulation work
     Roundtrip(roundtrip::Args),
 }
@@ -27,5 +30,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Sim(args) => sim_speed::run(args),
         Which::Fidelity(args) => fidelity::run(args),
         Which::Roundtrip(args) => roundtrip::run(args).await,
+        Which::Localization(args) => localization::run(args),
     }
 }

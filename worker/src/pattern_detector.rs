@@ -17,9 +17,11 @@ const DARK_BELOW: f32 = 128.0;
 /// Largest RMS residual (px) of a row's ten edges against the fitted homography.
 const MAX_ROW_RESIDUAL_PX: f64 = 0.6;
 /// Rows needed before the pattern counts as seen.
-pub const MIN_ROWS: usize = 3;
+pub const MIN_ROWS: usize = 5;
+/// Rows left out at each end of the rows that show the pattern.
+const EDGE_ROWS_DROPPED: usize = 2;
 /// A row whose landmark columns sit further than this (px) from the fitted lines is dropped.
-const MAX_LINE_RESIDUAL_PX: f64 = 1.5;
+const MAX_LINE_RESIDUAL_PX: f64 = 1.0;
 
 /// A landmark edge in the image: column = `column` + `slope` * (row - `row`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -146,6 +148,12 @@ pub fn detect(image: &Image) -> Option<Detection> {
         .enumerate()
         .filter_map(|(r, row)| match_row(row).map(|columns| (r as f64 + 0.5, columns)))
         .collect();
+    // Rows at the board's top and bottom mix the board with the wall and pull the edges; the
+    // outermost rows of the run are left out.
+    if matches.len() >= MIN_ROWS + 2 * EDGE_ROWS_DROPPED {
+        matches.drain(..EDGE_ROWS_DROPPED);
+        matches.truncate(matches.len() - EDGE_ROWS_DROPPED);
+    }
     for _ in 0..2 {
         if matches.len() < MIN_ROWS {
             return None;
