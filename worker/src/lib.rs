@@ -5,6 +5,8 @@
 //! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together.
 
 pub mod bearings;
+pub mod course;
+pub mod fitness;
 pub mod localizer;
 pub mod pattern_detector;
 pub mod resection;

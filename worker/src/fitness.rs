@@ -1,0 +1,200 @@
+//! The paper's fitness of one part of an evaluation run:
+//!
+//! F(P) = xdot - dy / 6 - 33 dphi - (1e-5 zddot - 5) - 40 p_blind
+//!
+//! with the units that give each term the weight the constants imply:
+//!
+//! | term | meaning | unit |
+//! |---|---|---|
+//! | xdot | average speed along the course: progress along the part's path over its duration | mm/s |
+//! | dy | mean distance of the robot from the path | mm |
+//! | dphi | mean absolute difference between the robot's heading and the course's at that time | rad |
+//! | zddot | mean square vertical vibration: variance of the accelerometer's z | (mm/s^2)^2 |
+//! | p_blind | fraction of camera frames in which the pattern was not recognised | 1 |
+//!
+//! So a robot that follows the path at 150 mm/s, 30 mm off it, 0.1 rad off its heading, with
+//! 0.7 m/s^2 RMS of vibration and the pattern lost in 5 % of frames scores
+//! 150 - 5 - 3.3 - (4.9 - 5) - 2 = 139.8. Everything comes from the robot's own sensors and
+//! estimates; ground truth never enters.
+
+use crate::course::Part;
+use gaitfarm_protocol::sensors::Pose2;
+use serde::{Deserialize, Serialize};
+
+/// The constants of the fitness, the paper's as default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Weights {
+    pub per_lateral_mm: f64,
+    pub per_heading_rad: f64,
+    pub per_vibration: f64,
+    pub vibration_offset: f64,
+    pub per_blind: f64,
+}
+
+impl Default for Weights {
+    fn default() -> Self {
+        Self { per_lateral_mm: 1.0 / 6.0, per_heading_rad: 33.0, per_vibration: 1e-5, vibration_offset: 5.0, per_blind: 40.0 }
+    }
+}
+
+/// Every term of one part, and the fitness they make.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Terms {
+    pub xdot_mm_s: f64,
+    pub dy_mm: f64,
+    pub dphi_rad: f64,
+    pub zddot_mm2_s4: f64,
+    pub p_blind: f64,
+    pub fitness: f64,
+    pub frames: u64,
+    pub seconds: f64,
+}
+
+/// Accumulates the terms frame by frame.
+#[derive(Debug, Clone)]
+pub struct Scorer {
+    part: Part,
+    weights: Weights,
+    first_along: Option<f64>,
+    last_along: f64,
+    elapsed_s: f64,
+    lateral_sum: f64,
+    heading_sum: f64,
+    poses: u64,
+    frames: u64,
+    blind: u64,
+    accel_n: u64,
+    accel_sum: f64,
+    accel_sum_sq: f64,
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl Scorer {
+    pub fn new(part: Part, weights: Weights) -> Self {
+        Self {
+            part,
+            weights,
+            first_along: None,
+            last_along: 0.0,
+            elapsed_s: 0.0,
+            lateral_sum: 0.0,
+            heading_sum: 0.0,
+            poses: 0,
+            frames: 0,
+            blind: 0,
+            accel_n: 0,
+            accel_sum: 0.0,
+            accel_sum_sq: 0.0,
+        }
+    }
+
+    /// One camera frame at `t_s` into the part: whether the pattern was seen, the robot's
+    /// (smoothed) pose estimate if it has one, and the accelerometer's z samples (m/s^2).
+    pub fn frame(&mut self, t_s: f64, seen: bool, estimate: Option<Pose2>, accel_z: impl IntoIterator<Item = f64>) {
+        self.frames += 1;
+        self.elapsed_s = t_s;
+        if !seen {
+            self.blind += 1;
+        }
+        for z in accel_z {
+            let mm = z * 1000.0;
+            self.accel_n += 1;
+            self.accel_sum += mm;
+            self.accel_sum_sq += mm * mm;
+        }
+        if let Some(pose) = estimate {
+            let (along, off) = self.part.project(pose.x_mm, pose.y_mm);
+            self.first_along.get_or_insert(along);
+            self.last_along = along;
+            self.lateral_sum += off;
+            self.heading_sum += wrap(pose.theta_rad - self.part.at(t_s).theta_rad).abs();
+            self.poses += 1;
+        }
+    }
+
+    pub fn terms(&self) -> Terms {
+        let w = self.weights;
+        let per_pose = |sum: f64| if self.poses > 0 { sum / self.poses as f64 } else { 0.0 };
+        let xdot = match self.first_along {
+            Some(first) if self.elapsed_s > 0.0 => (self.last_along - first) / self.elapsed_s,
+            _ => 0.0,
+        };
+        let dy = per_pose(self.lateral_sum);
+        let dphi = per_pose(self.heading_sum);
+        let zddot = if self.accel_n > 0 {
+            let mean = self.accel_sum / self.accel_n as f64;
+            (self.accel_sum_sq / self.accel_n as f64 - mean * mean).max(0.0)
+        } else {
+            0.0
+        };
+        let p_blind = if self.frames > 0 { self.blind as f64 / self.frames as f64 } else { 1.0 };
+        let fitness = xdot - w.per_lateral_mm * dy - w.per_heading_rad * dphi - (w.per_vibration * zddot - w.vibration_offset) - w.per_blind * p_blind;
+        Terms { xdot_mm_s: xdot, dy_mm: dy, dphi_rad: dphi, zddot_mm2_s4: zddot, p_blind, fitness, frames: self.frames, seconds: self.elapsed_s }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::course::Keyframe;
+
+    /// A straight part along +x, 1000 mm in 10 s, heading 0.
+    fn straight() -> Part {
+        Part {
+            keyframes: vec![
+                Keyframe { t_s: 0.0, x_mm: -2000.0, y_mm: 0.0, theta_rad: 0.0 },
+                Keyframe { t_s: 10.0, x_mm: -1000.0, y_mm: 0.0, theta_rad: 0.0 },
+            ],
+        }
+    }
+
+    fn run(offset_mm: f64, heading: f64, seen_every: u64, vibration: f64) -> Terms {
+        let mut scorer = Scorer::new(straight(), Weights::default());
+        for k in 0..=300u64 {
+            let t = k as f64 / 30.0;
+            let pose = Pose2 { x_mm: -2000.0 + 100.0 * t, y_mm: offset_mm, theta_rad: heading };
+            let accel = [9.81 + vibration, 9.81 - vibration];
+            scorer.frame(t, k % seen_every == 0, Some(pose), accel);
+        }
+        scorer.terms()
+    }
+
+    #[test]
+    fn a_perfect_follower_scores_its_speed_plus_the_vibration_offset() {
+        let terms = run(0.0, 0.0, 1, 0.0);
+        assert!((terms.xdot_mm_s - 100.0).abs() < 1e-9);
+        assert!(terms.dy_mm.abs() < 1e-9 && terms.dphi_rad.abs() < 1e-12 && terms.p_blind == 0.0);
+        assert!(terms.zddot_mm2_s4 < 1e-3);
+        assert!((terms.fitness - 105.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn each_term_costs_what_the_paper_says() {
+        // 60 mm off the path: -10.
+        assert!((run(60.0, 0.0, 1, 0.0).fitness - 95.0).abs() < 1e-6);
+        // 0.1 rad off the heading: -3.3.
+        assert!((run(0.0, 0.1, 1, 0.0).fitness - 101.7).abs() < 1e-6);
+        // The pattern seen in one frame of four: p_blind = 225/301, -40 p_blind.
+        let blind = run(0.0, 0.0, 4, 0.0);
+        assert!((blind.p_blind - 225.0 / 301.0).abs() < 1e-12);
+        assert!((blind.fitness - (105.0 - 40.0 * 225.0 / 301.0)).abs() < 1e-6);
+        // +-1 m/s^2 of vibration: variance 1e6 (mm/s^2)^2, -(10 - 5).
+        let shaky = run(0.0, 0.0, 1, 1.0);
+        assert!((shaky.zddot_mm2_s4 - 1e6).abs() < 1.0);
+        assert!((shaky.fitness - 95.0).abs() < 1e-3);
+    }
+
+    #[test]
+    fn no_estimate_means_no_progress() {
+        let mut scorer = Scorer::new(straight(), Weights::default());
+        for k in 0..30 {
+            scorer.frame(k as f64 / 30.0, false, None, []);
+        }
+        let terms = scorer.terms();
+        assert_eq!(terms.xdot_mm_s, 0.0);
+        assert_eq!(terms.p_blind, 1.0);
+    }
+}
