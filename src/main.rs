@@ -4,6 +4,7 @@
 mod bench;
 mod children;
 mod demo;
+mod eval;
 mod logging;
 mod robot_sim;
 mod snapshot;
@@ -24,6 +25,8 @@ enum Role {
     RobotSim(robot_sim::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
+    /// Run one evaluation of a gait on the course in this process and print every fitness term
+    Eval(eval::Args),
     /// Measure the simulator: speed, fidelity against a fine reference, zenoh round trip
     Bench(bench::Args),
 }
@@ -43,6 +46,7 @@ fn main() -> ExitCode {
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,
+            Role::Eval(args) => eval::run(args).await,
         }
     });
     match result {

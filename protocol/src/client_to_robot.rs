@@ -24,6 +24,9 @@ pub enum Command {
     Release,
     /// Sets gait, surface, noise seed and start pose, and resets the robot to the start pose.
     Configure(RobotConfig),
+    /// Changes the walking engine's parameter set on the fly, where the robot stands (the
+    /// evaluation run switches from the forward to the backward set between its parts).
+    SetGait(GaitParams),
     /// Puts the robot back at its configured start pose with fresh noise (simulation only).
     Reset,
     /// Lockstep clock: walk until the next camera frame and reply with its sensor data.

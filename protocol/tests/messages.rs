@@ -40,6 +40,7 @@ fn requests() -> Vec<Request> {
         Command::Claim,
         Command::Release,
         Command::Configure(config()),
+        Command::SetGait(gait()),
         Command::Reset,
         Command::Step { walk, head },
         Command::Drive { walk, head },

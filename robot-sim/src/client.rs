@@ -100,6 +100,9 @@ impl RobotClient {
     pub async fn configure(&self, config: RobotConfig) -> Result<(), ClientError> {
         self.expect_done(Command::Configure(config), "Configure").await
     }
+    pub async fn set_gait(&self, gait: gaitfarm_protocol::GaitParams) -> Result<(), ClientError> {
+        self.expect_done(Command::SetGait(gait), "SetGait").await
+    }
     pub async fn reset(&self) -> Result<(), ClientError> {
         self.expect_done(Command::Reset, "Reset").await
     }

@@ -33,9 +33,10 @@ pub struct GaitEngine {
     target: WalkRequest,
     /// The request being executed, moving toward `target`.
     current: WalkRequest,
-    /// Motor frames since the start; the step phase is this over T, computed afresh each frame
-    /// so that it never drifts.
+    /// Motor frames since the parameter set was last changed, and the step phase then: the
+    /// phase is computed afresh each frame from these, so that it never drifts.
     frames: u64,
+    phase_base: f64,
     /// How much of the step height is used: 0 standing, 1 walking.
     lift: f64,
     odometry: Pose2,
@@ -49,6 +50,7 @@ impl GaitEngine {
             target: WalkRequest::STAND,
             current: WalkRequest::STAND,
             frames: 0,
+            phase_base: 0.0,
             lift: 0.0,
             odometry: start,
             ik_clamps: 0,
@@ -57,6 +59,18 @@ impl GaitEngine {
 
     pub fn params(&self) -> &GaitParams {
         &self.params
+    }
+
+    fn phase(&self) -> f64 {
+        self.phase_base + self.frames as f64 / self.params.step_frames
+    }
+
+    /// Switches to another parameter set, keeping the step phase, the request and the odometry.
+    pub fn set_params(&mut self, params: GaitParams) {
+        self.phase_base = self.phase();
+        self.frames = 0;
+        self.params = params;
+        self.target = self.limited(self.target);
     }
 
     /// Takes a new request; it is limited to the longest stroke this gait can make.
@@ -117,7 +131,7 @@ impl GaitEngine {
         let lift_rate = dt / self.params.step_seconds();
         self.lift = if walking { (self.lift + lift_rate).min(1.0) } else { (self.lift - lift_rate).max(0.0) };
         self.frames += 1;
-        let phase = self.frames as f64 / self.params.step_frames;
+        let phase = self.phase();
         self.integrate_odometry(dt);
 
         let mut frame = MotorFrame {
@@ -228,6 +242,20 @@ mod tests {
         let engine = walking_engine(WalkRequest { turn_rad_s: 1.0, ..WalkRequest::STAND });
         // 200 frames = 1.6 s; the ramp to 1 rad/s takes 0.125 s, losing 0.0625 rad.
         assert!((engine.odometry().theta_rad - (1.6 - 0.0625)).abs() < 0.01);
+    }
+
+    #[test]
+    fn a_new_parameter_set_keeps_the_phase_and_the_request() {
+        let mut engine = walking_engine(WalkRequest { forward_mm_s: 100.0, ..WalkRequest::STAND });
+        let before = engine.phase();
+        let request = engine.executed();
+        let mut slower = known_gait();
+        slower.step_frames = 64.0;
+        engine.set_params(slower);
+        assert_eq!(engine.phase(), before);
+        engine.next_frame();
+        assert!((engine.phase() - before - 1.0 / 64.0).abs() < 1e-12);
+        assert_eq!(engine.executed(), request);
     }
 
     #[test]

@@ -70,6 +70,13 @@ impl SimRobot {
         *self = Self::new(config, self.settings).unwrap_or_else(|_| unreachable!("validated before"));
     }
 
+    /// Changes the gait on the fly (not the configuration: a reset goes back to that).
+    pub fn set_gait(&mut self, gait: gaitfarm_protocol::GaitParams) -> Result<(), ParamError> {
+        gait.validate()?;
+        self.gait.set_params(gait);
+        Ok(())
+    }
+
     pub fn time_s(&self) -> f64 {
         self.motor_frames as f64 * MOTOR_FRAME_SECONDS
     }

@@ -269,6 +269,10 @@ impl RobotThread {
                     Err(error) => Reply::Error(RobotError::InvalidParams(error.to_string())),
                 },
             },
+            Command::SetGait(gait) => match self.robot.set_gait(gait) {
+                Ok(()) => Reply::Done,
+                Err(error) => Reply::Error(RobotError::InvalidParams(error.to_string())),
+            },
             Command::Reset => {
                 self.robot.reset();
                 Reply::Done

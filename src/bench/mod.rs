@@ -7,6 +7,8 @@ mod localization;
 mod roundtrip;
 mod sim_speed;
 
+pub use cpu_time::thread_cpu_time;
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(subcommand)]

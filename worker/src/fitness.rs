@@ -9,7 +9,7 @@
 //! | xdot | average speed along the course: progress along the part's path over its duration | mm/s |
 //! | dy | mean distance of the robot from the path | mm |
 //! | dphi | mean absolute difference between the robot's heading and the course's at that time | rad |
-//! | zddot | mean square vertical vibration: variance of the accelerometer's z | (mm/s^2)^2 |
+//! | zddot | mean square vertical vibration: variance of the accelerometer's z, averaged over each camera frame | (mm/s^2)^2 |
 //! | p_blind | fraction of camera frames in which the pattern was not recognised | 1 |
 //!
 //! So a robot that follows the path at 150 mm/s, 30 mm off it, 0.1 rad off its heading, with
@@ -99,8 +99,11 @@ impl Scorer {
         if !seen {
             self.blind += 1;
         }
-        for z in accel_z {
-            let mm = z * 1000.0;
+        // The frame's samples are averaged first: the vibration is the body's motion over a
+        // camera frame (33 ms), not the spikes of single paw impacts.
+        let (count, sum) = accel_z.into_iter().fold((0u32, 0.0), |(n, s), z| (n + 1, s + z));
+        if count > 0 {
+            let mm = sum / count as f64 * 1000.0;
             self.accel_n += 1;
             self.accel_sum += mm;
             self.accel_sum_sq += mm * mm;
@@ -156,7 +159,8 @@ mod tests {
         for k in 0..=300u64 {
             let t = k as f64 / 30.0;
             let pose = Pose2 { x_mm: -2000.0 + 100.0 * t, y_mm: offset_mm, theta_rad: heading };
-            let accel = [9.81 + vibration, 9.81 - vibration];
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let accel = [9.81 + sign * vibration, 9.81 + sign * vibration];
             scorer.frame(t, k % seen_every == 0, Some(pose), accel);
         }
         scorer.terms()
@@ -181,10 +185,10 @@ mod tests {
         let blind = run(0.0, 0.0, 4, 0.0);
         assert!((blind.p_blind - 225.0 / 301.0).abs() < 1e-12);
         assert!((blind.fitness - (105.0 - 40.0 * 225.0 / 301.0)).abs() < 1e-6);
-        // +-1 m/s^2 of vibration: variance 1e6 (mm/s^2)^2, -(10 - 5).
+        // +-1 m/s^2 of vibration from frame to frame: variance about 1e6 (mm/s^2)^2, -(10 - 5).
         let shaky = run(0.0, 0.0, 1, 1.0);
-        assert!((shaky.zddot_mm2_s4 - 1e6).abs() < 1.0);
-        assert!((shaky.fitness - 95.0).abs() < 1e-3);
+        assert!((shaky.zddot_mm2_s4 - 1e6).abs() < 1e6 / 300.0, "{}", shaky.zddot_mm2_s4);
+        assert!((shaky.fitness - 95.0).abs() < 0.05);
     }
 
     #[test]

@@ -5,8 +5,11 @@
 //! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together.
 
 pub mod bearings;
+pub mod controller;
 pub mod course;
+pub mod evaluation;
 pub mod fitness;
+pub mod link;
 pub mod localizer;
 pub mod pattern_detector;
 pub mod resection;

@@ -1,0 +1,80 @@
+//! Steering along the course (the paper's figure 3b): the walk request comes from the
+//! difference between where the robot believes it is and where the course's target will be
+//! 0.85 s later, so the robot corrects its own mistakes instead of being reset onto the path.
+//! The head looks at the pattern's centre from the believed pose.
+
+use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::walk::HEAD_PAN_RANGE;
+use gaitfarm_protocol::{HeadRequest, WalkRequest};
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Controller {
+    /// How far ahead on the course the target is taken (s).
+    pub lookahead_s: f64,
+    /// Limits of the requests, what an ERS-7 walk can do.
+    pub max_forward_mm_s: f64,
+    pub max_sideways_mm_s: f64,
+    pub max_turn_rad_s: f64,
+}
+
+impl Default for Controller {
+    fn default() -> Self {
+        Self { lookahead_s: 0.85, max_forward_mm_s: 400.0, max_sideways_mm_s: 250.0, max_turn_rad_s: 2.0 }
+    }
+}
+
+fn wrap(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
+impl Controller {
+    /// The request that would bring the robot from `believed` to `target` in the lookahead
+    /// time, in the body frame, within the limits.
+    pub fn walk(&self, believed: Pose2, target: Pose2) -> WalkRequest {
+        let (dx, dy) = (target.x_mm - believed.x_mm, target.y_mm - believed.y_mm);
+        let (s, c) = believed.theta_rad.sin_cos();
+        let forward = (c * dx + s * dy) / self.lookahead_s;
+        let left = (-s * dx + c * dy) / self.lookahead_s;
+        let turn = wrap(target.theta_rad - believed.theta_rad) / self.lookahead_s;
+        WalkRequest {
+            forward_mm_s: forward.clamp(-self.max_forward_mm_s, self.max_forward_mm_s),
+            left_mm_s: left.clamp(-self.max_sideways_mm_s, self.max_sideways_mm_s),
+            turn_rad_s: turn.clamp(-self.max_turn_rad_s, self.max_turn_rad_s),
+        }
+    }
+}
+
+/// Points the head at the pattern's centre (the world origin) from the believed pose.
+pub fn gaze(believed: Pose2) -> HeadRequest {
+    let bearing = wrap((-believed.y_mm).atan2(-believed.x_mm) - believed.theta_rad);
+    HeadRequest { tilt_rad: 0.0, pan_rad: bearing.clamp(HEAD_PAN_RANGE.0, HEAD_PAN_RANGE.1) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_request_closes_the_gap_in_the_lookahead_time() {
+        let c = Controller::default();
+        // Facing +y (left of the world's x axis), the target 170 mm ahead and 85 mm to the right.
+        let believed = Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: std::f64::consts::FRAC_PI_2 };
+        let target = Pose2 { x_mm: 85.0, y_mm: 170.0, theta_rad: std::f64::consts::FRAC_PI_2 + 0.17 };
+        let walk = c.walk(believed, target);
+        assert!((walk.forward_mm_s - 200.0).abs() < 1e-9);
+        assert!((walk.left_mm_s + 100.0).abs() < 1e-9);
+        assert!((walk.turn_rad_s - 0.2).abs() < 1e-9);
+        let far = c.walk(believed, Pose2 { x_mm: 0.0, y_mm: 5000.0, ..target });
+        assert_eq!(far.forward_mm_s, 400.0);
+    }
+
+    #[test]
+    fn the_head_looks_at_the_pattern() {
+        let straight = gaze(Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 });
+        assert!(straight.pan_rad.abs() < 1e-12);
+        let turned = gaze(Pose2 { x_mm: -1000.0, y_mm: 0.0, theta_rad: 0.3 });
+        assert!((turned.pan_rad + 0.3).abs() < 1e-12);
+        assert!(turned.validate().is_ok());
+    }
+}

@@ -1,0 +1,177 @@
+//! One evaluation run (the paper's section 2.3): the robot follows the course's forward part
+//! with the forward gait and its backward part with the backward gait, steered toward the
+//! target 0.85 s ahead, localizing itself from the pattern; each part is scored by the paper's
+//! fitness. A run whose running score falls below the threshold, or whose robot falls, is
+//! aborted with what was measured, and the robot goes back to the start.
+
+use crate::controller::{Controller, gaze};
+use crate::course::{Course, Part};
+use crate::fitness::{Scorer, Terms, Weights};
+use crate::link::{LinkError, RobotLink};
+use crate::localizer::localize;
+use crate::smoothing::{Gains, Smoother};
+use gaitfarm_protocol::GaitParams;
+use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
+use gaitfarm_protocol::walk::CAMERA_FPS;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// What to evaluate: one individual of each population, and the noise seed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    pub forward_gait: GaitParams,
+    pub backward_gait: GaitParams,
+    pub seed: u64,
+    pub surface: Surface,
+}
+
+/// How runs are scored; the paper's values as default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub course: Course,
+    pub weights: Weights,
+    pub controller: Controller,
+    /// When the two parts are scored as one: forward and backward weights (summing to 1).
+    pub forward_weight: f64,
+    /// A part whose running fitness falls below this after `abort_after_s` aborts the run.
+    pub abort_below: f64,
+    pub abort_after_s: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            course: Course::paper(),
+            weights: Weights::default(),
+            controller: Controller::default(),
+            forward_weight: 2.0 / 3.0,
+            abort_below: -150.0,
+            abort_after_s: 3.0,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PartName {
+    Forward,
+    Backward,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Abort {
+    pub part: PartName,
+    pub at_s: f64,
+    pub reason: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Outcome {
+    pub forward: Terms,
+    /// `None` when the run was aborted in the forward part.
+    pub backward: Option<Terms>,
+    /// forward_weight * forward + (1 - forward_weight) * backward; an aborted part counts as
+    /// measured until the abort, a part never reached as the abort threshold.
+    pub combined: f64,
+    pub aborted: Option<Abort>,
+    pub frames: u64,
+    pub simulated_s: f64,
+    pub wall_s: f64,
+}
+
+/// One row of the trajectory, for plots: never used in the fitness.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TrajectoryRow {
+    pub part: PartName,
+    pub t_s: f64,
+    pub target: Pose2,
+    pub estimate: Option<Pose2>,
+    pub truth: Pose2,
+}
+
+/// Whether the accelerometer says the body is on its side or back (gravity more than 60
+/// degrees off the body's z).
+fn fallen(frame: &SensorFrame) -> bool {
+    let n = frame.accel.len().max(1) as f64;
+    let (x, y, z) = frame.accel.iter().fold((0.0, 0.0, 0.0), |(x, y, z), a| (x + a[0] as f64 / n, y + a[1] as f64 / n, z + a[2] as f64 / n));
+    let norm = (x * x + y * y + z * z).sqrt();
+    norm > 1.0 && z / norm < 0.5
+}
+
+pub async fn evaluate(robot: &mut impl RobotLink, job: &Job, settings: &Settings, mut trajectory: Option<&mut Vec<TrajectoryRow>>) -> Result<Outcome, LinkError> {
+    let started = Instant::now();
+    let start = settings.course.start();
+    robot.configure(RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start }).await?;
+    // The run starts where the course does: that is the prior of the track.
+    let mut smoother = Smoother::new(Gains::default());
+    smoother.update(0.0, Some(start));
+    let mut frames = 0u64;
+    let mut time_s = 0.0;
+    let mut aborted = None;
+    let mut scores: Vec<Terms> = Vec::new();
+    for (name, part, gait) in [
+        (PartName::Forward, &settings.course.forward, job.forward_gait),
+        (PartName::Backward, &settings.course.backward, job.backward_gait),
+    ] {
+        if name == PartName::Backward {
+            robot.set_gait(gait).await?;
+        }
+        let (terms, abort) = run_part(robot, name, part, settings, &mut smoother, &mut time_s, &mut frames, trajectory.as_deref_mut()).await?;
+        scores.push(terms);
+        if abort.is_some() {
+            aborted = abort;
+            break;
+        }
+    }
+    if aborted.is_some() {
+        robot.reset().await?;
+    }
+    let forward = scores[0];
+    let backward = scores.get(1).copied();
+    let w = settings.forward_weight;
+    let combined = w * forward.fitness + (1.0 - w) * backward.map_or(settings.abort_below, |b| b.fitness);
+    Ok(Outcome { forward, backward, combined, aborted, frames, simulated_s: time_s, wall_s: started.elapsed().as_secs_f64() })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn run_part(
+    robot: &mut impl RobotLink,
+    name: PartName,
+    part: &Part,
+    settings: &Settings,
+    smoother: &mut Smoother,
+    time_s: &mut f64,
+    frames: &mut u64,
+    mut trajectory: Option<&mut Vec<TrajectoryRow>>,
+) -> Result<(Terms, Option<Abort>), LinkError> {
+    let mut scorer = Scorer::new(part.clone(), settings.weights);
+    let part_start = *time_s;
+    let count = (part.duration_s() * CAMERA_FPS).round() as u64;
+    for _ in 0..count {
+        let t = *time_s - part_start;
+        let believed = smoother.predict(*time_s).unwrap_or(part.at(t));
+        let target = part.at(t + settings.controller.lookahead_s);
+        let frame = robot.step(settings.controller.walk(believed, target), gaze(believed)).await?;
+        *frames += 1;
+        *time_s = frame.time_s;
+        let t = *time_s - part_start;
+        let seen = localize(&frame);
+        smoother.update(*time_s, seen);
+        let estimate = smoother.predict(*time_s);
+        scorer.frame(t, seen.is_some(), estimate, frame.accel.iter().map(|a| a[2] as f64));
+        if let Some(rows) = trajectory.as_deref_mut() {
+            rows.push(TrajectoryRow { part: name, t_s: t, target: part.at(t), estimate, truth: frame.ground_truth.planar });
+        }
+        let reason = if fallen(&frame) {
+            Some("the robot fell".to_owned())
+        } else if t >= settings.abort_after_s && scorer.terms().fitness < settings.abort_below {
+            Some(format!("running fitness {:.1} below {:.1}", scorer.terms().fitness, settings.abort_below))
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
+            return Ok((scorer.terms(), Some(Abort { part: name, at_s: t, reason })));
+        }
+    }
+    Ok((scorer.terms(), None))
+}
