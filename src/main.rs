@@ -8,6 +8,7 @@ mod eval;
 mod logging;
 mod robot_sim;
 mod snapshot;
+mod worker;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -23,6 +24,8 @@ struct Cli {
 enum Role {
     /// Serve simulated ERS-7 robots over zenoh until interrupted
     RobotSim(robot_sim::Args),
+    /// Claim a robot over zenoh, run an evaluation job on it and publish the outcome
+    Worker(worker::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
     /// Run one evaluation of a gait on the course in this process and print every fitness term
@@ -47,6 +50,7 @@ fn main() -> ExitCode {
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,
+            Role::Worker(args) => worker::run(args).await,
         }
     });
     match result {

@@ -7,6 +7,7 @@
 //! | `gaitfarm/robot/{robot}/sensors` | publication | `sensors::SensorFrame`, in `--realtime` mode |
 //! | `gaitfarm/robot/{robot}/alive` | liveliness token | declared once the robot serves |
 //! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence; its claims die with it |
+//! | `gaitfarm/worker/{client}/fitness` | publication | each evaluation's outcome, as JSON |
 
 use crate::ids::{ClientId, RobotId};
 
@@ -41,6 +42,11 @@ pub fn robot_from_alive_key(key: &str) -> Option<RobotId> {
 
 pub fn client_alive(client: &ClientId) -> String {
     format!("{ROOT}/client/{client}/alive")
+}
+
+/// Where a worker publishes the outcome of each evaluation it finishes (JSON, for any client).
+pub fn worker_fitness(worker: &ClientId) -> String {
+    format!("{ROOT}/worker/{worker}/fitness")
 }
 
 /// Matches the liveliness tokens of every client, so that a robot notices a holder vanish.

@@ -46,6 +46,21 @@ impl Deployment {
         self.children.push((name.to_owned(), child));
     }
 
+    /// Runs `gaitfarm ARGS... --connect ENDPOINT` to completion and returns its standard
+    /// output; its standard error goes to `NAME.log`.
+    pub async fn run(&self, name: &str, args: &[&str]) -> String {
+        let log = std::fs::File::create(self.log_path(name)).unwrap();
+        let mut command = tokio::process::Command::new(env!("CARGO_BIN_EXE_gaitfarm"));
+        command.args(args).args(["--connect", &self.endpoint]).env("RUST_LOG", "info,zenoh=warn").stdin(Stdio::null()).stderr(log);
+        let output = command.output().await.expect("gaitfarm runs");
+        let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+        if !output.status.success() {
+            let log = std::fs::read_to_string(self.log_path(name)).unwrap_or_default();
+            panic!("{name} failed with {}:\n{log}", output.status);
+        }
+        stdout
+    }
+
     /// Starts a robot-sim process serving robots NAME-0 .. NAME-(robots-1) and waits until all
     /// of them are ready.
     pub async fn robot_sim(&mut self, name: &str, robots: usize, extra: &[&str]) -> Vec<RobotId> {

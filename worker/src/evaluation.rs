@@ -89,9 +89,13 @@ pub struct TrajectoryRow {
     pub truth: Pose2,
 }
 
+/// Frames in a row the accelerometer must say "fallen" before the run is aborted: a single
+/// frame can be an impact, not a fall.
+const FALLEN_FRAMES: u32 = 8;
+
 /// Whether the accelerometer says the body is on its side or back (gravity more than 60
 /// degrees off the body's z).
-fn fallen(frame: &SensorFrame) -> bool {
+fn tipped(frame: &SensorFrame) -> bool {
     let n = frame.accel.len().max(1) as f64;
     let (x, y, z) = frame.accel.iter().fold((0.0, 0.0, 0.0), |(x, y, z), a| (x + a[0] as f64 / n, y + a[1] as f64 / n, z + a[2] as f64 / n));
     let norm = (x * x + y * y + z * z).sqrt();
@@ -147,6 +151,7 @@ async fn run_part(
     let mut scorer = Scorer::new(part.clone(), settings.weights);
     let part_start = *time_s;
     let count = (part.duration_s() * CAMERA_FPS).round() as u64;
+    let mut tipped_frames = 0;
     for _ in 0..count {
         let t = *time_s - part_start;
         let believed = smoother.predict(*time_s).unwrap_or(part.at(t));
@@ -162,7 +167,8 @@ async fn run_part(
         if let Some(rows) = trajectory.as_deref_mut() {
             rows.push(TrajectoryRow { part: name, t_s: t, target: part.at(t), estimate, truth: frame.ground_truth.planar });
         }
-        let reason = if fallen(&frame) {
+        tipped_frames = if tipped(&frame) { tipped_frames + 1 } else { 0 };
+        let reason = if tipped_frames >= FALLEN_FRAMES {
             Some("the robot fell".to_owned())
         } else if t >= settings.abort_after_s && scorer.terms().fitness < settings.abort_below {
             Some(format!("running fitness {:.1} below {:.1}", scorer.terms().fitness, settings.abort_below))

@@ -106,10 +106,18 @@ impl Realtime {
     }
 }
 
+impl Realtime {
+    /// Drops the frames queued so far: after a reset they belong to the robot's past.
+    fn forget_queued_frames(&mut self) {
+        while let Ok(Some(_)) = self.frames.try_recv() {}
+        self.last_frame = 0;
+    }
+}
+
 impl RobotLink for Realtime {
     async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
         self.client.configure(config).await?;
-        self.last_frame = 0;
+        self.forget_queued_frames();
         Ok(())
     }
     async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {
@@ -124,8 +132,8 @@ impl RobotLink for Realtime {
                 .map_err(|_| LinkError::Silent { robot: robot.clone(), timeout: self.timeout })?
                 .map_err(|_| LinkError::Silent { robot: robot.clone(), timeout: self.timeout })?;
             let Ok(frame) = codec::decode::<SensorFrame>(&sample.payload().to_bytes()) else { continue };
-            // Frames from before a reconfiguration (the counter restarts) or already used are skipped.
-            if frame.frame > self.last_frame || frame.frame < self.last_frame.saturating_sub(30) {
+            // A frame already used is skipped.
+            if frame.frame > self.last_frame {
                 // Take the newest queued frame, as a real robot's controller would.
                 let mut newest = frame;
                 while let Ok(Some(sample)) = self.frames.try_recv() {
@@ -140,7 +148,7 @@ impl RobotLink for Realtime {
     }
     async fn reset(&mut self) -> Result<(), LinkError> {
         self.client.reset().await?;
-        self.last_frame = 0;
+        self.forget_queued_frames();
         Ok(())
     }
 }

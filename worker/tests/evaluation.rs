@@ -1,0 +1,61 @@
+//! Evaluation runs in this process: the known gait follows the course, a bad gait is aborted,
+//! and the same seed gives the same outcome.
+
+use gaitfarm_protocol::GaitParams;
+use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_robot_sim::known_gait::known_gait;
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, evaluate};
+use gaitfarm_worker::link::InProcess;
+
+fn run(job: &Job) -> Outcome {
+    let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
+    runtime.block_on(async {
+        let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+        evaluate(&mut robot, job, &Settings::default(), None).await.unwrap()
+    })
+}
+
+fn known(seed: u64) -> Job {
+    Job { forward_gait: known_gait(), backward_gait: known_gait(), seed, surface: Surface::Carpet }
+}
+
+#[test]
+fn the_known_gait_follows_the_course() {
+    let outcome = run(&known(1));
+    assert!(outcome.aborted.is_none(), "{:?}", outcome.aborted);
+    let (forward, backward) = (outcome.forward, outcome.backward.unwrap());
+    // Bounds stated here: within 40 mm of the path forward, 80 mm backward (the known gait walks
+    // backward worse), the pattern seen in at least 95 % of frames, on course most of the way.
+    assert!(forward.dy_mm < 40.0 && backward.dy_mm < 80.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
+    assert!(forward.p_blind < 0.05 && backward.p_blind < 0.05);
+    assert!(forward.xdot_mm_s > 120.0 && backward.xdot_mm_s > 100.0, "xdot {} / {}", forward.xdot_mm_s, backward.xdot_mm_s);
+    assert!(forward.dphi_rad < 0.15);
+    assert_eq!(outcome.frames, 600);
+}
+
+#[test]
+fn a_bad_gait_is_aborted_with_what_was_measured() {
+    let bad: GaitParams = serde_json::from_str(
+        r#"{"x_f": 60.0, "y_f": 50.0, "z_f": -65.0, "x_h": -65.0, "y_h": 50.0, "z_h": -138.0, "h_f": 50.0, "h_h": 50.0,
+            "tilt_f": -1.0, "tilt_h": 1.0, "gp_f": 0.3, "gp_h": 0.9, "lift_phase": [0.0, 0.0, 0.5, 0.5], "step_frames": 10.0}"#,
+    )
+    .unwrap();
+    let outcome = run(&Job { forward_gait: bad, ..known(1) });
+    let abort = outcome.aborted.expect("the run was aborted");
+    assert_eq!(abort.part, PartName::Forward);
+    assert!(outcome.backward.is_none());
+    assert!(outcome.forward.frames > 0 && outcome.forward.fitness < Settings::default().abort_below);
+    assert!(outcome.frames < 300);
+}
+
+#[test]
+fn the_same_seed_gives_the_same_outcome() {
+    let (mut a, mut b) = (run(&known(7)), run(&known(7)));
+    a.wall_s = 0.0;
+    b.wall_s = 0.0;
+    assert_eq!(a, b);
+    let mut c = run(&known(8));
+    c.wall_s = 0.0;
+    assert_ne!(a, c, "another seed gives other noise");
+}
