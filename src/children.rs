@@ -37,6 +37,10 @@ impl ChildProcess {
         Ok(Self { name: name.to_owned(), child })
     }
 
+    pub fn id(&self) -> u32 {
+        self.child.id()
+    }
+
     /// Whether the child is still running.
     pub fn is_running(&mut self) -> bool {
         matches!(self.child.try_wait(), Ok(None))

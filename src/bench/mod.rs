@@ -2,6 +2,7 @@
 //! the settings it ran under.
 
 mod cpu_time;
+mod eval_cost;
 mod fidelity;
 mod localization;
 mod roundtrip;
@@ -21,6 +22,8 @@ pub enum Which {
     Sim(sim_speed::Args),
     /// The production solver settings against a fine reference: forward speeds and their ranks
     Fidelity(fidelity::Args),
+    /// CPU cost of one evaluation run, in this process and through a robot-sim process
+    Eval(eval_cost::Args),
     /// Localization from the pattern while walking, against ground truth, from 0.6 to 2.6 m
     Localization(localization::Args),
     /// Lockstep step request to sensor reply over zenoh on loopback, less the simulation work
@@ -33,5 +36,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Fidelity(args) => fidelity::run(args),
         Which::Roundtrip(args) => roundtrip::run(args).await,
         Which::Localization(args) => localization::run(args),
+        Which::Eval(args) => eval_cost::run(args).await,
     }
 }
