@@ -27,6 +27,13 @@ pub struct Args {
     /// Print the outcome as JSON instead of a table
     #[arg(long)]
     pub json: bool,
+    /// Scoring settings as JSON (course, fitness weights, controller, part weights, abort);
+    /// fields left out keep the paper's defaults. `--print-settings` shows them all
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<PathBuf>,
+    /// Print the default settings as JSON and exit
+    #[arg(long)]
+    pub print_settings: bool,
     /// Write the trajectory (course target, estimate, ground truth per frame) as CSV
     #[arg(long, value_name = "FILE", default_value = "trajectory.csv")]
     pub trajectory: PathBuf,
@@ -44,7 +51,21 @@ pub fn load_params(source: &str) -> anyhow::Result<GaitParams> {
     Ok(params)
 }
 
+/// Reads scoring settings from JSON, or the defaults.
+pub fn load_settings(path: Option<&Path>) -> anyhow::Result<Settings> {
+    let Some(path) = path else { return Ok(Settings::default()) };
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the settings file {}", path.display()))?;
+    let settings: Settings = serde_json::from_str(&text).with_context(|| format!("{} is not a settings file (see --print-settings)", path.display()))?;
+    settings.validate().with_context(|| format!("{} is not usable", path.display()))?;
+    Ok(settings)
+}
+
 pub async fn run(args: Args) -> anyhow::Result<()> {
+    if args.print_settings {
+        println!("{}", serde_json::to_string_pretty(&Settings::default())?);
+        return Ok(());
+    }
+    let settings = load_settings(args.settings.as_deref())?;
     let forward_gait = load_params(&args.params)?;
     let backward_gait = match &args.backward_params {
         Some(source) => load_params(source)?,
@@ -54,7 +75,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut robot = InProcess::new(SolverSettings::PRODUCTION);
     let mut rows = Vec::new();
     let cpu = crate::bench::thread_cpu_time();
-    let outcome = evaluate(&mut robot, &job, &Settings::default(), Some(&mut rows)).await?;
+    let outcome = evaluate(&mut robot, &job, &settings, Some(&mut rows)).await?;
     let cpu_s = (crate::bench::thread_cpu_time() - cpu).as_secs_f64();
     write_trajectory(&args.trajectory, &rows)?;
     if args.json {

@@ -6,7 +6,7 @@ use anyhow::{Context, bail};
 use gaitfarm_protocol::connect::{ConnectArgs, reliable_publisher};
 use gaitfarm_protocol::{ClientId, RobotId, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
-use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
+use gaitfarm_worker::evaluation::{Job, evaluate};
 use gaitfarm_worker::link::{Lockstep, Realtime};
 use std::time::Duration;
 use zenoh::Session;
@@ -29,6 +29,9 @@ pub struct Args {
     /// its published frames instead of stepping it
     #[arg(long)]
     pub realtime: bool,
+    /// Scoring settings as JSON, as for `gaitfarm eval --settings`
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<std::path::PathBuf>,
     /// This worker's name on the network [default: worker-PID]
     #[arg(long)]
     pub name: Option<ClientId>,
@@ -78,6 +81,7 @@ async fn claim(session: &Session, presence: &Presence, wanted: Option<RobotId>) 
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let job = load_job(&args)?;
+    let settings = crate::eval::load_settings(args.settings.as_deref())?;
     let session = args.connect.open().await?;
     let name = match &args.name {
         Some(name) => name.clone(),
@@ -87,7 +91,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let fitness = reliable_publisher(&session, keys::worker_fitness(&name))?;
     let client = claim(&session, &presence, args.robot.clone()).await?;
     tracing::info!(robot = %client.robot(), "claimed; evaluating");
-    let settings = Settings::default();
     let outcome = if args.realtime {
         let mut link = Realtime::new(&session, client).await?;
         let outcome = evaluate(&mut link, &job, &settings, None).await;
