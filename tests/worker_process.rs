@@ -33,11 +33,17 @@ async fn an_evaluation_is_the_same_in_process_and_through_a_robot_sim_process() 
     let job_file = tempfile::NamedTempFile::new().unwrap();
     std::fs::write(job_file.path(), serde_json::to_string(&job).unwrap()).unwrap();
     let path = job_file.path().to_str().unwrap();
-    let stdout = deployment.run("worker", &["worker", "--job", path, "--robot", robot.as_str()]).await;
+    let published = deployment.router.declare_subscriber("gaitfarm/worker/*/fitness").await.unwrap();
+    let stdout = deployment.run("worker", &["worker", "--job", path, "--robot", robot.as_str(), "--name", "w1"]).await;
     let remote: Outcome = serde_json::from_str(stdout.trim()).unwrap();
     let local = in_process(&job).await;
     // Bit-identical: the same seed and requests give the same frames, whichever way they travel.
-    assert_eq!(without_wall_time(remote), without_wall_time(local));
+    assert_eq!(without_wall_time(remote.clone()), without_wall_time(local));
+    // The worker published the same outcome, as JSON, on its fitness key.
+    let sample = tokio::time::timeout(std::time::Duration::from_secs(5), published.recv_async()).await.unwrap().unwrap();
+    assert_eq!(sample.key_expr().as_str(), "gaitfarm/worker/w1/fitness");
+    let json: Outcome = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+    assert_eq!(json, remote);
 }
 
 #[tokio::test(flavor = "multi_thread")]
