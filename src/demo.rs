@@ -68,12 +68,15 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 
 async fn run_script(args: Args) -> anyhow::Result<()> {
     let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![args.listen.clone()], ..ConnectArgs::default() };
-    let session = router
-        .open()
-        .await
-        .with_context(|| format!("cannot listen on {}: is another farm or demo running there? try --listen tcp/127.0.0.1:0", args.listen))?;
+    let session = router.open().await.with_context(|| {
+        format!("cannot listen on {}: is another farm or demo running there? try --listen tcp/127.0.0.1:0", args.listen)
+    })?;
     let endpoint = args.listen.clone();
-    let _robot_sim = ChildProcess::spawn("robot-sim", &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "demo".into()], false)?;
+    let _robot_sim = ChildProcess::spawn(
+        "robot-sim",
+        &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "demo".into()],
+        false,
+    )?;
     let robot = RobotId::new("demo-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear within 20 s");
@@ -83,8 +86,14 @@ async fn run_script(args: Args) -> anyhow::Result<()> {
     client.claim().await?;
     let config = RobotConfig { seed: args.seed, surface: args.surface.into(), ..default_config() };
     client.configure(config).await?;
-    println!("robot {robot} on {:?}, known gait, seed {}; world frame: pattern centre at the origin, robot starts at x = -1500 mm facing it", args.surface, args.seed);
-    println!("{:>6}  {:<40} {:>24} {:>24} {:>10}  paws", "t (s)", "request", "true pose (mm, deg)", "odometry (mm, deg)", "speed");
+    println!(
+        "robot {robot} on {:?}, known gait, seed {}; world frame: pattern centre at the origin, robot starts at x = -1500 mm facing it",
+        args.surface, args.seed
+    );
+    println!(
+        "{:>6}  {:<40} {:>24} {:>24} {:>10}  paws",
+        "t (s)", "request", "true pose (mm, deg)", "odometry (mm, deg)", "speed"
+    );
     let started = Instant::now();
     let mut frames = 0u64;
     let mut previous: Option<SensorFrame> = None;

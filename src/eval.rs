@@ -45,8 +45,9 @@ pub fn load_params(source: &str) -> anyhow::Result<GaitParams> {
         return Ok(known_gait());
     }
     let text = std::fs::read_to_string(source).with_context(|| format!("cannot read the parameter file {source}"))?;
-    let params: GaitParams = serde_json::from_str(&text)
-        .with_context(|| format!("{source} is not a parameter set: expected JSON with the fields of Table 1 (x_f, y_f, ... step_frames)"))?;
+    let params: GaitParams = serde_json::from_str(&text).with_context(|| {
+        format!("{source} is not a parameter set: expected JSON with the fields of Table 1 (x_f, y_f, ... step_frames)")
+    })?;
     params.validate().with_context(|| format!("{source} is out of bounds"))?;
     Ok(params)
 }
@@ -54,8 +55,10 @@ pub fn load_params(source: &str) -> anyhow::Result<GaitParams> {
 /// Reads scoring settings from JSON, or the defaults.
 pub fn load_settings(path: Option<&Path>) -> anyhow::Result<Settings> {
     let Some(path) = path else { return Ok(Settings::default()) };
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the settings file {}", path.display()))?;
-    let settings: Settings = serde_json::from_str(&text).with_context(|| format!("{} is not a settings file (see --print-settings)", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read the settings file {}", path.display()))?;
+    let settings: Settings = serde_json::from_str(&text)
+        .with_context(|| format!("{} is not a settings file (see --print-settings)", path.display()))?;
     settings.validate().with_context(|| format!("{} is not usable", path.display()))?;
     Ok(settings)
 }
@@ -88,7 +91,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn print_outcome(outcome: &Outcome, cpu_s: f64) {
-    println!("{:<9} {:>10} {:>8} {:>9} {:>14} {:>8} {:>9}", "part", "xdot mm/s", "dy mm", "dphi rad", "zddot (mm/s2)2", "p_blind", "fitness");
+    println!(
+        "{:<9} {:>10} {:>8} {:>9} {:>14} {:>8} {:>9}",
+        "part", "xdot mm/s", "dy mm", "dphi rad", "zddot (mm/s2)2", "p_blind", "fitness"
+    );
     let line = |name: &str, t: &Terms| {
         println!(
             "{name:<9} {:>10.1} {:>8.1} {:>9.3} {:>14.3e} {:>8.3} {:>9.1}",
@@ -113,13 +119,26 @@ fn print_outcome(outcome: &Outcome, cpu_s: f64) {
 fn write_trajectory(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
     let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
     let mut out = std::io::BufWriter::new(file);
-    writeln!(out, "part,t_s,target_x_mm,target_y_mm,target_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad")?;
+    writeln!(
+        out,
+        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad"
+    )?;
     for r in rows {
-        let e = r.estimate.map(|p| format!("{:.1},{:.1},{:.4}", p.x_mm, p.y_mm, p.theta_rad)).unwrap_or_else(|| ",,".into());
+        let e = r
+            .estimate
+            .map(|p| format!("{:.1},{:.1},{:.4}", p.x_mm, p.y_mm, p.theta_rad))
+            .unwrap_or_else(|| ",,".into());
         writeln!(
             out,
             "{:?},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4}",
-            r.part, r.t_s, r.target.x_mm, r.target.y_mm, r.target.theta_rad, r.truth.x_mm, r.truth.y_mm, r.truth.theta_rad
+            r.part,
+            r.t_s,
+            r.target.x_mm,
+            r.target.y_mm,
+            r.target.theta_rad,
+            r.truth.x_mm,
+            r.truth.y_mm,
+            r.truth.theta_rad
         )?;
     }
     out.flush()?;

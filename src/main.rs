@@ -14,7 +14,11 @@ use clap::{Parser, Subcommand};
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
-#[command(name = "gaitfarm", version, about = "Evolves walking gaits for a simulated Sony Aibo ERS-7 on a farm of zenoh processes")]
+#[command(
+    name = "gaitfarm",
+    version,
+    about = "Evolves walking gaits for a simulated Sony Aibo ERS-7 on a farm of zenoh processes"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Role,

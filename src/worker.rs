@@ -40,7 +40,12 @@ pub struct Args {
 fn load_job(args: &Args) -> anyhow::Result<Job> {
     let Some(path) = &args.job else {
         let gait = gaitfarm_robot_sim::known_gait::known_gait();
-        return Ok(Job { forward_gait: gait, backward_gait: gait, seed: args.seed, surface: gaitfarm_protocol::client_to_robot::Surface::Carpet });
+        return Ok(Job {
+            forward_gait: gait,
+            backward_gait: gait,
+            seed: args.seed,
+            surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
+        });
     };
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the job file {}", path.display()))?;
     let job: Job = serde_json::from_str(&text).with_context(|| format!("{} is not a job", path.display()))?;
@@ -62,7 +67,8 @@ async fn claim(session: &Session, presence: &Presence, wanted: Option<RobotId>) 
         let mut robots = Vec::new();
         if let Ok(replies) = session.liveliness().get(keys::all_robots_alive()).timeout(Duration::from_secs(1)).await {
             while let Ok(reply) = replies.recv_async().await {
-                if let Some(robot) = reply.result().ok().and_then(|s| keys::robot_from_alive_key(s.key_expr().as_str())) {
+                if let Some(robot) = reply.result().ok().and_then(|s| keys::robot_from_alive_key(s.key_expr().as_str()))
+                {
                     robots.push(robot);
                 }
             }

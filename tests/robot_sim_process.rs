@@ -16,7 +16,11 @@ use zenoh::query::ConsolidationMode;
 fn walk(i: usize) -> WalkRequest {
     // A request that changes every second, so that blending and all three speeds are exercised.
     let t = i as f64 / 30.0;
-    WalkRequest { forward_mm_s: 200.0 * (t * 0.7).cos(), left_mm_s: 60.0 * (t * 0.4).sin(), turn_rad_s: 0.6 * (t * 0.5).sin() }
+    WalkRequest {
+        forward_mm_s: 200.0 * (t * 0.7).cos(),
+        left_mm_s: 60.0 * (t * 0.4).sin(),
+        turn_rad_s: 0.6 * (t * 0.5).sin(),
+    }
 }
 
 #[tokio::test(flavor = "multi_thread")]
@@ -26,7 +30,12 @@ async fn two_processes_with_the_same_seed_produce_bit_identical_sensor_data() {
     let b = deployment.robot_sim("beta", 1, &[]).await.remove(0);
     let client = deployment.client("twin-tester").await;
     let (ra, rb) = (client.robot(&a).await, client.robot(&b).await);
-    let config = RobotConfig { seed: 99, surface: Surface::HardFloor, start: Pose2 { x_mm: -1200.0, y_mm: 150.0, theta_rad: -0.2 }, ..default_config() };
+    let config = RobotConfig {
+        seed: 99,
+        surface: Surface::HardFloor,
+        start: Pose2 { x_mm: -1200.0, y_mm: 150.0, theta_rad: -0.2 },
+        ..default_config()
+    };
     for robot in [&ra, &rb] {
         robot.claim().await.unwrap();
         robot.configure(config.clone()).await.unwrap();
@@ -43,7 +52,13 @@ async fn two_processes_with_the_same_seed_produce_bit_identical_sensor_data() {
 }
 
 async fn raw_request(session: &zenoh::Session, key: String, payload: Vec<u8>) -> Reply {
-    let replies = session.get(&key).payload(payload).consolidation(ConsolidationMode::None).timeout(Duration::from_secs(10)).await.unwrap();
+    let replies = session
+        .get(&key)
+        .payload(payload)
+        .consolidation(ConsolidationMode::None)
+        .timeout(Duration::from_secs(10))
+        .await
+        .unwrap();
     let reply = replies.recv_async().await.expect("a reply");
     codec::decode::<Reply>(&reply.result().unwrap().payload().to_bytes()).unwrap()
 }
@@ -58,7 +73,8 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     // Raw bytes that are no request at all, and a request of another protocol version.
     let raw = |payload: Vec<u8>| raw_request(session, key.clone(), payload);
     assert!(matches!(raw(b"hello robot".to_vec()).await, Reply::Error(RobotError::Malformed(_))));
-    let mut other_version = codec::encode(&Request { client: ClientId::new("x").unwrap(), command: Command::Describe }).unwrap();
+    let mut other_version =
+        codec::encode(&Request { client: ClientId::new("x").unwrap(), command: Command::Describe }).unwrap();
     other_version[2] = 0xEE;
     match raw(other_version).await {
         Reply::Error(RobotError::Malformed(reason)) => assert!(reason.contains("version"), "{reason}"),
@@ -85,7 +101,10 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     let error = refused(rc.configure(RobotConfig { gait, ..default_config() }).await);
     assert!(matches!(&error, RobotError::InvalidParams(m) if m.contains("gp_f")), "{error}");
     gait.gp_f = 2.0;
-    assert!(matches!(refused(rc.configure(RobotConfig { gait, ..default_config() }).await), RobotError::InvalidParams(_)));
+    assert!(matches!(
+        refused(rc.configure(RobotConfig { gait, ..default_config() }).await),
+        RobotError::InvalidParams(_)
+    ));
     let far = RobotConfig { start: Pose2 { x_mm: 1e9, y_mm: 0.0, theta_rad: 0.0 }, ..default_config() };
     assert!(matches!(refused(rc.configure(far).await), RobotError::InvalidRequest(_)));
     let bad_walk = WalkRequest { forward_mm_s: f64::INFINITY, ..WalkRequest::STAND };
@@ -96,7 +115,10 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     let bad_head = HeadRequest { tilt_rad: 1.0, pan_rad: 0.0 };
     assert!(rc.step(WalkRequest::STAND, bad_head).await.is_err());
     // The wrong clock.
-    assert!(matches!(refused(rc.drive(WalkRequest::STAND, HeadRequest::default()).await), RobotError::WrongClock { clock: Clock::Lockstep, .. }));
+    assert!(matches!(
+        refused(rc.drive(WalkRequest::STAND, HeadRequest::default()).await),
+        RobotError::WrongClock { clock: Clock::Lockstep, .. }
+    ));
 
     // Still serving, and nothing of the above changed the robot.
     let frame = rc.step(WalkRequest::STAND, HeadRequest::default()).await.unwrap();
@@ -113,7 +135,9 @@ async fn a_claim_dies_with_its_holders_liveliness() {
     let second = deployment.client("second").await;
     first.robot(&robot).await.claim().await.unwrap();
     match second.robot(&robot).await.claim().await {
-        Err(ClientError::Refused { error: RobotError::HeldByOther { holder }, .. }) => assert_eq!(holder.as_str(), "first"),
+        Err(ClientError::Refused { error: RobotError::HeldByOther { holder }, .. }) => {
+            assert_eq!(holder.as_str(), "first")
+        }
         other => panic!("{other:?}"),
     }
     // The holder goes away: its session closes and its token with it.

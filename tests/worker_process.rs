@@ -40,7 +40,8 @@ async fn an_evaluation_is_the_same_in_process_and_through_a_robot_sim_process() 
     // Bit-identical: the same seed and requests give the same frames, whichever way they travel.
     assert_eq!(without_wall_time(remote.clone()), without_wall_time(local));
     // The worker published the same outcome, as JSON, on its fitness key.
-    let sample = tokio::time::timeout(std::time::Duration::from_secs(5), published.recv_async()).await.unwrap().unwrap();
+    let sample =
+        tokio::time::timeout(std::time::Duration::from_secs(5), published.recv_async()).await.unwrap().unwrap();
     assert_eq!(sample.key_expr().as_str(), "gaitfarm/worker/w1/fitness");
     let json: Outcome = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
     assert_eq!(json, remote);
@@ -62,5 +63,10 @@ async fn a_worker_driving_a_realtime_robot_scores_close_to_lockstep() {
     assert!(realtime.wall_s > 19.0, "a real-time run takes the course's 20 s, took {}", realtime.wall_s);
     // The bound: a late frame makes the controller act on an older pose; within 15 fitness
     // points of lockstep (about 10 % of a good score).
-    assert!((realtime.combined - lockstep.combined).abs() < 15.0, "realtime {} vs lockstep {}", realtime.combined, lockstep.combined);
+    assert!(
+        (realtime.combined - lockstep.combined).abs() < 15.0,
+        "realtime {} vs lockstep {}",
+        realtime.combined,
+        lockstep.combined
+    );
 }

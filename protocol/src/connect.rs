@@ -62,10 +62,8 @@ impl ConnectArgs {
 
     pub fn to_config(&self) -> Result<Config, ConnectError> {
         let mut config = match &self.zenoh_config {
-            Some(path) => Config::from_file(path).map_err(|e| ConnectError::ConfigFile {
-                path: path.clone(),
-                reason: e.to_string(),
-            })?,
+            Some(path) => Config::from_file(path)
+                .map_err(|e| ConnectError::ConfigFile { path: path.clone(), reason: e.to_string() })?,
             None => Config::default(),
         };
         let mode = match self.mode.unwrap_or(Mode::Peer) {
@@ -87,8 +85,7 @@ impl ConnectArgs {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
         }
         for entry in &self.cfg {
-            let (key, value) =
-                entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
+            let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
             set(&mut config, key, value)?;
         }
         Ok(config)

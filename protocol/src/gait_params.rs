@@ -45,8 +45,8 @@ pub struct GaitParams {
 
 /// Names of the genes, in the order of [`GaitParams::genes`].
 pub const GENE_NAMES: [&str; 17] = [
-    "x_f", "y_f", "z_f", "x_h", "y_h", "z_h", "h_f", "h_h", "tilt_f", "tilt_h", "gp_f", "gp_h",
-    "l_fl", "l_fr", "l_hl", "l_hr", "T",
+    "x_f", "y_f", "z_f", "x_h", "y_h", "z_h", "h_f", "h_h", "tilt_f", "tilt_h", "gp_f", "gp_h", "l_fl", "l_fr", "l_hl",
+    "l_hr", "T",
 ];
 
 /// Physical bounds of each gene, in the order of [`GENE_NAMES`], with the reason in the docs
@@ -87,17 +87,29 @@ impl GaitParams {
     pub fn genes(&self) -> [f64; 17] {
         let l = self.lift_phase;
         [
-            self.x_f, self.y_f, self.z_f, self.x_h, self.y_h, self.z_h, self.h_f, self.h_h,
-            self.tilt_f, self.tilt_h, self.gp_f, self.gp_h, l[0], l[1], l[2], l[3],
+            self.x_f,
+            self.y_f,
+            self.z_f,
+            self.x_h,
+            self.y_h,
+            self.z_h,
+            self.h_f,
+            self.h_h,
+            self.tilt_f,
+            self.tilt_h,
+            self.gp_f,
+            self.gp_h,
+            l[0],
+            l[1],
+            l[2],
+            l[3],
             self.step_frames,
         ]
     }
 
     /// Rebuilds a set from genes and validates it.
     pub fn from_genes(genes: &[f64]) -> Result<Self, ParamError> {
-        let g: [f64; 17] = genes
-            .try_into()
-            .map_err(|_| ParamError::WrongLength { expected: 17, got: genes.len() })?;
+        let g: [f64; 17] = genes.try_into().map_err(|_| ParamError::WrongLength { expected: 17, got: genes.len() })?;
         let params = Self {
             x_f: g[0],
             y_f: g[1],

@@ -6,9 +6,7 @@ use std::fmt;
 use std::str::FromStr;
 
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
-#[error(
-    "invalid {kind} id {value:?}: use 1 to 64 characters from a-z, A-Z, 0-9, '-' and '_'"
-)]
+#[error("invalid {kind} id {value:?}: use 1 to 64 characters from a-z, A-Z, 0-9, '-' and '_'")]
 pub struct IdError {
     kind: &'static str,
     value: String,

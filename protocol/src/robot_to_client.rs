@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 pub enum Reply {
     /// The command was carried out.
     Done,
-    Info(RobotInfo),
+    Info(Box<RobotInfo>),
     Sensors(Box<SensorFrame>),
     Error(RobotError),
 }

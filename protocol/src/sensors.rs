@@ -17,6 +17,11 @@ pub struct Pose2 {
     pub theta_rad: f64,
 }
 
+/// An angle brought into [-pi, pi).
+pub fn wrap_angle(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 /// A pose in space: position in millimetres, orientation as a unit quaternion (w, x, y, z).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose3 {

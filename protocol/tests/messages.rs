@@ -12,7 +12,12 @@ fn gait() -> GaitParams {
 }
 
 fn config() -> RobotConfig {
-    RobotConfig { gait: gait(), surface: Surface::HardFloor, seed: 42, start: Pose2 { x_mm: -1000.0, y_mm: 20.0, theta_rad: 0.1 } }
+    RobotConfig {
+        gait: gait(),
+        surface: Surface::HardFloor,
+        seed: 42,
+        start: Pose2 { x_mm: -1000.0, y_mm: 20.0, theta_rad: 0.1 },
+    }
 }
 
 fn frame() -> SensorFrame {
@@ -60,7 +65,7 @@ fn replies() -> Vec<Reply> {
     };
     vec![
         Reply::Done,
-        Reply::Info(info),
+        Reply::Info(Box::new(info)),
         Reply::Sensors(Box::new(frame())),
         Reply::Error(RobotError::WrongClock { clock: Clock::Lockstep, hint: "x".into() }),
         Reply::Error(RobotError::InvalidParams("gp_f".into())),

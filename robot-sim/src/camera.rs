@@ -88,16 +88,20 @@ impl Camera {
             let (mut close_segment, mut open_segment) = (0, 0);
             for edge in 0..=width {
                 let profile = &self.profile;
-                self.edges_close[edge] = close_row
-                    .wall(edge as f64)
-                    .map(|(y, z)| EdgeHit { y, z, integral: profile.integral_near(y, &mut close_segment) });
-                self.edges_open[edge] = open_row
-                    .wall(edge as f64)
-                    .map(|(y, z)| EdgeHit { y, z, integral: profile.integral_near(y, &mut open_segment) });
+                self.edges_close[edge] = close_row.wall(edge as f64).map(|(y, z)| EdgeHit {
+                    y,
+                    z,
+                    integral: profile.integral_near(y, &mut close_segment),
+                });
+                self.edges_open[edge] = open_row.wall(edge as f64).map(|(y, z)| EdgeHit {
+                    y,
+                    z,
+                    integral: profile.integral_near(y, &mut open_segment),
+                });
             }
-            for column in 0..width {
-                let level = self.pixel(&close_row, column);
-                row_pixels[column] = self.with_noise(level, self.noise_bytes[row * width + column]);
+            let row_noise = &self.noise_bytes[row * width..(row + 1) * width];
+            for (column, (pixel, &n)) in row_pixels.iter_mut().zip(row_noise).enumerate() {
+                *pixel = self.with_noise(self.pixel(&close_row, column), n);
             }
         }
         Image { width: IMAGE_WIDTH, height: IMAGE_HEIGHT, pixels }
@@ -136,11 +140,29 @@ impl Camera {
 /// The standard normal distribution's quantile function (Acklam's rational approximation,
 /// relative error below 1.2e-9).
 fn normal_quantile(p: f64) -> f64 {
-    const A: [f64; 6] = [-3.969683028665376e1, 2.209460984245205e2, -2.759285104469687e2, 1.383577518672690e2, -3.066479806614716e1, 2.506628277459239];
-    const B: [f64; 5] = [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
-    const C: [f64; 6] = [-7.784894002430293e-3, -3.223964580411365e-1, -2.400758277161838, -2.549732539343734, 4.374664141464968, 2.938163982698783];
+    const A: [f64; 6] = [
+        -3.969683028665376e1,
+        2.209460984245205e2,
+        -2.759285104469687e2,
+        1.38357751867269e2,
+        -3.066479806614716e1,
+        2.506628277459239,
+    ];
+    const B: [f64; 5] =
+        [-5.447609879822406e1, 1.615858368580409e2, -1.556989798598866e2, 6.680131188771972e1, -1.328068155288572e1];
+    const C: [f64; 6] = [
+        -7.784894002430293e-3,
+        -3.223964580411365e-1,
+        -2.400758277161838,
+        -2.549732539343734,
+        4.374664141464968,
+        2.938163982698783,
+    ];
     const D: [f64; 4] = [7.784695709041462e-3, 3.224671290700398e-1, 2.445134137142996, 3.754408661907416];
-    let tail = |q: f64| (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5]) / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0);
+    let tail = |q: f64| {
+        (((((C[0] * q + C[1]) * q + C[2]) * q + C[3]) * q + C[4]) * q + C[5])
+            / ((((D[0] * q + D[1]) * q + D[2]) * q + D[3]) * q + 1.0)
+    };
     if p < 0.02425 {
         tail((-2.0 * p.ln()).sqrt())
     } else if p > 1.0 - 0.02425 {
@@ -148,7 +170,8 @@ fn normal_quantile(p: f64) -> f64 {
     } else {
         let q = p - 0.5;
         let r = q * q;
-        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
+        (((((A[0] * r + A[1]) * r + A[2]) * r + A[3]) * r + A[4]) * r + A[5]) * q
+            / (((((B[0] * r + B[1]) * r + B[2]) * r + B[3]) * r + B[4]) * r + 1.0)
     }
 }
 
@@ -281,15 +304,16 @@ mod tests {
     #[test]
     fn motion_blurs_edges_into_ramps() {
         let close = CameraPose::from_parts(Translation3::new(-1000.0, 0.0, 250.0), UnitQuaternion::identity());
-        let open = CameraPose::from_parts(Translation3::new(-1000.0, 0.0, 250.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 0.03));
+        let open = CameraPose::from_parts(
+            Translation3::new(-1000.0, 0.0, 250.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 0.03),
+        );
         let mut camera = Camera::new(100.0);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         let sharp = camera.render(&close, &close, &mut rng);
         let blurred = camera.render(&open, &close, &mut rng);
         let mid_levels = |image: &Image| {
-            (0..IMAGE_WIDTH as usize)
-                .filter(|&c| (60..190).contains(&image.get(c, 80).unwrap()))
-                .count()
+            (0..IMAGE_WIDTH as usize).filter(|&c| (60..190).contains(&image.get(c, 80).unwrap())).count()
         };
         assert!(mid_levels(&blurred) > mid_levels(&sharp) + 6);
     }

@@ -55,7 +55,12 @@ pub struct RobotClient {
 impl RobotClient {
     /// A client of `robot`, once this session sees the robot's liveliness token: a session that
     /// sends before it has learned of the robot's queryable gets no reply.
-    pub async fn connect(session: &Session, presence: &Presence, robot: RobotId, timeout: Duration) -> Result<Self, ClientError> {
+    pub async fn connect(
+        session: &Session,
+        presence: &Presence,
+        robot: RobotId,
+        timeout: Duration,
+    ) -> Result<Self, ClientError> {
         if !wait_for_robot(session, &robot, timeout).await {
             return Err(ClientError::NotFound { robot, timeout });
         }
@@ -120,7 +125,7 @@ impl RobotClient {
 
     pub async fn describe(&self) -> Result<RobotInfo, ClientError> {
         match self.send(Command::Describe).await? {
-            Reply::Info(info) => Ok(info),
+            Reply::Info(info) => Ok(*info),
             Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
             _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: "Describe" }),
         }

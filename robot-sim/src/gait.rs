@@ -134,10 +134,7 @@ impl GaitEngine {
         let phase = self.phase();
         self.integrate_odometry(dt);
 
-        let mut frame = MotorFrame {
-            legs: [LegAngles { j1: 0.0, j2: 0.0, j3: 0.0 }; 4],
-            stance: [true; 4],
-        };
+        let mut frame = MotorFrame { legs: [LegAngles { j1: 0.0, j2: 0.0, j3: 0.0 }; 4], stance: [true; 4] };
         for leg in Leg::ALL {
             let (body_position, relative) = self.neutral(leg);
             let front = leg.is_front();
@@ -212,9 +209,8 @@ mod tests {
             let gp = if leg.is_front() { params.gp_f } else { params.gp_h };
             assert!((on_ground - gp).abs() < 0.021, "{leg:?} on ground {on_ground}, gp {gp}");
             // The first frame of each swing comes right after the leg's lift phase.
-            let lift_frames: Vec<usize> = (1..500)
-                .filter(|&k| frames[k - 1].stance[leg.index()] && !frames[k].stance[leg.index()])
-                .collect();
+            let lift_frames: Vec<usize> =
+                (1..500).filter(|&k| frames[k - 1].stance[leg.index()] && !frames[k].stance[leg.index()]).collect();
             assert_eq!(lift_frames.len(), 10, "{leg:?}");
             for k in lift_frames {
                 let phase = ((k + 1) as f64 / 50.0).fract();

@@ -90,14 +90,17 @@ pub fn camera_in_body(tilt: f64, pan: f64) -> nalgebra::Isometry3<f64> {
     use nalgebra::{Isometry3, Translation3, UnitQuaternion};
     let base = crate::ers7::NECK_BASE;
     let offset = crate::ers7::CAMERA_OFFSET;
-    Isometry3::from_parts(Translation3::new(base[0], base[1], base[2]), UnitQuaternion::from_axis_angle(&-Vector3::y_axis(), tilt))
-        * Isometry3::from_parts(Translation3::new(0.0, 0.0, crate::ers7::NECK_LENGTH), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), pan))
-        * Translation3::new(offset[0], offset[1], offset[2])
+    Isometry3::from_parts(
+        Translation3::new(base[0], base[1], base[2]),
+        UnitQuaternion::from_axis_angle(&-Vector3::y_axis(), tilt),
+    ) * Isometry3::from_parts(
+        Translation3::new(0.0, 0.0, crate::ers7::NECK_LENGTH),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), pan),
+    ) * Translation3::new(offset[0], offset[1], offset[2])
 }
 
 fn wrap_angle(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let wrapped = (a + std::f64::consts::PI).rem_euclid(two_pi) - std::f64::consts::PI;
+    let wrapped = gaitfarm_protocol::sensors::wrap_angle(a);
     if wrapped.is_finite() { wrapped } else { 0.0 }
 }
 

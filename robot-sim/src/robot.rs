@@ -174,11 +174,7 @@ impl SimRobot {
         GroundTruth {
             body: to_pose3(&body),
             camera: to_pose3(&camera),
-            planar: Pose2 {
-                x_mm: body.translation.x,
-                y_mm: body.translation.y,
-                theta_rad: forward.y.atan2(forward.x),
-            },
+            planar: Pose2 { x_mm: body.translation.x, y_mm: body.translation.y, theta_rad: forward.y.atan2(forward.x) },
             fallen: up.z < FALLEN_UP_COSINE || self.world.torso_touches_floor(),
         }
     }

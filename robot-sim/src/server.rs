@@ -77,7 +77,8 @@ struct ServedRobot {
 
 impl RobotServer {
     pub async fn start(session: &Session, options: &ServeOptions) -> Result<Self, ServeError> {
-        let declare_error = |key: &str, e: zenoh::Error| ServeError::Declare { key: key.to_owned(), reason: e.to_string() };
+        let declare_error =
+            |key: &str, e: zenoh::Error| ServeError::Declare { key: key.to_owned(), reason: e.to_string() };
         let mut robots = Vec::with_capacity(options.robots);
         for index in 0..options.robots {
             let id = RobotId::new(format!("{}-{index}", options.name))?;
@@ -85,7 +86,10 @@ impl RobotServer {
             let sensors = match options.clock {
                 Clock::Realtime => {
                     let key = keys::robot_sensors(&id);
-                    Some(reliable_publisher(session, key.clone()).map_err(|e| ServeError::Declare { key, reason: e.to_string() })?)
+                    Some(
+                        reliable_publisher(session, key.clone())
+                            .map_err(|e| ServeError::Declare { key, reason: e.to_string() })?,
+                    )
                 }
                 Clock::Lockstep => None,
             };
@@ -95,7 +99,8 @@ impl RobotServer {
                 settings: options.settings,
                 session: session.clone(),
                 sensors,
-                robot: SimRobot::new(default_config(), options.settings).unwrap_or_else(|_| unreachable!("the known gait is valid")),
+                robot: SimRobot::new(default_config(), options.settings)
+                    .unwrap_or_else(|_| unreachable!("the known gait is valid")),
                 holder: None,
                 drive: (WalkRequest::STAND, HeadRequest::default()),
             };
@@ -113,7 +118,11 @@ impl RobotServer {
                 .await
                 .map_err(|e| declare_error(&rpc_key, e))?;
             let alive_key = keys::robot_alive(&id);
-            let token = session.liveliness().declare_token(alive_key.clone()).await.map_err(|e| declare_error(&alive_key, e))?;
+            let token = session
+                .liveliness()
+                .declare_token(alive_key.clone())
+                .await
+                .map_err(|e| declare_error(&alive_key, e))?;
             tracing::info!(robot = %id, clock = ?options.clock, "serving");
             robots.push(ServedRobot { id, inputs, thread: Some(thread), _queryable: queryable, _token: token });
         }
@@ -239,7 +248,7 @@ impl RobotThread {
 
     fn handle(&mut self, Request { client, command }: Request) -> Reply {
         match command {
-            Command::Describe => return Reply::Info(self.info()),
+            Command::Describe => return Reply::Info(Box::new(self.info())),
             Command::Claim => return self.claim(client),
             _ => {}
         }
@@ -291,7 +300,10 @@ impl RobotThread {
             }
             Command::Drive { walk, head } => {
                 if self.clock != Clock::Realtime {
-                    return Reply::Error(RobotError::WrongClock { clock: self.clock, hint: "send Step to advance a frame".into() });
+                    return Reply::Error(RobotError::WrongClock {
+                        clock: self.clock,
+                        hint: "send Step to advance a frame".into(),
+                    });
                 }
                 if let Err(error) = walk.validate().and_then(|()| head.validate()) {
                     return Reply::Error(RobotError::InvalidRequest(error.to_string()));

@@ -68,7 +68,13 @@ fn box_mass(kg: f64, half: Vector) -> MassProperties {
     MassProperties::new(Vector::ZERO, kg, inertia)
 }
 
-fn servo_joint(axis: Vector, anchor1: Vector, anchor2: Vector, limits: (f64, f64), servo: Servo) -> RevoluteJointBuilder {
+fn servo_joint(
+    axis: Vector,
+    anchor1: Vector,
+    anchor2: Vector,
+    limits: (f64, f64),
+    servo: Servo,
+) -> RevoluteJointBuilder {
     RevoluteJointBuilder::new(axis)
         .local_anchor1(anchor1)
         .local_anchor2(anchor2)
@@ -122,21 +128,25 @@ impl World {
             let shoulder = leg.shoulder();
             let pivot = v(shoulder[0], shoulder[1], shoulder[2]);
             let lower = leg.lower_leg();
-            let hip = physics.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(place(pivot))
-                    .additional_mass_properties(mass(ers7::HIP_MASS, Vector::ZERO, 0.01)),
-            );
-            let upper = physics.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(place(pivot))
-                    .additional_mass_properties(mass(ers7::UPPER_LEG_MASS, v(0.0, 0.0, -ers7::UPPER_LEG / 2.0), 0.02)),
-            );
+            let hip =
+                physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
+                    ers7::HIP_MASS,
+                    Vector::ZERO,
+                    0.01,
+                )));
+            let upper =
+                physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
+                    ers7::UPPER_LEG_MASS,
+                    v(0.0, 0.0, -ers7::UPPER_LEG / 2.0),
+                    0.02,
+                )));
             let knee = v(0.0, 0.0, -ers7::UPPER_LEG);
             let shank = physics.insert_body(
-                RigidBodyBuilder::dynamic()
-                    .pose(place(pivot + knee))
-                    .additional_mass_properties(mass(ers7::LOWER_LEG_MASS, v(0.0, 0.0, -lower * 0.6), 0.02)),
+                RigidBodyBuilder::dynamic().pose(place(pivot + knee)).additional_mass_properties(mass(
+                    ers7::LOWER_LEG_MASS,
+                    v(0.0, 0.0, -lower * 0.6),
+                    0.02,
+                )),
             );
             let paw = physics.insert_collider(
                 ColliderBuilder::ball(ers7::PAW_RADIUS as f32 * MM)
@@ -147,7 +157,8 @@ impl World {
             );
             let side = leg.side() as f32;
             let j1 = servo_joint(Vector::new(0.0, -1.0, 0.0), pivot, Vector::ZERO, ers7::J1_LIMITS, ers7::LEG_SERVO);
-            let j2 = servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS, ers7::LEG_SERVO);
+            let j2 =
+                servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS, ers7::LEG_SERVO);
             let j3 = servo_joint(
                 Vector::new(0.0, -leg.knee_sign() as f32, 0.0),
                 knee,
@@ -166,22 +177,30 @@ impl World {
         }
 
         let neck_base = v(ers7::NECK_BASE[0], ers7::NECK_BASE[1], ers7::NECK_BASE[2]);
-        let neck = physics.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(place(neck_base))
-                .additional_mass_properties(mass(ers7::NECK_MASS, v(0.0, 0.0, ers7::NECK_LENGTH / 2.0), 0.02)),
-        );
+        let neck =
+            physics.insert_body(RigidBodyBuilder::dynamic().pose(place(neck_base)).additional_mass_properties(mass(
+                ers7::NECK_MASS,
+                v(0.0, 0.0, ers7::NECK_LENGTH / 2.0),
+                0.02,
+            )));
         let pan_point = v(0.0, 0.0, ers7::NECK_LENGTH);
         let head = physics.insert_body(
-            RigidBodyBuilder::dynamic()
-                .pose(place(neck_base + pan_point))
-                .additional_mass_properties(mass(ers7::HEAD_MASS, v(40.0, 0.0, 10.0), 0.03)),
+            RigidBodyBuilder::dynamic().pose(place(neck_base + pan_point)).additional_mass_properties(mass(
+                ers7::HEAD_MASS,
+                v(40.0, 0.0, 10.0),
+                0.03,
+            )),
         );
         let tilt_limits = gaitfarm_protocol::walk::HEAD_TILT_RANGE;
         let pan_limits = gaitfarm_protocol::walk::HEAD_PAN_RANGE;
         let neck_tilt = physics
             .multibody_joints
-            .insert(torso, neck, servo_joint(Vector::new(0.0, -1.0, 0.0), neck_base, Vector::ZERO, tilt_limits, ers7::HEAD_SERVO), true)
+            .insert(
+                torso,
+                neck,
+                servo_joint(Vector::new(0.0, -1.0, 0.0), neck_base, Vector::ZERO, tilt_limits, ers7::HEAD_SERVO),
+                true,
+            )
             .expect("the neck joins the multibody");
         let head_pan = physics
             .multibody_joints
@@ -253,10 +272,7 @@ impl World {
     }
 
     fn touches_floor(&self, collider: ColliderHandle) -> bool {
-        self.physics
-            .narrow_phase
-            .contact_pair(collider, self.floor)
-            .is_some_and(|pair| pair.has_any_active_contact())
+        self.physics.narrow_phase.contact_pair(collider, self.floor).is_some_and(|pair| pair.has_any_active_contact())
     }
 
     pub fn torso_touches_floor(&self) -> bool {

@@ -19,7 +19,8 @@ fn displacement(frames: &[SensorFrame], from_s: f64) -> (Pose2, f64) {
     let start = frames.iter().find(|f| f.time_s >= from_s).unwrap();
     let end = frames.last().unwrap();
     let (a, b) = (start.ground_truth.planar, end.ground_truth.planar);
-    let turn = (b.theta_rad - a.theta_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let turn =
+        (b.theta_rad - a.theta_rad + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     (Pose2 { x_mm: b.x_mm - a.x_mm, y_mm: b.y_mm - a.y_mm, theta_rad: turn }, end.time_s - start.time_s)
 }
 
@@ -63,7 +64,8 @@ fn the_body_obeys_the_kinematics() {
     let paws = robot.paw_positions_in_body_frame();
     for leg in Leg::ALL {
         let [j1, j2, j3] = frame.joints.legs[leg.index()].map(f64::from);
-        let predicted = gaitfarm_robot_sim::kinematics::forward(leg, gaitfarm_robot_sim::kinematics::LegAngles { j1, j2, j3 });
+        let predicted =
+            gaitfarm_robot_sim::kinematics::forward(leg, gaitfarm_robot_sim::kinematics::LegAngles { j1, j2, j3 });
         let shoulder = leg.shoulder();
         let measured = paws[leg.index()] - nalgebra::Vector3::new(shoulder[0], shoulder[1], shoulder[2]);
         assert!((measured - predicted).norm() < 1.0, "{leg:?}: measured {measured:?}, kinematics {predicted:?}");

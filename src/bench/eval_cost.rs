@@ -59,8 +59,14 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }.open().await?;
-    let robot_sim = ChildProcess::spawn("robot-sim", &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "cost".into()], true)?;
+    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
+        .open()
+        .await?;
+    let robot_sim = ChildProcess::spawn(
+        "robot-sim",
+        &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "cost".into()],
+        true,
+    )?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;
@@ -81,7 +87,13 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let remote_cpu = here + there;
     println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs", args.runs);
     println!("in this process:       {local_cpu:.3} CPU s, {local_wall:.3} s wall");
-    println!("through robot-sim:     {remote_cpu:.3} CPU s ({there:.3} robot-sim + {here:.3} worker and router), {remote_wall:.3} s wall");
-    println!("the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time", 100.0 * (remote_cpu / local_cpu - 1.0), 100.0 * (remote_wall / local_wall - 1.0));
+    println!(
+        "through robot-sim:     {remote_cpu:.3} CPU s ({there:.3} robot-sim + {here:.3} worker and router), {remote_wall:.3} s wall"
+    );
+    println!(
+        "the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time",
+        100.0 * (remote_cpu / local_cpu - 1.0),
+        100.0 * (remote_wall / local_wall - 1.0)
+    );
     Ok(())
 }

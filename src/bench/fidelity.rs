@@ -3,10 +3,10 @@
 //! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
 
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest, gait_params::GENE_NAMES};
+use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
-use gaitfarm_robot_sim::known_gait::known_gait;
 use rand::{Rng, SeedableRng};
 
 #[derive(Debug, clap::Args)]
@@ -54,7 +54,9 @@ pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64, r
         end = Some((frame.time_s, frame.ground_truth.planar));
     }
     match (start, end) {
-        (Some((t0, p0)), Some((t1, p1))) => ((p1.x_mm - p0.x_mm) * p0.theta_rad.cos() + (p1.y_mm - p0.y_mm) * p0.theta_rad.sin()) / (t1 - t0),
+        (Some((t0, p0)), Some((t1, p1))) => {
+            ((p1.x_mm - p0.x_mm) * p0.theta_rad.cos() + (p1.y_mm - p0.y_mm) * p0.theta_rad.sin()) / (t1 - t0)
+        }
         _ => f64::NAN,
     }
 }
@@ -68,7 +70,11 @@ fn perturbed(rng: &mut impl Rng, spread: f64) -> GaitParams {
         }
     }
     GaitParams::from_genes(&genes).unwrap_or_else(|_| {
-        let clamped: Vec<f64> = genes.iter().zip(gaitfarm_protocol::gait_params::GENE_BOUNDS).map(|(g, (lo, hi))| g.clamp(lo, hi)).collect();
+        let clamped: Vec<f64> = genes
+            .iter()
+            .zip(gaitfarm_protocol::gait_params::GENE_BOUNDS)
+            .map(|(g, (lo, hi))| g.clamp(lo, hi))
+            .collect();
         GaitParams::from_genes(&clamped).unwrap_or_else(|_| known_gait())
     })
 }
@@ -105,7 +111,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     let mut sets = vec![known_gait()];
     sets.extend((0..args.sets).map(|_| perturbed(&mut rng, args.spread)));
-    let measure = |settings: SolverSettings| -> Vec<f64> { sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect() };
+    let measure = |settings: SolverSettings| -> Vec<f64> {
+        sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
+    };
     // The two settings run side by side, one per core.
     let tested = SolverSettings { substeps: args.substeps, iterations: args.iterations };
     let (production, reference) = std::thread::scope(|scope| {
@@ -116,14 +124,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
     let p = tested;
     let r = SolverSettings::REFERENCE;
-    println!("request {:.0} mm/s forward; tested: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations", args.request, p.dt() * 1e3, p.iterations, r.dt() * 1e3, r.iterations);
+    println!(
+        "request {:.0} mm/s forward; tested: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations",
+        args.request,
+        p.dt() * 1e3,
+        p.iterations,
+        r.dt() * 1e3,
+        r.iterations
+    );
     println!("{:>4} {:>18} {:>18}", "set", "tested mm/s", "reference mm/s");
     for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
         println!("{:>4} {a:>18.1} {b:>18.1}{}", i, if i == 0 { "   (known gait)" } else { "" });
     }
     let deviation = (production[0] - reference[0]) / reference[0] * 100.0;
     println!("known gait: the tested settings are {deviation:+.1} % off the reference (goal within 10 %)");
-    println!("rank correlation over all {} sets: {:.3} (goal at least 0.8)", sets.len(), spearman(&production, &reference));
+    println!(
+        "rank correlation over all {} sets: {:.3} (goal at least 0.8)",
+        sets.len(),
+        spearman(&production, &reference)
+    );
     Ok(())
 }
 

@@ -2,12 +2,13 @@
 //! smoothed track, against ground truth, split into the error across the line of sight and the
 //! error in distance (the paper reports 16 mm and 38 mm for single images from 0.6 to 2.6 m).
 
+use gaitfarm_protocol::WalkRequest;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::Pose2;
-use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::controller::gaze;
 use gaitfarm_worker::localizer::localize;
 use gaitfarm_worker::smoothing::{Gains, Smoother};
 
@@ -59,23 +60,20 @@ impl Errors {
 /// How far the camera sits ahead of the body centre with the head straight.
 const CAMERA_AHEAD_MM: f64 = 150.0;
 
-/// Points the head at the pattern's centre from the believed pose.
-fn gaze(believed: Pose2) -> HeadRequest {
-    let bearing = (-believed.y_mm).atan2(-believed.x_mm) - believed.theta_rad;
-    let pan = (bearing + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    HeadRequest { tilt_rad: 0.0, pan_rad: pan.clamp(-1.5, 1.5) }
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     // Distances of the camera from the wall; the body centre is about 150 mm further back.
     let starts = [600.0, 1000.0, 1400.0, 1800.0, 2200.0, 2600.0].map(|d: f64| d + CAMERA_AHEAD_MM);
     let (mut all_single, mut all_smooth) = (Errors::default(), Errors::default());
     let (mut frames, mut recognised) = (0usize, 0usize);
-    println!("walking sideways and turning a little in front of the pattern, gaze on its centre, known gait, {} s per start", args.seconds);
+    println!(
+        "walking sideways and turning a little in front of the pattern, gaze on its centre, known gait, {} s per start",
+        args.seconds
+    );
     for (i, distance) in starts.iter().enumerate() {
         let side = if i % 2 == 0 { 1.0 } else { -1.0 };
         let start = Pose2 { x_mm: -distance, y_mm: -side * 0.15 * distance, theta_rad: side * 0.1 };
-        let mut robot = SimRobot::new(RobotConfig { start, seed: i as u64, ..default_config() }, SolverSettings::PRODUCTION)?;
+        let mut robot =
+            SimRobot::new(RobotConfig { start, seed: i as u64, ..default_config() }, SolverSettings::PRODUCTION)?;
         let mut smoother = Smoother::new(Gains::default());
         let (mut single, mut smooth) = (Errors::default(), Errors::default());
         let walk = WalkRequest { forward_mm_s: 0.0, left_mm_s: side * 100.0, turn_rad_s: -side * 0.1 };
@@ -101,7 +99,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         frames += count;
         recognised += seen_here;
-        println!("camera {:4.0} mm from the wall: pattern in {:3.0} % of frames", distance - CAMERA_AHEAD_MM, 100.0 * seen_here as f64 / count as f64);
+        println!(
+            "camera {:4.0} mm from the wall: pattern in {:3.0} % of frames",
+            distance - CAMERA_AHEAD_MM,
+            100.0 * seen_here as f64 / count as f64
+        );
         println!("    single images: {}", single.summary());
         println!("    smoothed:      {}", smooth.summary());
     }

@@ -29,9 +29,23 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let free_port = || -> anyhow::Result<u16> { Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port()) };
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let robot_endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], cfg: args.cfg.clone(), ..ConnectArgs::default() }.open().await?;
-    let mut child_args: Vec<String> =
-        vec!["robot-sim".into(), "--connect".into(), endpoint.clone(), "--listen".into(), robot_endpoint.clone(), "--name".into(), "rtt".into()];
+    let router = ConnectArgs {
+        mode: Some(Mode::Router),
+        listen: vec![endpoint.clone()],
+        cfg: args.cfg.clone(),
+        ..ConnectArgs::default()
+    }
+    .open()
+    .await?;
+    let mut child_args: Vec<String> = vec![
+        "robot-sim".into(),
+        "--connect".into(),
+        endpoint.clone(),
+        "--listen".into(),
+        robot_endpoint.clone(),
+        "--name".into(),
+        "rtt".into(),
+    ];
     for entry in &args.cfg {
         child_args.extend(["--cfg".into(), entry.clone()]);
     }
@@ -74,9 +88,17 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let mean_work = work_us.iter().sum::<f64>() / work_us.len() as f64;
     let path = if args.direct { "client connected straight to robot-sim" } else { "through a router" };
     println!("{} steps {path}, client and robot-sim in separate sessions on loopback", overhead_us.len());
-    println!("round trip less simulation work: median {:.0} us, p99 {:.0} us (goal: median under 100 us)", at(0.5), at(0.99));
+    println!(
+        "round trip less simulation work: median {:.0} us, p99 {:.0} us (goal: median under 100 us)",
+        at(0.5),
+        at(0.99)
+    );
     println!("simulation work per frame (mean): {mean_work:.0} us; a sensor reply is about 34 KB");
-    println!("Describe (small reply, no simulation): median {:.0} us, p99 {:.0} us", quantile(&describe_us, 0.5), quantile(&describe_us, 0.99));
+    println!(
+        "Describe (small reply, no simulation): median {:.0} us, p99 {:.0} us",
+        quantile(&describe_us, 0.5),
+        quantile(&describe_us, 0.99)
+    );
     client.release().await?;
     drop(router);
     Ok(())

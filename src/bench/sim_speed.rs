@@ -45,9 +45,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let per_render = (thread_cpu_time() - camera_start).as_secs_f64() / renders as f64;
 
-    println!("settings: {} substeps per 8 ms frame (dt {:.1} ms), {} solver iteration(s)", settings.substeps, settings.dt() * 1000.0, settings.iterations);
+    println!(
+        "settings: {} substeps per 8 ms frame (dt {:.1} ms), {} solver iteration(s)",
+        settings.substeps,
+        settings.dt() * 1000.0,
+        settings.iterations
+    );
     println!("walked {walked:.0} mm forward in {simulated:.1} simulated s, {frames} camera frames");
     println!("CPU time {cpu:.3} s: {:.1} simulated seconds per CPU second", simulated / cpu);
-    println!("camera alone: {:.0} us per 208 x 160 frame ({:.0} % of the total)", per_render * 1e6, 100.0 * per_render * frames as f64 / cpu);
+    println!(
+        "camera alone: {:.0} us per 208 x 160 frame ({:.0} % of the total)",
+        per_render * 1e6,
+        100.0 * per_render * frames as f64 / cpu
+    );
     Ok(())
 }

@@ -51,7 +51,12 @@ impl Deployment {
     pub async fn run(&self, name: &str, args: &[&str]) -> String {
         let log = std::fs::File::create(self.log_path(name)).unwrap();
         let mut command = tokio::process::Command::new(env!("CARGO_BIN_EXE_gaitfarm"));
-        command.args(args).args(["--connect", &self.endpoint]).env("RUST_LOG", "info,zenoh=warn").stdin(Stdio::null()).stderr(log);
+        command
+            .args(args)
+            .args(["--connect", &self.endpoint])
+            .env("RUST_LOG", "info,zenoh=warn")
+            .stdin(Stdio::null())
+            .stderr(log);
         let output = command.output().await.expect("gaitfarm runs");
         let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
         if !output.status.success() {
@@ -118,6 +123,8 @@ pub struct Client {
 impl Client {
     /// A client of `robot`, once this session has seen it.
     pub async fn robot(&self, robot: &RobotId) -> RobotClient {
-        RobotClient::connect(&self.session, &self.presence, robot.clone(), Duration::from_secs(20)).await.expect("the robot is visible")
+        RobotClient::connect(&self.session, &self.presence, robot.clone(), Duration::from_secs(20))
+            .await
+            .expect("the robot is visible")
     }
 }

@@ -3,7 +3,7 @@
 //! 0.85 s later, so the robot corrects its own mistakes instead of being reset onto the path.
 //! The head looks at the pattern's centre from the believed pose.
 
-use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
 use gaitfarm_protocol::walk::HEAD_PAN_RANGE;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use serde::{Deserialize, Serialize};
@@ -24,10 +24,6 @@ impl Default for Controller {
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}
-
 impl Controller {
     /// The request that would bring the robot from `believed` to `target` in the lookahead
     /// time, in the body frame, within the limits.
@@ -36,7 +32,7 @@ impl Controller {
         let (s, c) = believed.theta_rad.sin_cos();
         let forward = (c * dx + s * dy) / self.lookahead_s;
         let left = (-s * dx + c * dy) / self.lookahead_s;
-        let turn = wrap(target.theta_rad - believed.theta_rad) / self.lookahead_s;
+        let turn = wrap_angle(target.theta_rad - believed.theta_rad) / self.lookahead_s;
         WalkRequest {
             forward_mm_s: forward.clamp(-self.max_forward_mm_s, self.max_forward_mm_s),
             left_mm_s: left.clamp(-self.max_sideways_mm_s, self.max_sideways_mm_s),
@@ -47,7 +43,7 @@ impl Controller {
 
 /// Points the head at the pattern's centre (the world origin) from the believed pose.
 pub fn gaze(believed: Pose2) -> HeadRequest {
-    let bearing = wrap((-believed.y_mm).atan2(-believed.x_mm) - believed.theta_rad);
+    let bearing = wrap_angle((-believed.y_mm).atan2(-believed.x_mm) - believed.theta_rad);
     HeadRequest { tilt_rad: 0.0, pan_rad: bearing.clamp(HEAD_PAN_RANGE.0, HEAD_PAN_RANGE.1) }
 }
 

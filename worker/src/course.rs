@@ -77,7 +77,8 @@ impl Part {
             let (ax, ay, bx, by) = (w[0].x_mm, w[0].y_mm, w[1].x_mm, w[1].y_mm);
             let (dx, dy) = (bx - ax, by - ay);
             let length = dx.hypot(dy);
-            let s = if length > 1e-9 { (((x - ax) * dx + (y - ay) * dy) / (length * length)).clamp(0.0, 1.0) } else { 0.0 };
+            let s =
+                if length > 1e-9 { (((x - ax) * dx + (y - ay) * dy) / (length * length)).clamp(0.0, 1.0) } else { 0.0 };
             let (px, py) = (ax + dx * s, ay + dy * s);
             let distance = (x - px).hypot(y - py);
             if distance < best.1 {

@@ -138,12 +138,20 @@ const FALLEN_FRAMES: u32 = 8;
 /// degrees off the body's z).
 fn tipped(frame: &SensorFrame) -> bool {
     let n = frame.accel.len().max(1) as f64;
-    let (x, y, z) = frame.accel.iter().fold((0.0, 0.0, 0.0), |(x, y, z), a| (x + a[0] as f64 / n, y + a[1] as f64 / n, z + a[2] as f64 / n));
+    let (x, y, z) = frame
+        .accel
+        .iter()
+        .fold((0.0, 0.0, 0.0), |(x, y, z), a| (x + a[0] as f64 / n, y + a[1] as f64 / n, z + a[2] as f64 / n));
     let norm = (x * x + y * y + z * z).sqrt();
     norm > 1.0 && z / norm < 0.5
 }
 
-pub async fn evaluate(robot: &mut impl RobotLink, job: &Job, settings: &Settings, mut trajectory: Option<&mut Vec<TrajectoryRow>>) -> Result<Outcome, LinkError> {
+pub async fn evaluate(
+    robot: &mut impl RobotLink,
+    job: &Job,
+    settings: &Settings,
+    mut trajectory: Option<&mut Vec<TrajectoryRow>>,
+) -> Result<Outcome, LinkError> {
     let started = Instant::now();
     let start = settings.course.start();
     robot.configure(RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start }).await?;
@@ -161,7 +169,9 @@ pub async fn evaluate(robot: &mut impl RobotLink, job: &Job, settings: &Settings
         if name == PartName::Backward {
             robot.set_gait(gait).await?;
         }
-        let (terms, abort) = run_part(robot, name, part, settings, &mut smoother, &mut time_s, &mut frames, trajectory.as_deref_mut()).await?;
+        let (terms, abort) =
+            run_part(robot, name, part, settings, &mut smoother, &mut time_s, &mut frames, trajectory.as_deref_mut())
+                .await?;
         scores.push(terms);
         if abort.is_some() {
             aborted = abort;
@@ -175,7 +185,15 @@ pub async fn evaluate(robot: &mut impl RobotLink, job: &Job, settings: &Settings
     let backward = scores.get(1).copied();
     let w = settings.forward_weight;
     let combined = w * forward.fitness + (1.0 - w) * backward.map_or(settings.abort_below, |b| b.fitness);
-    Ok(Outcome { forward, backward, combined, aborted, frames, simulated_s: time_s, wall_s: started.elapsed().as_secs_f64() })
+    Ok(Outcome {
+        forward,
+        backward,
+        combined,
+        aborted,
+        frames,
+        simulated_s: time_s,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -206,7 +224,13 @@ async fn run_part(
         let estimate = smoother.predict(*time_s);
         scorer.frame(t, seen.is_some(), estimate, frame.accel.iter().map(|a| a[2] as f64));
         if let Some(rows) = trajectory.as_deref_mut() {
-            rows.push(TrajectoryRow { part: name, t_s: t, target: part.at(t), estimate, truth: frame.ground_truth.planar });
+            rows.push(TrajectoryRow {
+                part: name,
+                t_s: t,
+                target: part.at(t),
+                estimate,
+                truth: frame.ground_truth.planar,
+            });
         }
         tipped_frames = if tipped(&frame) { tipped_frames + 1 } else { 0 };
         let reason = if tipped_frames >= FALLEN_FRAMES {

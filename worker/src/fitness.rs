@@ -18,7 +18,7 @@
 //! estimates; ground truth never enters.
 
 use crate::course::Part;
-use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
 use serde::{Deserialize, Serialize};
 
 /// The constants of the fitness, the paper's as default.
@@ -33,7 +33,13 @@ pub struct Weights {
 
 impl Default for Weights {
     fn default() -> Self {
-        Self { per_lateral_mm: 1.0 / 6.0, per_heading_rad: 33.0, per_vibration: 1e-5, vibration_offset: 5.0, per_blind: 40.0 }
+        Self {
+            per_lateral_mm: 1.0 / 6.0,
+            per_heading_rad: 33.0,
+            per_vibration: 1e-5,
+            vibration_offset: 5.0,
+            per_blind: 40.0,
+        }
     }
 }
 
@@ -66,10 +72,6 @@ pub struct Scorer {
     accel_n: u64,
     accel_sum: f64,
     accel_sum_sq: f64,
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 impl Scorer {
@@ -113,7 +115,7 @@ impl Scorer {
             self.first_along.get_or_insert(along);
             self.last_along = along;
             self.lateral_sum += off;
-            self.heading_sum += wrap(pose.theta_rad - self.part.at(t_s).theta_rad).abs();
+            self.heading_sum += wrap_angle(pose.theta_rad - self.part.at(t_s).theta_rad).abs();
             self.poses += 1;
         }
     }
@@ -134,8 +136,21 @@ impl Scorer {
             0.0
         };
         let p_blind = if self.frames > 0 { self.blind as f64 / self.frames as f64 } else { 1.0 };
-        let fitness = xdot - w.per_lateral_mm * dy - w.per_heading_rad * dphi - (w.per_vibration * zddot - w.vibration_offset) - w.per_blind * p_blind;
-        Terms { xdot_mm_s: xdot, dy_mm: dy, dphi_rad: dphi, zddot_mm2_s4: zddot, p_blind, fitness, frames: self.frames, seconds: self.elapsed_s }
+        let fitness = xdot
+            - w.per_lateral_mm * dy
+            - w.per_heading_rad * dphi
+            - (w.per_vibration * zddot - w.vibration_offset)
+            - w.per_blind * p_blind;
+        Terms {
+            xdot_mm_s: xdot,
+            dy_mm: dy,
+            dphi_rad: dphi,
+            zddot_mm2_s4: zddot,
+            p_blind,
+            fitness,
+            frames: self.frames,
+            seconds: self.elapsed_s,
+        }
     }
 }
 

@@ -31,7 +31,11 @@ pub trait RobotLink {
     /// Switches the gait without moving the robot.
     fn set_gait(&mut self, gait: GaitParams) -> impl Future<Output = Result<(), LinkError>> + Send;
     /// Sends the targets and returns the next camera frame.
-    fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> impl Future<Output = Result<SensorFrame, LinkError>> + Send;
+    fn step(
+        &mut self,
+        walk: WalkRequest,
+        head: HeadRequest,
+    ) -> impl Future<Output = Result<SensorFrame, LinkError>> + Send;
     /// Back to the start (a simulated robot is put there; a real one must walk).
     fn reset(&mut self) -> impl Future<Output = Result<(), LinkError>> + Send;
 }

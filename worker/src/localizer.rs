@@ -5,7 +5,7 @@
 use crate::bearings::bearings;
 use crate::pattern_detector::detect;
 use crate::resection::resect;
-use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
+use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
 use nalgebra::Vector3;
 
@@ -14,11 +14,9 @@ use nalgebra::Vector3;
 pub fn localize(frame: &SensorFrame) -> Option<Pose2> {
     let detection = detect(&frame.image)?;
     let samples = frame.accel.len().max(1) as f64;
-    let up = frame
-        .accel
-        .iter()
-        .fold(Vector3::zeros(), |sum, a| sum + Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64))
-        / samples;
+    let up =
+        frame.accel.iter().fold(Vector3::zeros(), |sum, a| sum + Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64))
+            / samples;
     let seen = bearings(&detection, frame.joints.head_tilt as f64, frame.joints.head_pan as f64, up)?;
     let [a, m, b] = seen.landmarks;
     let camera = resect(m - a, b - m, A_MM, B_MM).ok()?;
@@ -31,6 +29,6 @@ pub fn localize(frame: &SensorFrame) -> Option<Pose2> {
     Some(Pose2 {
         x_mm: camera.x_mm - (c * o.x - s * o.y),
         y_mm: camera.y_mm - (s * o.x + c * o.y),
-        theta_rad: (theta + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI,
+        theta_rad: wrap_angle(theta),
     })
 }

@@ -113,7 +113,10 @@ fn match_row(row: &[u8]) -> Option<[f64; 3]> {
         if span < 8.0 {
             continue;
         }
-        let affine_ok = edges.iter().zip(model).all(|(&e, m)| ((e - first) / span - (model[0] - m) / (model[0] - model[9])).abs() < 0.1);
+        let affine_ok = edges
+            .iter()
+            .zip(model)
+            .all(|(&e, m)| ((e - first) / span - (model[0] - m) / (model[0] - model[9])).abs() < 0.1);
         if !affine_ok {
             continue;
         }
@@ -158,7 +161,8 @@ pub fn detect(image: &Image) -> Option<Detection> {
         if matches.len() < MIN_ROWS {
             return None;
         }
-        let lines: [EdgeLine; 3] = std::array::from_fn(|k| fit_line(&matches.iter().map(|(r, c)| (*r, c[k])).collect::<Vec<_>>()));
+        let lines: [EdgeLine; 3] =
+            std::array::from_fn(|k| fit_line(&matches.iter().map(|(r, c)| (*r, c[k])).collect::<Vec<_>>()));
         let before = matches.len();
         matches.retain(|(r, c)| (0..3).all(|k| (lines[k].column_at(*r) - c[k]).abs() <= MAX_LINE_RESIDUAL_PX));
         if matches.len() == before {
@@ -186,8 +190,16 @@ mod tests {
 
     #[test]
     fn finds_the_landmarks_where_the_projection_puts_them() {
-        for (x, y, yaw, roll) in [(-800.0, 0.0, 0.0, 0.0), (-1500.0, 300.0, -0.15, 0.05), (-2500.0, -600.0, 0.2, -0.03), (-700.0, -250.0, 0.3, 0.1)] {
-            let pose = CameraPose::from_parts(Translation3::new(x, y, 260.0), UnitQuaternion::from_euler_angles(roll, 0.02, yaw));
+        for (x, y, yaw, roll) in [
+            (-800.0, 0.0, 0.0, 0.0),
+            (-1500.0, 300.0, -0.15, 0.05),
+            (-2500.0, -600.0, 0.2, -0.03),
+            (-700.0, -250.0, 0.3, 0.1),
+        ] {
+            let pose = CameraPose::from_parts(
+                Translation3::new(x, y, 260.0),
+                UnitQuaternion::from_euler_angles(roll, 0.02, yaw),
+            );
             let detection = detect(&render(&pose)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
             let row = 0.5 * (detection.rows.0 + detection.rows.1);
             for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
@@ -197,14 +209,20 @@ mod tests {
                 let (c1, r1) = project(&pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
                 let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
                 let found = detection.landmarks[k].column_at(row);
-                assert!((found - expected).abs() < 0.3, "from ({x}, {y}): landmark {landmark} at {found}, projected {expected}");
+                assert!(
+                    (found - expected).abs() < 0.3,
+                    "from ({x}, {y}): landmark {landmark} at {found}, projected {expected}"
+                );
             }
         }
     }
 
     #[test]
     fn an_image_without_the_pattern_gives_nothing() {
-        let away = CameraPose::from_parts(Translation3::new(-1000.0, 0.0, 260.0), UnitQuaternion::from_euler_angles(0.0, 0.0, 2.5));
+        let away = CameraPose::from_parts(
+            Translation3::new(-1000.0, 0.0, 260.0),
+            UnitQuaternion::from_euler_angles(0.0, 0.0, 2.5),
+        );
         assert!(detect(&render(&away)).is_none());
         let broken = Image { width: 208, height: 160, pixels: vec![0; 10] };
         assert!(detect(&broken).is_none());

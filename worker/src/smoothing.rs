@@ -3,7 +3,7 @@
 //! whose velocity integrates the error. Between measurements (frames without the pattern) the
 //! state coasts on its velocity. Measurements far off the track are taken as misdetections.
 
-use gaitfarm_protocol::sensors::Pose2;
+use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Gains {
@@ -34,10 +34,6 @@ pub struct Smoother {
     rejected_in_a_row: u32,
 }
 
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-}
-
 impl Smoother {
     pub fn new(gains: Gains) -> Self {
         Self { gains, pose: None, velocity: [0.0; 3], time_s: 0.0, rejected_in_a_row: 0 }
@@ -50,7 +46,7 @@ impl Smoother {
         Some(Pose2 {
             x_mm: pose.x_mm + self.velocity[0] * dt,
             y_mm: pose.y_mm + self.velocity[1] * dt,
-            theta_rad: wrap(pose.theta_rad + self.velocity[2] * dt),
+            theta_rad: wrap_angle(pose.theta_rad + self.velocity[2] * dt),
         })
     }
 
@@ -68,7 +64,7 @@ impl Smoother {
             self.pose = Some(z);
             return true;
         };
-        let error = [z.x_mm - p.x_mm, z.y_mm - p.y_mm, wrap(z.theta_rad - p.theta_rad)];
+        let error = [z.x_mm - p.x_mm, z.y_mm - p.y_mm, wrap_angle(z.theta_rad - p.theta_rad)];
         let g = self.gains;
         if (error[0].hypot(error[1]) > g.gate_mm || error[2].abs() > g.gate_rad) && self.rejected_in_a_row < 5 {
             self.rejected_in_a_row += 1;
@@ -85,7 +81,7 @@ impl Smoother {
         self.pose = Some(Pose2 {
             x_mm: p.x_mm + g.proportional * error[0],
             y_mm: p.y_mm + g.proportional * error[1],
-            theta_rad: wrap(p.theta_rad + g.proportional * error[2]),
+            theta_rad: wrap_angle(p.theta_rad + g.proportional * error[2]),
         });
         for (v, e) in self.velocity.iter_mut().zip(error) {
             *v += g.integral * e / dt;

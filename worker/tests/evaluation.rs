@@ -29,7 +29,12 @@ fn the_known_gait_follows_the_course() {
     // backward worse), the pattern seen in at least 95 % of frames, on course most of the way.
     assert!(forward.dy_mm < 40.0 && backward.dy_mm < 80.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
     assert!(forward.p_blind < 0.05 && backward.p_blind < 0.05);
-    assert!(forward.xdot_mm_s > 120.0 && backward.xdot_mm_s > 100.0, "xdot {} / {}", forward.xdot_mm_s, backward.xdot_mm_s);
+    assert!(
+        forward.xdot_mm_s > 120.0 && backward.xdot_mm_s > 100.0,
+        "xdot {} / {}",
+        forward.xdot_mm_s,
+        backward.xdot_mm_s
+    );
     assert!(forward.dphi_rad < 0.15);
     assert_eq!(outcome.frames, 600);
 }
