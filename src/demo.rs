@@ -4,7 +4,8 @@
 
 use crate::children::ChildProcess;
 use anyhow::{Context, bail};
-use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use crate::surface_arg::SurfaceArg;
+use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
@@ -26,21 +27,6 @@ pub struct Args {
     /// Save the camera image at the end of each part of the script as PNG files in this folder
     #[arg(long, value_name = "DIR")]
     pub snapshots: Option<std::path::PathBuf>,
-}
-
-#[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum SurfaceArg {
-    Carpet,
-    HardFloor,
-}
-
-impl From<SurfaceArg> for Surface {
-    fn from(s: SurfaceArg) -> Surface {
-        match s {
-            SurfaceArg::Carpet => Surface::Carpet,
-            SurfaceArg::HardFloor => Surface::HardFloor,
-        }
-    }
 }
 
 /// The script: what to ask for, and for how long.

@@ -22,8 +22,9 @@ pub struct Args {
     /// Seed of the robot's sensor noise
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    #[arg(long, value_enum, default_value_t = crate::demo::SurfaceArg::Carpet)]
-    pub surface: crate::demo::SurfaceArg,
+    /// Floor the robot walks on
+    #[arg(long, value_enum, default_value_t = crate::surface_arg::SurfaceArg::Carpet)]
+    pub surface: crate::surface_arg::SurfaceArg,
     /// Print the outcome as JSON instead of a table
     #[arg(long)]
     pub json: bool,

@@ -8,6 +8,7 @@ mod eval;
 mod logging;
 mod robot_sim;
 mod snapshot;
+mod surface_arg;
 mod worker;
 
 use clap::{Parser, Subcommand};

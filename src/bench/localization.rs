@@ -9,7 +9,7 @@ use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::controller::gaze;
-use gaitfarm_worker::localizer::localize;
+use gaitfarm_worker::localizer::Localizer;
 use gaitfarm_worker::smoothing::{Gains, Smoother};
 
 #[derive(Debug, clap::Args)]
@@ -75,6 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let mut robot =
             SimRobot::new(RobotConfig { start, seed: i as u64, ..default_config() }, SolverSettings::PRODUCTION)?;
         let mut smoother = Smoother::new(Gains::default());
+        let mut localizer = Localizer::new();
         let (mut single, mut smooth) = (Errors::default(), Errors::default());
         let walk = WalkRequest { forward_mm_s: 0.0, left_mm_s: side * 100.0, turn_rad_s: -side * 0.1 };
         let count = (args.seconds * 30.0).round() as usize;
@@ -83,7 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let believed = smoother.predict(robot.time_s()).unwrap_or(start);
             let frame = robot.step(walk, gaze(believed));
             let truth = frame.ground_truth.planar;
-            let estimate = localize(&frame);
+            let estimate = localizer.localize(&frame);
             smoother.update(frame.time_s, estimate);
             if let Some(pose) = estimate {
                 seen_here += 1;

@@ -8,7 +8,7 @@ use crate::controller::{Controller, gaze};
 use crate::course::{Course, Part};
 use crate::fitness::{Scorer, Terms, Weights};
 use crate::link::{LinkError, RobotLink};
-use crate::localizer::localize;
+use crate::localizer::Localizer;
 use crate::smoothing::{Gains, Smoother};
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
@@ -207,6 +207,7 @@ async fn run_part(
     frames: &mut u64,
     mut trajectory: Option<&mut Vec<TrajectoryRow>>,
 ) -> Result<(Terms, Option<Abort>), LinkError> {
+    let mut localizer = Localizer::new();
     let mut scorer = Scorer::new(part.clone(), settings.weights);
     let part_start = *time_s;
     let count = (part.duration_s() * CAMERA_FPS).round() as u64;
@@ -219,7 +220,7 @@ async fn run_part(
         *frames += 1;
         *time_s = frame.time_s;
         let t = *time_s - part_start;
-        let seen = localize(&frame);
+        let seen = localizer.localize(&frame);
         smoother.update(*time_s, seen);
         let estimate = smoother.predict(*time_s);
         scorer.frame(t, seen.is_some(), estimate, frame.accel.iter().map(|a| a[2] as f64));

@@ -7,16 +7,46 @@ use crate::pattern_detector::detect;
 use crate::resection::resect;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
+use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
 use nalgebra::Vector3;
 
-/// The pose (world frame, body centre) seen in this frame, or `None` if the pattern was not
-/// recognised.
-pub fn localize(frame: &SensorFrame) -> Option<Pose2> {
+/// Time constant of the low-pass filter on the accelerometer that gives "up": a trotting body
+/// is shaken by several m/s^2 at each paw impact, while its attitude changes slowly. A tilted
+/// "up" would tilt the plane the bearings are measured in and skew the angles between them.
+pub const GRAVITY_TIME_CONSTANT_S: f64 = 0.4;
+
+/// Localizes frame after frame, keeping the filtered direction of gravity between frames.
+#[derive(Debug, Clone, Default)]
+pub struct Localizer {
+    gravity: Option<Vector3<f64>>,
+}
+
+impl Localizer {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Takes the frame's accelerometer samples into the gravity estimate, then localizes.
+    pub fn localize(&mut self, frame: &SensorFrame) -> Option<Pose2> {
+        let share = MOTOR_FRAME_SECONDS / GRAVITY_TIME_CONSTANT_S;
+        for a in &frame.accel {
+            let sample = Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64);
+            if !sample.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            self.gravity = Some(match self.gravity {
+                Some(g) => g + (sample - g) * share,
+                None => sample,
+            });
+        }
+        localize_with_up(frame, self.gravity?)
+    }
+}
+
+/// The pose (world frame, body centre) seen in this frame with "up" given in the body frame,
+/// or `None` if the pattern was not recognised.
+pub fn localize_with_up(frame: &SensorFrame, up: Vector3<f64>) -> Option<Pose2> {
     let detection = detect(&frame.image)?;
-    let samples = frame.accel.len().max(1) as f64;
-    let up =
-        frame.accel.iter().fold(Vector3::zeros(), |sum, a| sum + Vector3::new(a[0] as f64, a[1] as f64, a[2] as f64))
-            / samples;
     let seen = bearings(&detection, frame.joints.head_tilt as f64, frame.joints.head_pan as f64, up)?;
     let [a, m, b] = seen.landmarks;
     let camera = resect(m - a, b - m, A_MM, B_MM).ok()?;
@@ -26,9 +56,5 @@ pub fn localize(frame: &SensorFrame) -> Option<Pose2> {
     let theta = to_m - m;
     let (s, c) = theta.sin_cos();
     let o = seen.camera_offset;
-    Some(Pose2 {
-        x_mm: camera.x_mm - (c * o.x - s * o.y),
-        y_mm: camera.y_mm - (s * o.x + c * o.y),
-        theta_rad: wrap_angle(theta),
-    })
+    Some(Pose2 { x_mm: camera.x_mm - (c * o.x - s * o.y), y_mm: camera.y_mm - (s * o.x + c * o.y), theta_rad: wrap_angle(theta) })
 }

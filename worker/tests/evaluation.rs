@@ -25,9 +25,9 @@ fn the_known_gait_follows_the_course() {
     let outcome = run(&known(1));
     assert!(outcome.aborted.is_none(), "{:?}", outcome.aborted);
     let (forward, backward) = (outcome.forward, outcome.backward.unwrap());
-    // Bounds stated here: within 40 mm of the path forward, 80 mm backward (the known gait walks
+    // Bounds stated here: within 25 mm of the path forward, 40 mm backward (the known gait walks
     // backward worse), the pattern seen in at least 95 % of frames, on course most of the way.
-    assert!(forward.dy_mm < 40.0 && backward.dy_mm < 80.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
+    assert!(forward.dy_mm < 25.0 && backward.dy_mm < 40.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
     assert!(forward.p_blind < 0.05 && backward.p_blind < 0.05);
     assert!(
         forward.xdot_mm_s > 120.0 && backward.xdot_mm_s > 100.0,
