@@ -3,8 +3,8 @@
 //! sessions and a real process boundary.
 
 use crate::children::ChildProcess;
-use anyhow::{Context, bail};
 use crate::surface_arg::SurfaceArg;
+use anyhow::{Context, bail};
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::sensors::SensorFrame;

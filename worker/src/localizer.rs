@@ -6,8 +6,8 @@ use crate::bearings::bearings;
 use crate::pattern_detector::detect;
 use crate::resection::resect;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
-use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
 use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
+use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
 use nalgebra::Vector3;
 
 /// Time constant of the low-pass filter on the accelerometer that gives "up": a trotting body
@@ -56,5 +56,9 @@ pub fn localize_with_up(frame: &SensorFrame, up: Vector3<f64>) -> Option<Pose2> 
     let theta = to_m - m;
     let (s, c) = theta.sin_cos();
     let o = seen.camera_offset;
-    Some(Pose2 { x_mm: camera.x_mm - (c * o.x - s * o.y), y_mm: camera.y_mm - (s * o.x + c * o.y), theta_rad: wrap_angle(theta) })
+    Some(Pose2 {
+        x_mm: camera.x_mm - (c * o.x - s * o.y),
+        y_mm: camera.y_mm - (s * o.x + c * o.y),
+        theta_rad: wrap_angle(theta),
+    })
 }
