@@ -287,31 +287,36 @@ impl RobotThread {
                 Reply::Done
             }
             Command::Step { walk, head } => {
-                if self.clock != Clock::Lockstep {
-                    return Reply::Error(RobotError::WrongClock {
-                        clock: self.clock,
-                        hint: "send Drive and read frames from the sensors key".into(),
-                    });
-                }
-                if let Err(error) = walk.validate().and_then(|()| head.validate()) {
-                    return Reply::Error(RobotError::InvalidRequest(error.to_string()));
+                if let Some(refusal) = self.refuse_targets(
+                    Clock::Lockstep,
+                    "send Drive and read frames from the sensors key",
+                    &walk,
+                    &head,
+                ) {
+                    return refusal;
                 }
                 Reply::Sensors(Box::new(self.robot.step(walk, head)))
             }
             Command::Drive { walk, head } => {
-                if self.clock != Clock::Realtime {
-                    return Reply::Error(RobotError::WrongClock {
-                        clock: self.clock,
-                        hint: "send Step to advance a frame".into(),
-                    });
-                }
-                if let Err(error) = walk.validate().and_then(|()| head.validate()) {
-                    return Reply::Error(RobotError::InvalidRequest(error.to_string()));
+                if let Some(refusal) =
+                    self.refuse_targets(Clock::Realtime, "send Step to advance a frame", &walk, &head)
+                {
+                    return refusal;
                 }
                 self.drive = (walk, head);
                 Reply::Done
             }
         }
+    }
+
+    /// The refusal of a `Step` or `Drive` this robot cannot take: the wrong clock (with a hint
+    /// at what to send instead) or targets out of range.
+    fn refuse_targets(&self, wanted: Clock, hint: &str, walk: &WalkRequest, head: &HeadRequest) -> Option<Reply> {
+        if self.clock != wanted {
+            return Some(Reply::Error(RobotError::WrongClock { clock: self.clock, hint: hint.into() }));
+        }
+        let invalid = walk.validate().and_then(|()| head.validate()).err()?;
+        Some(Reply::Error(RobotError::InvalidRequest(invalid.to_string())))
     }
 
     fn claim(&mut self, client: ClientId) -> Reply {
