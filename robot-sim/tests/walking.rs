@@ -118,3 +118,28 @@ fn the_camera_pose_follows_from_the_head_joint_angles() {
     assert!((predicted.translation.vector - actual.translation.vector).norm() < 2.0);
     assert!(predicted.rotation.angle_to(&actual.rotation) < 0.01);
 }
+
+#[test]
+fn any_parameter_set_within_the_bounds_simulates_without_a_panic() {
+    use gaitfarm_protocol::GaitParams;
+    use gaitfarm_protocol::gait_params::GENE_BOUNDS;
+    use rand::{Rng, SeedableRng};
+    // The evolution explores the whole box of bounds; the simulator must survive all of it,
+    // falling over if it must, never crashing the process that serves other robots.
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..25 {
+        let genes: Vec<f64> = GENE_BOUNDS.iter().map(|&(lo, hi)| rng.random_range(lo..=hi)).collect();
+        let gait = GaitParams::from_genes(&genes).unwrap();
+        let mut robot = SimRobot::new(RobotConfig { gait, ..default_config() }, SolverSettings::PRODUCTION).unwrap();
+        let walk = WalkRequest {
+            forward_mm_s: rng.random_range(-400.0..400.0),
+            left_mm_s: rng.random_range(-200.0..200.0),
+            turn_rad_s: rng.random_range(-2.0..2.0),
+        };
+        for _ in 0..30 {
+            let frame = robot.step(walk, HeadRequest::default());
+            assert!(frame.image.is_consistent());
+            assert!(frame.time_s.is_finite());
+        }
+    }
+}
