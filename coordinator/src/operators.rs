@@ -9,7 +9,6 @@
 //! Every offspring is clamped to the parameter bounds, so it is always a valid set.
 
 use gaitfarm_protocol::GaitParams;
-use gaitfarm_protocol::gait_params::GENE_BOUNDS;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -29,17 +28,6 @@ impl Default for OperatorSettings {
     }
 }
 
-fn clamp_to_bounds(genes: &mut [f64; 17]) {
-    for (gene, (low, high)) in genes.iter_mut().zip(GENE_BOUNDS) {
-        *gene = gene.clamp(low, high);
-    }
-}
-
-fn from_clamped(mut genes: [f64; 17]) -> GaitParams {
-    clamp_to_bounds(&mut genes);
-    GaitParams::from_genes(&genes).unwrap_or_else(|_| unreachable!("clamped genes are within bounds"))
-}
-
 /// A mutation of `parent`.
 pub fn mutate(parent: &GaitParams, settings: &OperatorSettings, rng: &mut impl Rng) -> GaitParams {
     let mut genes = parent.genes();
@@ -48,7 +36,7 @@ pub fn mutate(parent: &GaitParams, settings: &OperatorSettings, rng: &mut impl R
             *gene *= 1.0 + rng.random_range(-settings.range..=settings.range);
         }
     }
-    from_clamped(genes)
+    GaitParams::from_genes_clamped(genes)
 }
 
 /// A recombination of two parents, `better` having the higher fitness.
@@ -63,12 +51,13 @@ pub fn recombine(
         let t = rng.random_range(0.0..=1.0 + settings.extrapolation);
         w[i] + t * (b[i] - w[i])
     });
-    from_clamped(genes)
+    GaitParams::from_genes_clamped(genes)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use gaitfarm_protocol::gait_params::GENE_BOUNDS;
     use rand::SeedableRng;
 
     fn parent() -> GaitParams {

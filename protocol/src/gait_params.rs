@@ -145,7 +145,12 @@ impl GaitParams {
 
     /// The same set with every gene moved into its bounds (NaN goes to the lower bound).
     pub fn clamped(&self) -> Self {
-        let mut genes = self.genes();
+        Self::from_genes_clamped(self.genes())
+    }
+
+    /// A set from genes moved into their bounds (NaN goes to the lower bound): what genetic
+    /// operators and perturbations use, since their results may stray outside.
+    pub fn from_genes_clamped(mut genes: [f64; 17]) -> Self {
         for (gene, (min, max)) in genes.iter_mut().zip(GENE_BOUNDS) {
             *gene = if gene.is_nan() { min } else { gene.clamp(min, max) };
         }

@@ -35,8 +35,10 @@ pub struct SimRobot {
     motor_frames: u64,
     frame: u64,
     previous_velocity: Vector3<f64>,
-    /// Camera poses at each physics step of the last shutter interval, oldest first.
+    /// Camera poses at each physics step of the last shutter interval, oldest first, and how
+    /// many steps that interval holds.
     camera_history: VecDeque<CameraPose>,
+    shutter_steps: usize,
 }
 
 impl SimRobot {
@@ -52,6 +54,7 @@ impl SimRobot {
             frame: 0,
             previous_velocity: Vector3::zeros(),
             camera_history: VecDeque::new(),
+            shutter_steps: (SHUTTER_S / settings.dt() as f64).round() as usize + 1,
             world,
             config,
             settings,
@@ -126,11 +129,10 @@ impl SimRobot {
         let targets = self.gait.next_frame();
         self.world.set_leg_targets(&targets.legs);
         self.world.set_head_targets(self.head.tilt_rad, self.head.pan_rad);
-        let history = (SHUTTER_S / self.settings.dt() as f64).round() as usize + 1;
         for _ in 0..self.settings.substeps {
             self.world.step();
             self.camera_history.push_back(self.camera_pose());
-            while self.camera_history.len() > history {
+            while self.camera_history.len() > self.shutter_steps {
                 self.camera_history.pop_front();
             }
         }

@@ -69,14 +69,7 @@ fn perturbed(rng: &mut impl Rng, spread: f64) -> GaitParams {
             *gene *= 1.0 + rng.random_range(-spread..=spread);
         }
     }
-    GaitParams::from_genes(&genes).unwrap_or_else(|_| {
-        let clamped: Vec<f64> = genes
-            .iter()
-            .zip(gaitfarm_protocol::gait_params::GENE_BOUNDS)
-            .map(|(g, (lo, hi))| g.clamp(lo, hi))
-            .collect();
-        GaitParams::from_genes(&clamped).unwrap_or_else(|_| known_gait())
-    })
+    GaitParams::from_genes_clamped(genes)
 }
 
 /// Spearman's rank correlation (ties get their mean rank).
