@@ -2,7 +2,8 @@
 //! error nor Ctrl-C leaves orphans behind.
 
 use anyhow::Context;
-use std::process::{Child, Command, Stdio};
+use std::path::Path;
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 pub struct ChildProcess {
@@ -10,9 +11,17 @@ pub struct ChildProcess {
     child: Child,
 }
 
+/// Where a child's log (its standard error) goes.
+pub enum Log<'a> {
+    /// Our own standard error.
+    Inherit,
+    Discard,
+    File(&'a Path),
+}
+
 impl ChildProcess {
-    /// Starts `gaitfarm ARGS...`; its log goes to our stderr unless `quiet`.
-    pub fn spawn(name: &str, args: &[String], quiet: bool) -> anyhow::Result<Self> {
+    /// Starts `gaitfarm ARGS...`.
+    pub fn spawn(name: &str, args: &[String], log: Log) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("cannot find the gaitfarm executable")?;
         let mut command = Command::new(exe);
         #[cfg(target_os = "linux")]
@@ -31,7 +40,13 @@ impl ChildProcess {
             .args(args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
-            .stderr(if quiet { Stdio::null() } else { Stdio::inherit() })
+            .stderr(match log {
+                Log::Inherit => Stdio::inherit(),
+                Log::Discard => Stdio::null(),
+                Log::File(path) => std::fs::File::create(path)
+                    .with_context(|| format!("cannot create the log file {}", path.display()))?
+                    .into(),
+            })
             .spawn()
             .with_context(|| format!("cannot start {name}"))?;
         Ok(Self { name: name.to_owned(), child })
@@ -44,6 +59,15 @@ impl ChildProcess {
     /// Whether the child is still running.
     pub fn is_running(&mut self) -> bool {
         matches!(self.child.try_wait(), Ok(None))
+    }
+
+    /// The child's exit status, once it has exited.
+    pub fn exited(&mut self) -> Option<ExitStatus> {
+        self.child.try_wait().ok().flatten()
+    }
+
+    pub fn name(&self) -> &str {
+        &self.name
     }
 }
 

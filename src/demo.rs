@@ -2,7 +2,7 @@
 //! through the robot's repertoire, printed as it happens. Everything crosses real zenoh
 //! sessions and a real process boundary.
 
-use crate::children::ChildProcess;
+use crate::children::{ChildProcess, Log};
 use crate::surface_arg::SurfaceArg;
 use anyhow::{Context, bail};
 use gaitfarm_protocol::client_to_robot::RobotConfig;
@@ -61,7 +61,7 @@ async fn run_script(args: Args) -> anyhow::Result<()> {
     let _robot_sim = ChildProcess::spawn(
         "robot-sim",
         &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "demo".into()],
-        false,
+        Log::Inherit,
     )?;
     let robot = RobotId::new("demo-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {

@@ -75,7 +75,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(source) => load_params(source)?,
         None => forward_gait,
     };
-    let job = Job { forward_gait, backward_gait, seed: args.seed, surface: args.surface.into() };
+    let job =
+        Job { forward_gait, backward_gait, seed: args.seed, surface: args.surface.into(), always_run_backward: false };
     let mut robot = InProcess::new(SolverSettings::PRODUCTION);
     let mut rows = Vec::new();
     let cpu = crate::bench::thread_cpu_time();

@@ -3,12 +3,15 @@
 
 mod bench;
 mod children;
+mod coordinator;
 mod demo;
 mod eval;
+mod farm;
 mod logging;
 mod robot_sim;
 mod snapshot;
 mod surface_arg;
+mod watch;
 mod worker;
 
 use clap::{Parser, Subcommand};
@@ -27,10 +30,16 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Role {
+    /// Run a whole local farm (coordinator, robot-sim, workers) and watch the evolution live
+    Farm(farm::Args),
+    /// Hold a run's populations and store, lease evaluation jobs to workers, publish the run
+    Coordinator(coordinator::Args),
     /// Serve simulated ERS-7 robots over zenoh until interrupted
     RobotSim(robot_sim::Args),
-    /// Claim a robot over zenoh, run an evaluation job on it and publish the outcome
+    /// Claim a robot and evaluate a coordinator's jobs on it until the run is finished
     Worker(worker::Args),
+    /// Follow a run live: every evaluation, each generation, the best so far
+    Watch(watch::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
     /// Run one evaluation of a gait on the course in this process and print every fitness term
@@ -51,6 +60,9 @@ fn main() -> ExitCode {
     };
     let result = runtime.block_on(async {
         match cli.command {
+            Role::Farm(args) => farm::run(args).await,
+            Role::Coordinator(args) => coordinator::run(args).await,
+            Role::Watch(args) => watch::run(args).await,
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,

@@ -1,27 +1,38 @@
-//! `gaitfarm worker`: claims a robot over zenoh, runs an evaluation job against it, publishes
-//! the outcome and prints it. The coordinator's job queue comes with its issue; until then the
-//! job is given on the command line.
+//! `gaitfarm worker`: claims a robot over zenoh (or simulates one in this process), then takes
+//! evaluation jobs from the run's coordinator until the run is finished, publishing each
+//! fitness. With `--job FILE` it runs that one job instead and prints its outcome.
 
 use anyhow::{Context, bail};
 use gaitfarm_protocol::connect::{ConnectArgs, reliable_publisher};
-use gaitfarm_protocol::{ClientId, RobotId, keys};
+use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
-use gaitfarm_worker::evaluation::{Job, evaluate};
-use gaitfarm_worker::link::{Lockstep, Realtime};
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
+use gaitfarm_worker::job_loop::work_for_run;
+use gaitfarm_worker::link::{InProcess, Lockstep, Realtime, RobotLink};
+use std::path::Path;
 use std::time::Duration;
 use zenoh::Session;
+use zenoh::pubsub::Publisher;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(flatten)]
     pub connect: ConnectArgs,
-    /// The job as JSON: {"forward_gait": {...}, "backward_gait": {...}, "seed": 1, "surface": "Carpet"};
-    /// without it, the known gait for both parts with --seed
-    #[arg(long, value_name = "FILE")]
+    /// The run whose coordinator hands out the jobs
+    #[arg(long, default_value = "main")]
+    pub run: RunId,
+    /// Run this one job instead of serving a coordinator, and print its outcome as JSON:
+    /// {"forward_gait": {...}, "backward_gait": {...}, "seed": 1, "surface": "Carpet"};
+    /// "known" runs the known gait for both parts with --seed
+    #[arg(long, value_name = "FILE|known")]
     pub job: Option<std::path::PathBuf>,
-    /// Seed when no --job is given
+    /// Seed of `--job known`
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Simulate the robot in this process instead of claiming one over zenoh
+    #[arg(long, conflicts_with_all = ["robot", "realtime"])]
+    pub simulate_here: bool,
     /// The robot to claim [default: the first free one found]
     #[arg(long)]
     pub robot: Option<RobotId>,
@@ -29,24 +40,26 @@ pub struct Args {
     /// its published frames instead of stepping it
     #[arg(long)]
     pub realtime: bool,
-    /// Scoring settings as JSON, as for `gaitfarm eval --settings`
-    #[arg(long, value_name = "FILE")]
+    /// Scoring settings of `--job` as JSON, as for `gaitfarm eval --settings` (a coordinator
+    /// sends its run's own)
+    #[arg(long, value_name = "FILE", requires = "job")]
     pub settings: Option<std::path::PathBuf>,
     /// This worker's name on the network [default: worker-PID]
     #[arg(long)]
     pub name: Option<ClientId>,
 }
 
-fn load_job(args: &Args) -> anyhow::Result<Job> {
-    let Some(path) = &args.job else {
+fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
+    if path == Path::new("known") {
         let gait = gaitfarm_robot_sim::known_gait::known_gait();
         return Ok(Job {
             forward_gait: gait,
             backward_gait: gait,
-            seed: args.seed,
+            seed,
             surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
+            always_run_backward: false,
         });
-    };
+    }
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the job file {}", path.display()))?;
     let job: Job = serde_json::from_str(&text).with_context(|| format!("{} is not a job", path.display()))?;
     job.forward_gait.validate().context("the job's forward gait is out of bounds")?;
@@ -86,8 +99,10 @@ async fn claim(session: &Session, presence: &Presence, wanted: Option<RobotId>) 
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let job = load_job(&args)?;
-    let settings = crate::eval::load_settings(args.settings.as_deref())?;
+    let one_job = match &args.job {
+        Some(path) => Some((load_job(path, args.seed)?, crate::eval::load_settings(args.settings.as_deref())?)),
+        None => None,
+    };
     let session = args.connect.open().await?;
     let name = match &args.name {
         Some(name) => name.clone(),
@@ -95,21 +110,60 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     };
     let presence = Presence::declare(&session, name.clone()).await?;
     let fitness = reliable_publisher(&session, keys::worker_fitness(&name))?;
-    let client = claim(&session, &presence, args.robot.clone()).await?;
-    tracing::info!(robot = %client.robot(), "claimed; evaluating");
-    let outcome = if args.realtime {
-        let mut link = Realtime::new(&session, client).await?;
-        let outcome = evaluate(&mut link, &job, &settings, None).await;
-        outcome?
-    } else {
-        let mut link = Lockstep { client };
-        evaluate(&mut link, &job, &settings, None).await?
+    let result = tokio::select! {
+        result = work(&args, &session, &presence, &fitness, one_job) => result,
+        () = crate::robot_sim::wait_for_stop_signal() => {
+            tracing::info!("stopping");
+            Ok(())
+        }
     };
-    let json = serde_json::to_string(&outcome)?;
-    fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
-    println!("{json}");
+    drop(presence);
     if tokio::time::timeout(Duration::from_secs(3), session.close()).await.is_err() {
         tracing::warn!("the zenoh session did not close within 3 s");
     }
+    result
+}
+
+async fn work(
+    args: &Args,
+    session: &Session,
+    presence: &Presence,
+    fitness: &Publisher<'_>,
+    one_job: Option<(Job, Settings)>,
+) -> anyhow::Result<()> {
+    if args.simulate_here {
+        let mut link = InProcess::new(SolverSettings::PRODUCTION);
+        return drive(&mut link, args, session, presence, fitness, one_job).await;
+    }
+    let client = claim(session, presence, args.robot.clone()).await?;
+    tracing::info!(robot = %client.robot(), "claimed");
+    if args.realtime {
+        let mut link = Realtime::new(session, client).await?;
+        drive(&mut link, args, session, presence, fitness, one_job).await
+    } else {
+        let mut link = Lockstep { client };
+        drive(&mut link, args, session, presence, fitness, one_job).await
+    }
+}
+
+/// Runs the one job, or the coordinator's jobs until its run is finished.
+async fn drive(
+    link: &mut impl RobotLink,
+    args: &Args,
+    session: &Session,
+    presence: &Presence,
+    fitness: &Publisher<'_>,
+    one_job: Option<(Job, Settings)>,
+) -> anyhow::Result<()> {
+    if let Some((job, settings)) = one_job {
+        let outcome = evaluate(link, &job, &settings, None).await?;
+        let json = serde_json::to_string(&outcome)?;
+        fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
+        println!("{json}");
+        return Ok(());
+    }
+    tracing::info!(run = %args.run, "asking the coordinator for jobs");
+    let done = work_for_run(session, &presence.client, &args.run, link, fitness).await?;
+    tracing::info!(jobs = done, run = %args.run, "the run is finished");
     Ok(())
 }

@@ -12,7 +12,13 @@ use harness::Deployment;
 fn job(seed: u64) -> Job {
     let mut backward = known_gait();
     backward.step_frames = 36.0;
-    Job { forward_gait: known_gait(), backward_gait: backward, seed, surface: Surface::HardFloor }
+    Job {
+        forward_gait: known_gait(),
+        backward_gait: backward,
+        seed,
+        surface: Surface::HardFloor,
+        always_run_backward: false,
+    }
 }
 
 async fn in_process(job: &Job) -> Outcome {

@@ -10,6 +10,7 @@ use rand::seq::IndexedRandom;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct GaSettings {
     pub population: usize,
     /// Share of the offspring made by mutation; the rest by recombination.
@@ -42,8 +43,19 @@ pub struct Individual {
     pub id: u64,
     pub gait: GaitParams,
     pub origin: Origin,
-    /// `None` until evaluated.
+    /// `None` until evaluated; with re-evaluation, the mean over `evaluations` runs.
     pub fitness: Option<f64>,
+    #[serde(default)]
+    pub evaluations: u32,
+}
+
+impl Individual {
+    /// Adds one evaluation's fitness to the running mean.
+    pub fn add_fitness(&mut self, fitness: f64) {
+        let n = self.evaluations as f64;
+        self.fitness = Some(self.fitness.map_or(fitness, |mean| (mean * n + fitness) / (n + 1.0)));
+        self.evaluations += 1;
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -67,10 +79,17 @@ impl Population {
         if settings.population < 4 {
             return Err(GenerationError::TooSmall(settings.population));
         }
-        let mut individuals = vec![Individual { id: 0, gait: known, origin: Origin::Known, fitness: None }];
+        let mut individuals =
+            vec![Individual { id: 0, gait: known, origin: Origin::Known, fitness: None, evaluations: 0 }];
         for id in 1..settings.population as u64 {
             let gait = mutate(&known, &settings.operators, rng);
-            individuals.push(Individual { id, gait, origin: Origin::Mutation { parent: 0 }, fitness: None });
+            individuals.push(Individual {
+                id,
+                gait,
+                origin: Origin::Mutation { parent: 0 },
+                fitness: None,
+                evaluations: 0,
+            });
         }
         Ok(Self { generation: 0, individuals, next_id: settings.population as u64 })
     }
@@ -123,7 +142,7 @@ impl Population {
                     Origin::Recombination { better: better.id, worse: worse.id },
                 )
             };
-            individuals.push(Individual { id: next_id, gait, origin, fitness: None });
+            individuals.push(Individual { id: next_id, gait, origin, fitness: None, evaluations: 0 });
             next_id += 1;
         }
         Ok(Self { generation: self.generation + 1, individuals, next_id })

@@ -1,8 +1,13 @@
-//! The coordinator's library. So far the genetic algorithm of the paper's section 2.4: the
-//! [`operators`] (mutation and recombination of parameter sets) and the [`generation`] step that
-//! replaces the worse half of a population; and the [`store`], the SQLite file each run keeps.
-//! Leasing jobs over zenoh, resuming and the live streams come with the coordinator issue.
+//! The coordinator: the genetic algorithm of the paper's section 2.4 ([`operators`],
+//! [`generation`]), a run's [`config`], the evaluation [`jobs`] of each generation and their
+//! [`leases`], the SQLite [`store`] each run keeps, the [`run`] that ties them together as a
+//! resumable state machine, and the [`service`] that puts it on zenoh.
 
+pub mod config;
 pub mod generation;
+pub mod jobs;
+pub mod leases;
 pub mod operators;
+pub mod run;
+pub mod service;
 pub mod store;

@@ -1,15 +1,20 @@
-//! The run store: one SQLite file per run that anyone can open with standard tools. It holds the
-//! run's configuration, every individual (genes, parents, operator) and every evaluation with
-//! all its terms, the worker, the timings and the attempts. An evaluation is recorded at most
-//! once: a late or duplicate result for the same job id is ignored, and the caller learns which
-//! it was, so that it acknowledges only what is committed.
+//! The run store: one SQLite file per run that anyone can open with standard tools
+//! (`sqlite3 run.sqlite 'SELECT * FROM evaluations'`). It holds the run's configuration, every
+//! individual (genes, parents, operator), every evaluation with all its terms, the worker, the
+//! timings and the attempts, a summary of every generation, and the coordinator's state (the
+//! populations and the random generator) as of the start of the current generation.
+//!
+//! An evaluation is recorded at most once: a late or duplicate result for the same job id is
+//! ignored, and the caller learns which it was, so that it acknowledges only what is committed.
+//! Each commit is durable (WAL, synchronous FULL) before the call returns.
 
+use gaitfarm_protocol::evaluation::Outcome;
+use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary};
 use rusqlite::{Connection, OptionalExtension, params};
-use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Bumped whenever the schema changes; a store of another version is refused.
-pub const SCHEMA_VERSION: i64 = 1;
+pub const SCHEMA_VERSION: i64 = 2;
 
 const SCHEMA: &str = "
 CREATE TABLE meta (
@@ -17,7 +22,7 @@ CREATE TABLE meta (
     value TEXT NOT NULL
 );
 CREATE TABLE individuals (
-    population TEXT    NOT NULL,   -- 'forward' or 'backward'
+    population TEXT    NOT NULL,   -- 'forward', 'backward' or 'single'
     id         INTEGER NOT NULL,
     generation INTEGER NOT NULL,   -- the generation it was made for
     genes      TEXT    NOT NULL,   -- JSON: the Table 1 parameter set
@@ -25,19 +30,30 @@ CREATE TABLE individuals (
     PRIMARY KEY (population, id)
 );
 CREATE TABLE evaluations (
-    job_id           TEXT PRIMARY KEY,
+    seq              INTEGER PRIMARY KEY, -- 1, 2, 3, ... without gaps, in commit order
+    job_id           TEXT    NOT NULL UNIQUE,
     generation       INTEGER NOT NULL,
     forward_id       INTEGER NOT NULL,
-    backward_id      INTEGER NOT NULL,
+    backward_id      INTEGER NOT NULL, -- the same as forward_id with a single population
     worker           TEXT    NOT NULL,
     attempts         INTEGER NOT NULL,
     wall_s           REAL    NOT NULL,
     forward_fitness  REAL    NOT NULL,
-    backward_fitness REAL,            -- NULL when aborted in the forward part
+    backward_fitness REAL,             -- NULL when the backward part was not run
     combined         REAL    NOT NULL,
-    aborted          TEXT,            -- why, when aborted
+    aborted          TEXT,             -- why, when aborted
     outcome          TEXT    NOT NULL, -- JSON: every term of both parts
     committed_at     TEXT    NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))
+);
+CREATE TABLE generations (
+    population   TEXT    NOT NULL,
+    generation   INTEGER NOT NULL,
+    best_id      INTEGER NOT NULL,
+    best_fitness REAL    NOT NULL,
+    mean_fitness REAL    NOT NULL,
+    ranked       TEXT    NOT NULL,  -- JSON: [[id, fitness], ...], best first
+    completed_at_seq INTEGER NOT NULL, -- the evaluation that completed the generation
+    PRIMARY KEY (population, generation)
 );
 ";
 
@@ -45,7 +61,7 @@ CREATE TABLE evaluations (
 pub enum StoreError {
     #[error("a run store already exists at {0}; use --resume to continue it, or choose another run directory")]
     Exists(PathBuf),
-    #[error("there is no run store at {0}")]
+    #[error("there is no run store at {0}: start the run without --resume first")]
     Missing(PathBuf),
     #[error("the run store {path} has schema version {found}, this program reads version {SCHEMA_VERSION}")]
     Version { path: PathBuf, found: i64 },
@@ -53,24 +69,6 @@ pub enum StoreError {
     Sqlite(#[from] rusqlite::Error),
     #[error("a stored value is not valid JSON: {0}")]
     Json(#[from] serde_json::Error),
-}
-
-/// One committed evaluation.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct EvaluationRecord {
-    pub job_id: String,
-    pub generation: u32,
-    pub forward_id: u64,
-    pub backward_id: u64,
-    pub worker: String,
-    pub attempts: u32,
-    pub wall_s: f64,
-    pub forward_fitness: f64,
-    pub backward_fitness: Option<f64>,
-    pub combined: f64,
-    pub aborted: Option<String>,
-    /// Every term of both parts, as JSON.
-    pub outcome: String,
 }
 
 /// One stored individual.
@@ -87,6 +85,13 @@ pub struct Store {
     connection: Connection,
 }
 
+fn configure(connection: &Connection) -> Result<(), StoreError> {
+    connection.pragma_update(None, "journal_mode", "WAL")?;
+    connection.pragma_update(None, "synchronous", "FULL")?;
+    connection.busy_timeout(std::time::Duration::from_secs(5))?;
+    Ok(())
+}
+
 impl Store {
     /// Creates a new store; refuses to overwrite an existing one.
     pub fn create(path: &Path, config: &serde_json::Value) -> Result<Self, StoreError> {
@@ -94,14 +99,12 @@ impl Store {
             return Err(StoreError::Exists(path.to_owned()));
         }
         let mut connection = Connection::open(path)?;
-        connection.pragma_update(None, "journal_mode", "WAL")?;
+        configure(&connection)?;
         let transaction = connection.transaction()?;
         transaction.execute_batch(SCHEMA)?;
-        transaction.execute(
-            "INSERT INTO meta (key, value) VALUES ('schema_version', ?1)",
-            params![SCHEMA_VERSION.to_string()],
-        )?;
-        transaction.execute("INSERT INTO meta (key, value) VALUES ('config', ?1)", params![config.to_string()])?;
+        for (key, value) in [("schema_version", SCHEMA_VERSION.to_string()), ("config", config.to_string())] {
+            transaction.execute("INSERT INTO meta (key, value) VALUES (?1, ?2)", params![key, value])?;
+        }
         transaction.commit()?;
         Ok(Self { connection })
     }
@@ -119,6 +122,7 @@ impl Store {
         if found != SCHEMA_VERSION {
             return Err(StoreError::Version { path: path.to_owned(), found });
         }
+        configure(&connection)?;
         Ok(Self { connection })
     }
 
@@ -128,13 +132,9 @@ impl Store {
         Ok(serde_json::from_str(&text)?)
     }
 
-    /// Sets a piece of the run's state (the random generator's, say) under a key.
+    /// Sets a piece of the run's state under a key.
     pub fn set_meta(&self, key: &str, value: &str) -> Result<(), StoreError> {
-        self.connection.execute(
-            "INSERT INTO meta (key, value) VALUES (?1, ?2) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
-            params![key, value],
-        )?;
-        Ok(())
+        set_meta(&self.connection, key, value)
     }
 
     pub fn meta(&self, key: &str) -> Result<Option<String>, StoreError> {
@@ -144,22 +144,46 @@ impl Store {
             .optional()?)
     }
 
-    pub fn record_individual(&self, individual: &IndividualRecord) -> Result<(), StoreError> {
-        self.connection.execute(
-            "INSERT OR IGNORE INTO individuals (population, id, generation, genes, origin) VALUES (?1, ?2, ?3, ?4, ?5)",
-            params![
-                individual.population,
-                individual.id as i64,
-                individual.generation,
-                individual.genes.to_string(),
-                individual.origin.to_string()
-            ],
-        )?;
+    /// Starts a generation, all in one transaction: its new individuals, the summaries of the
+    /// generation just finished, and the coordinator's state (`state` meta key) from which the
+    /// generation can be evaluated again after a crash.
+    pub fn begin_generation(
+        &mut self,
+        state: &str,
+        individuals: &[IndividualRecord],
+        finished: &[GenerationSummary],
+    ) -> Result<(), StoreError> {
+        let transaction = self.connection.transaction()?;
+        for i in individuals {
+            transaction.execute(
+                "INSERT OR IGNORE INTO individuals (population, id, generation, genes, origin)
+                 VALUES (?1, ?2, ?3, ?4, ?5)",
+                params![i.population, i.id as i64, i.generation, i.genes.to_string(), i.origin.to_string()],
+            )?;
+        }
+        for s in finished {
+            transaction.execute(
+                "INSERT OR REPLACE INTO generations
+                     (population, generation, best_id, best_fitness, mean_fitness, ranked, completed_at_seq)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)",
+                params![
+                    s.population,
+                    s.generation,
+                    s.best_id as i64,
+                    s.best_fitness,
+                    s.mean_fitness,
+                    serde_json::to_string(&s.ranked)?,
+                    s.completed_at_seq as i64
+                ],
+            )?;
+        }
+        set_meta(&transaction, "state", state)?;
+        transaction.commit()?;
         Ok(())
     }
 
     pub fn individuals(&self, population: &str) -> Result<Vec<IndividualRecord>, StoreError> {
-        let mut statement = self.connection.prepare(
+        let mut statement = self.connection.prepare_cached(
             "SELECT population, id, generation, genes, origin FROM individuals WHERE population = ?1 ORDER BY id",
         )?;
         let rows = statement.query_map(params![population], |row| {
@@ -185,74 +209,164 @@ impl Store {
         Ok(individuals)
     }
 
-    /// Commits an evaluation. Returns `false`, changing nothing, when the job was already
-    /// recorded: evaluations happen at least once and are recorded exactly once.
-    pub fn record_evaluation(&self, e: &EvaluationRecord) -> Result<bool, StoreError> {
-        let inserted = self.connection.execute(
-            "INSERT OR IGNORE INTO evaluations (job_id, generation, forward_id, backward_id, worker, attempts, wall_s,
-                 forward_fitness, backward_fitness, combined, aborted, outcome)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
-            params![
-                e.job_id,
-                e.generation,
-                e.forward_id as i64,
-                e.backward_id as i64,
-                e.worker,
-                e.attempts,
-                e.wall_s,
-                e.forward_fitness,
-                e.backward_fitness,
-                e.combined,
-                e.aborted,
-                e.outcome
-            ],
+    /// Commits an evaluation (its `seq` is assigned here). Returns the sequence number, or
+    /// `None`, changing nothing, when the job was already recorded: evaluations happen at
+    /// least once and are recorded exactly once.
+    pub fn record_evaluation(&self, e: &CommittedEvaluation) -> Result<Option<u64>, StoreError> {
+        let o = &e.outcome;
+        let mut statement = self.connection.prepare_cached(
+            "INSERT OR IGNORE INTO evaluations (seq, job_id, generation, forward_id, backward_id, worker, attempts,
+                 wall_s, forward_fitness, backward_fitness, combined, aborted, outcome)
+             VALUES ((SELECT COALESCE(MAX(seq), 0) + 1 FROM evaluations),
+                 ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
         )?;
-        Ok(inserted == 1)
+        let inserted = statement.execute(params![
+            e.job_id,
+            e.generation,
+            e.forward_id as i64,
+            e.backward_id as i64,
+            e.worker,
+            e.attempts,
+            o.wall_s,
+            o.forward.fitness,
+            o.backward.map(|b| b.fitness),
+            o.combined,
+            o.aborted.as_ref().map(|a| a.reason.clone()),
+            serde_json::to_string(o)?
+        ])?;
+        Ok((inserted == 1).then(|| self.connection.last_insert_rowid() as u64))
     }
 
-    pub fn evaluations(&self) -> Result<Vec<EvaluationRecord>, StoreError> {
-        let mut statement = self.connection.prepare(
-            "SELECT job_id, generation, forward_id, backward_id, worker, attempts, wall_s, forward_fitness,
-                    backward_fitness, combined, aborted, outcome FROM evaluations ORDER BY generation, job_id",
+    /// Every evaluation with a sequence number of at least `from`, in commit order.
+    pub fn evaluations_from(&self, from: u64) -> Result<Vec<CommittedEvaluation>, StoreError> {
+        self.select_evaluations("seq >= ?1", from as i64)
+    }
+
+    pub fn evaluations_of_generation(&self, generation: u32) -> Result<Vec<CommittedEvaluation>, StoreError> {
+        self.select_evaluations("generation = ?1", generation as i64)
+    }
+
+    pub fn has_evaluation(&self, job_id: &str) -> Result<bool, StoreError> {
+        let found: Option<i64> = self
+            .connection
+            .query_row("SELECT seq FROM evaluations WHERE job_id = ?1", params![job_id], |row| row.get(0))
+            .optional()?;
+        Ok(found.is_some())
+    }
+
+    pub fn evaluation_count(&self) -> Result<u64, StoreError> {
+        Ok(self.connection.query_row("SELECT COUNT(*) FROM evaluations", [], |row| row.get::<_, i64>(0))? as u64)
+    }
+
+    fn select_evaluations(&self, condition: &str, value: i64) -> Result<Vec<CommittedEvaluation>, StoreError> {
+        let mut statement = self.connection.prepare_cached(&format!(
+            "SELECT seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome
+             FROM evaluations WHERE {condition} ORDER BY seq"
+        ))?;
+        let rows = statement.query_map(params![value], |row| {
+            Ok((
+                row.get::<_, i64>(0)?,
+                row.get::<_, String>(1)?,
+                row.get::<_, u32>(2)?,
+                row.get::<_, i64>(3)?,
+                row.get::<_, i64>(4)?,
+                row.get::<_, String>(5)?,
+                row.get::<_, u32>(6)?,
+                row.get::<_, String>(7)?,
+            ))
+        })?;
+        let mut evaluations = Vec::new();
+        for row in rows {
+            let (seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome) = row?;
+            let outcome: Outcome = serde_json::from_str(&outcome)?;
+            evaluations.push(CommittedEvaluation {
+                seq: seq as u64,
+                job_id,
+                generation,
+                forward_id: forward_id as u64,
+                backward_id: backward_id as u64,
+                worker,
+                attempts,
+                outcome,
+            });
+        }
+        Ok(evaluations)
+    }
+
+    pub fn generations(&self) -> Result<Vec<GenerationSummary>, StoreError> {
+        let mut statement = self.connection.prepare_cached(
+            "SELECT generation, population, best_id, best_fitness, mean_fitness, ranked, completed_at_seq FROM generations
+             ORDER BY generation, population",
         )?;
         let rows = statement.query_map([], |row| {
-            Ok(EvaluationRecord {
-                job_id: row.get(0)?,
-                generation: row.get(1)?,
-                forward_id: row.get::<_, i64>(2)? as u64,
-                backward_id: row.get::<_, i64>(3)? as u64,
-                worker: row.get(4)?,
-                attempts: row.get(5)?,
-                wall_s: row.get(6)?,
-                forward_fitness: row.get(7)?,
-                backward_fitness: row.get(8)?,
-                combined: row.get(9)?,
-                aborted: row.get(10)?,
-                outcome: row.get(11)?,
-            })
+            Ok((
+                row.get::<_, u32>(0)?,
+                row.get::<_, String>(1)?,
+                row.get::<_, i64>(2)?,
+                row.get::<_, f64>(3)?,
+                row.get::<_, f64>(4)?,
+                row.get::<_, String>(5)?,
+                row.get::<_, i64>(6)?,
+            ))
         })?;
-        Ok(rows.collect::<Result<Vec<_>, _>>()?)
+        let mut summaries = Vec::new();
+        for row in rows {
+            let (generation, population, best_id, best_fitness, mean_fitness, ranked, completed_at_seq) = row?;
+            summaries.push(GenerationSummary {
+                generation,
+                population,
+                best_id: best_id as u64,
+                best_fitness,
+                mean_fitness,
+                ranked: serde_json::from_str(&ranked)?,
+                completed_at_seq: completed_at_seq as u64,
+            });
+        }
+        Ok(summaries)
     }
+}
+
+fn set_meta(connection: &Connection, key: &str, value: &str) -> Result<(), StoreError> {
+    connection.execute(
+        "INSERT INTO meta (key, value) VALUES (?1, ?2) ON CONFLICT (key) DO UPDATE SET value = excluded.value",
+        params![key, value],
+    )?;
+    Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use gaitfarm_protocol::evaluation::{Abort, PartName, Terms};
 
-    fn record(job: &str, worker: &str) -> EvaluationRecord {
-        EvaluationRecord {
+    fn record(job: &str, worker: &str) -> CommittedEvaluation {
+        let terms = Terms {
+            xdot_mm_s: 120.0,
+            dy_mm: 30.0,
+            dphi_rad: 0.1,
+            zddot_mm2_s4: 4e5,
+            p_blind: 0.05,
+            fitness: 95.5,
+            frames: 300,
+            seconds: 10.0,
+        };
+        CommittedEvaluation {
+            seq: 0,
             job_id: job.into(),
             generation: 0,
             forward_id: 3,
             backward_id: 4,
             worker: worker.into(),
             attempts: 1,
-            wall_s: 1.5,
-            forward_fitness: 95.5,
-            backward_fitness: None,
-            combined: 12.0,
-            aborted: Some("the robot fell".into()),
-            outcome: "{}".into(),
+            outcome: Outcome {
+                forward: terms,
+                backward: None,
+                combined: 12.0,
+                aborted: Some(Abort { part: PartName::Forward, at_s: 4.0, reason: "the robot fell".into() }),
+                frames: 120,
+                simulated_s: 4.0,
+                wall_s: 1.5,
+            },
         }
     }
 
@@ -261,11 +375,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.sqlite");
         let store = Store::create(&path, &serde_json::json!({"seed": 1})).unwrap();
-        assert!(store.record_evaluation(&record("g0-j3", "worker-a")).unwrap());
+        assert_eq!(store.record_evaluation(&record("g0-j3", "worker-a")).unwrap(), Some(1));
         // The same job again, from a worker whose lease had expired: ignored.
-        assert!(!store.record_evaluation(&record("g0-j3", "worker-b")).unwrap());
-        let stored = store.evaluations().unwrap();
-        assert_eq!(stored, vec![record("g0-j3", "worker-a")]);
+        assert_eq!(store.record_evaluation(&record("g0-j3", "worker-b")).unwrap(), None);
+        // Sequence numbers have no gaps, whatever was ignored: watchers wait for each.
+        assert_eq!(store.record_evaluation(&record("g0-j4", "worker-b")).unwrap(), Some(2));
+        let stored = store.evaluations_from(0).unwrap();
+        assert_eq!(stored.len(), 2);
+        assert_eq!(stored[0], CommittedEvaluation { seq: 1, ..record("g0-j3", "worker-a") });
+        assert_eq!(store.evaluations_from(2).unwrap()[0].job_id, "g0-j4");
     }
 
     #[test]
@@ -273,9 +391,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("run.sqlite");
         {
-            let store = Store::create(&path, &serde_json::json!({"seed": 9})).unwrap();
-            store.set_meta("rng", "abc").unwrap();
-            store.set_meta("rng", "def").unwrap();
+            let mut store = Store::create(&path, &serde_json::json!({"seed": 9})).unwrap();
             let individual = IndividualRecord {
                 population: "forward".into(),
                 id: 7,
@@ -283,15 +399,26 @@ mod tests {
                 genes: serde_json::json!({"x_f": 1.0}),
                 origin: serde_json::json!({"Mutation": {"parent": 3}}),
             };
-            store.record_individual(&individual).unwrap();
+            let summary = GenerationSummary {
+                generation: 1,
+                population: "forward".into(),
+                best_id: 3,
+                best_fitness: 90.0,
+                mean_fitness: 50.0,
+                ranked: vec![(3, 90.0), (1, 10.0)],
+                completed_at_seq: 12,
+            };
+            store.begin_generation("abc", &[individual], &[summary]).unwrap();
+            store.begin_generation("def", &[], &[]).unwrap();
             store.record_evaluation(&record("g2-j7", "w")).unwrap();
         }
         assert!(matches!(Store::create(&path, &serde_json::json!({})), Err(StoreError::Exists(_))));
         let store = Store::open(&path).unwrap();
         assert_eq!(store.config().unwrap()["seed"], 9);
-        assert_eq!(store.meta("rng").unwrap().as_deref(), Some("def"));
+        assert_eq!(store.meta("state").unwrap().as_deref(), Some("def"));
         assert_eq!(store.individuals("forward").unwrap()[0].id, 7);
-        assert_eq!(store.evaluations().unwrap().len(), 1);
+        assert_eq!(store.generations().unwrap()[0].ranked, vec![(3, 90.0), (1, 10.0)]);
+        assert_eq!(store.evaluation_count().unwrap(), 1);
         assert!(matches!(Store::open(&dir.path().join("nope.sqlite")), Err(StoreError::Missing(_))));
     }
 

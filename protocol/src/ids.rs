@@ -69,6 +69,11 @@ key_safe_id!(
     /// Names one client of a robot (a worker); its liveliness token carries the claim.
     ClientId, "client"
 );
+key_safe_id!(
+    /// Names one evolution run on the network; its coordinator serves the keys under
+    /// `gaitfarm/run/{run}/`.
+    RunId, "run"
+);
 
 #[cfg(test)]
 mod tests {

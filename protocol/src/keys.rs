@@ -8,8 +8,15 @@
 //! | `gaitfarm/robot/{robot}/alive` | liveliness token | declared once the robot serves |
 //! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence; its claims die with it |
 //! | `gaitfarm/worker/{client}/fitness` | publication | each evaluation's outcome, as JSON |
+//! | `gaitfarm/run/{run}/lease` | queryable | `worker_to_coordinator::LeaseRequest` -> `coordinator_to_worker::LeaseReply` |
+//! | `gaitfarm/run/{run}/result` | queryable | `worker_to_coordinator::JobResult` -> `coordinator_to_worker::ResultReply` |
+//! | `gaitfarm/run/{run}/evaluations` | publication | `run_stream::CommittedEvaluation`, JSON |
+//! | `gaitfarm/run/{run}/generations` | publication | `run_stream::GenerationSummary`, JSON |
+//! | `gaitfarm/run/{run}/status` | publication | `run_stream::RunStatus`, JSON |
+//! | `gaitfarm/run/{run}/history` | queryable | `from=SEQ` parameter -> `run_stream::History`, JSON |
+//! | `gaitfarm/run/{run}/alive` | liveliness token | declared once the coordinator serves |
 
-use crate::ids::{ClientId, RobotId};
+use crate::ids::{ClientId, RobotId, RunId};
 
 pub const ROOT: &str = "gaitfarm";
 
@@ -57,6 +64,39 @@ pub fn all_clients_alive() -> String {
 /// Recovers the client id from a key matched by [`all_clients_alive`].
 pub fn client_from_alive_key(key: &str) -> Option<ClientId> {
     ClientId::new(alive_key_id(key, "client")?).ok()
+}
+
+pub fn run_lease(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/lease")
+}
+
+pub fn run_result(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/result")
+}
+
+pub fn run_evaluations(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/evaluations")
+}
+
+pub fn run_generations(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/generations")
+}
+
+pub fn run_status(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/status")
+}
+
+pub fn run_history(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/history")
+}
+
+/// The history selector asking for every evaluation from sequence number `from` on.
+pub fn run_history_from(run: &RunId, from: u64) -> String {
+    format!("{}?from={from}", run_history(run))
+}
+
+pub fn run_alive(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/alive")
 }
 
 #[cfg(test)]

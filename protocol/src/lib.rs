@@ -2,20 +2,26 @@
 //! they travel on, the one codec that turns them into bytes, and the connection arguments every
 //! role shares.
 //!
-//! Messages are grouped by direction (`client_to_robot`, `robot_to_client`); the types they carry
-//! (gait parameters, walk requests, sensor frames) live in modules of their own.
+//! Messages are grouped by direction (`client_to_robot`, `robot_to_client`,
+//! `worker_to_coordinator`, `coordinator_to_worker`); the types they carry (gait parameters,
+//! walk requests, sensor frames, jobs and outcomes) live in modules of their own, and
+//! `run_stream` holds what a coordinator publishes in JSON.
 
 pub mod client_to_robot;
 pub mod codec;
 pub mod connect;
+pub mod coordinator_to_worker;
+pub mod evaluation;
 pub mod gait_params;
 pub mod ids;
 pub mod keys;
 pub mod robot_to_client;
+pub mod run_stream;
 pub mod sensors;
 pub mod walk;
+pub mod worker_to_coordinator;
 
 pub use codec::{CodecError, decode, encode};
 pub use gait_params::{GaitParams, ParamError};
-pub use ids::{ClientId, IdError, RobotId};
+pub use ids::{ClientId, IdError, RobotId, RunId};
 pub use walk::{HeadRequest, WalkRequest};

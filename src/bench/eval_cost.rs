@@ -1,7 +1,7 @@
 //! What one evaluation run costs: CPU seconds in this process, and through a robot-sim process
 //! over zenoh (this process's CPU, router and worker, plus the robot-sim child's).
 
-use crate::children::ChildProcess;
+use crate::children::{ChildProcess, Log};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
@@ -45,7 +45,13 @@ fn child_cpu_s(pid: u32) -> anyhow::Result<f64> {
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let settings = Settings::default();
     let jobs: Vec<Job> = (0..args.runs)
-        .map(|seed| Job { forward_gait: known_gait(), backward_gait: known_gait(), seed, surface: Surface::Carpet })
+        .map(|seed| Job {
+            forward_gait: known_gait(),
+            backward_gait: known_gait(),
+            seed,
+            surface: Surface::Carpet,
+            always_run_backward: false,
+        })
         .collect();
 
     let cpu = process_cpu_s();
@@ -65,7 +71,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let robot_sim = ChildProcess::spawn(
         "robot-sim",
         &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "cost".into()],
-        true,
+        Log::Discard,
     )?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;

@@ -3,7 +3,7 @@
 //! robot-sim child process; this process holds the router and, in a session of its own, the
 //! client.
 
-use crate::children::ChildProcess;
+use crate::children::{ChildProcess, Log};
 use anyhow::{Context, bail};
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
@@ -49,7 +49,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     for entry in &args.cfg {
         child_args.extend(["--cfg".into(), entry.clone()]);
     }
-    let _robot_sim = ChildProcess::spawn("robot-sim", &child_args, true)?;
+    let _robot_sim = ChildProcess::spawn("robot-sim", &child_args, Log::Discard)?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
     let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;

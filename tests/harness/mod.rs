@@ -91,11 +91,37 @@ impl Deployment {
         self.logs.path().join(format!("{name}.log"))
     }
 
+    /// The log a child has written so far.
+    pub fn log(&self, name: &str) -> String {
+        std::fs::read_to_string(self.log_path(name)).unwrap_or_default()
+    }
+
+    /// Waits for a spawned child to exit and returns whether it succeeded.
+    pub async fn wait(&mut self, name: &str, timeout: Duration) -> bool {
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let child = self.children.iter_mut().find(|(n, _)| n == name).map(|(_, c)| c);
+            let Some(child) = child else { panic!("no child named {name}") };
+            if let Some(status) = child.try_wait().unwrap() {
+                return status.success();
+            }
+            assert!(tokio::time::Instant::now() < deadline, "{name} did not exit within {timeout:?}");
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
     /// Kills a child with SIGKILL, as a crash would.
     pub fn kill(&mut self, name: &str) {
         if let Some((_, child)) = self.children.iter_mut().find(|(n, _)| n == name) {
             let _ = child.kill();
             let _ = child.wait();
+        }
+        // A later child may take the name (a restarted coordinator); its log goes elsewhere.
+        let killed = format!("{name}-killed");
+        let (from, to) = (self.log_path(name), self.log_path(&killed));
+        if let Some((n, _)) = self.children.iter_mut().find(|(n, _)| n == name) {
+            let _ = std::fs::rename(from, to);
+            *n = killed;
         }
     }
 }

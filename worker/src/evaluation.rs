@@ -10,21 +10,12 @@ use crate::fitness::{Scorer, Terms, Weights};
 use crate::link::{LinkError, RobotLink};
 use crate::localizer::Localizer;
 use crate::smoothing::{Gains, Smoother};
-use gaitfarm_protocol::GaitParams;
-use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+pub use gaitfarm_protocol::evaluation::{Abort, Job, Outcome, PartName};
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
 use gaitfarm_protocol::walk::CAMERA_FPS;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
-
-/// What to evaluate: one individual of each population, and the noise seed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Job {
-    pub forward_gait: GaitParams,
-    pub backward_gait: GaitParams,
-    pub seed: u64,
-    pub surface: Surface,
-}
 
 /// How runs are scored; the paper's values as default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -93,33 +84,6 @@ impl Settings {
     }
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum PartName {
-    Forward,
-    Backward,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Abort {
-    pub part: PartName,
-    pub at_s: f64,
-    pub reason: String,
-}
-
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Outcome {
-    pub forward: Terms,
-    /// `None` when the run was aborted in the forward part.
-    pub backward: Option<Terms>,
-    /// forward_weight * forward + (1 - forward_weight) * backward; an aborted part counts as
-    /// measured until the abort, a part never reached as the abort threshold.
-    pub combined: f64,
-    pub aborted: Option<Abort>,
-    pub frames: u64,
-    pub simulated_s: f64,
-    pub wall_s: f64,
-}
-
 /// One row of the trajectory, for plots: never used in the fitness.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TrajectoryRow {
@@ -167,14 +131,26 @@ pub async fn evaluate(
         (PartName::Backward, &settings.course.backward, job.backward_gait),
     ] {
         if name == PartName::Backward {
-            robot.set_gait(gait).await?;
+            if aborted.is_some() {
+                // Two populations: the backward individual still gets its run, from the
+                // backward part's start, as if the forward part had ended there.
+                let start = part.at(0.0);
+                robot.configure(RobotConfig { gait, surface: job.surface, seed: job.seed, start }).await?;
+                smoother = Smoother::new(Gains::default());
+                smoother.update(0.0, Some(start));
+                time_s = 0.0;
+            } else {
+                robot.set_gait(gait).await?;
+            }
         }
         let (terms, abort) =
             run_part(robot, name, part, settings, &mut smoother, &mut time_s, &mut frames, trajectory.as_deref_mut())
                 .await?;
         scores.push(terms);
-        if abort.is_some() {
+        if abort.is_some() && aborted.is_none() {
             aborted = abort;
+        }
+        if aborted.is_some() && !(name == PartName::Forward && job.always_run_backward) {
             break;
         }
     }

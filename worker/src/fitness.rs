@@ -18,6 +18,7 @@
 //! estimates; ground truth never enters.
 
 use crate::course::Part;
+pub use gaitfarm_protocol::evaluation::Terms;
 use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
 use serde::{Deserialize, Serialize};
 
@@ -41,19 +42,6 @@ impl Default for Weights {
             per_blind: 40.0,
         }
     }
-}
-
-/// Every term of one part, and the fitness they make.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Terms {
-    pub xdot_mm_s: f64,
-    pub dy_mm: f64,
-    pub dphi_rad: f64,
-    pub zddot_mm2_s4: f64,
-    pub p_blind: f64,
-    pub fitness: f64,
-    pub frames: u64,
-    pub seconds: f64,
 }
 
 /// Accumulates the terms frame by frame.

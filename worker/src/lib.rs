@@ -1,14 +1,17 @@
-//! The worker's side of an evaluation: what a robot can know from its own sensors. For now,
+//! The worker's side of an evaluation: what a robot can know from its own sensors. First,
 //! localization from the bar-code pattern (the paper's section 2.2): [`pattern_detector`] finds
 //! the landmark edges in the pixels, [`bearings`] turns them into horizontal directions with
 //! the head's joint angles and the accelerometer's gravity, [`resection`] applies the sine
-//! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together.
+//! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together. The
+//! [`course`], the [`controller`] and the [`fitness`] make one [`evaluation`] run through a
+//! robot [`link`]; [`job_loop`] takes such runs from a coordinator until the run is finished.
 
 pub mod bearings;
 pub mod controller;
 pub mod course;
 pub mod evaluation;
 pub mod fitness;
+pub mod job_loop;
 pub mod link;
 pub mod localizer;
 pub mod pattern_detector;

@@ -17,7 +17,13 @@ fn run(job: &Job) -> Outcome {
 }
 
 fn known(seed: u64) -> Job {
-    Job { forward_gait: known_gait(), backward_gait: known_gait(), seed, surface: Surface::Carpet }
+    Job {
+        forward_gait: known_gait(),
+        backward_gait: known_gait(),
+        seed,
+        surface: Surface::Carpet,
+        always_run_backward: false,
+    }
 }
 
 #[test]
@@ -52,6 +58,12 @@ fn a_bad_gait_is_aborted_with_what_was_measured() {
     assert!(outcome.backward.is_none());
     assert!(outcome.forward.frames > 0 && outcome.forward.fitness < Settings::default().abort_below);
     assert!(outcome.frames < 300);
+    // With two populations the backward individual still gets its own run.
+    let both = run(&Job { forward_gait: bad, always_run_backward: true, ..known(1) });
+    assert_eq!(both.aborted.as_ref().map(|a| a.part), Some(PartName::Forward));
+    assert_eq!(both.forward, outcome.forward);
+    let backward = both.backward.expect("the backward part ran");
+    assert!(backward.frames >= 290 && backward.fitness > 20.0, "{backward:?}");
 }
 
 #[test]

@@ -1,0 +1,117 @@
+//! Which open jobs are waiting and which are leased, to whom and until when. A job whose
+//! worker vanished or whose deadline passed goes back to the front of the queue.
+
+use gaitfarm_protocol::ClientId;
+use std::collections::{HashMap, VecDeque};
+use std::time::{Duration, Instant};
+
+#[derive(Debug, Clone)]
+struct Held {
+    worker: ClientId,
+    deadline: Instant,
+}
+
+#[derive(Debug, Default)]
+pub struct Leases {
+    waiting: VecDeque<String>,
+    held: HashMap<String, Held>,
+    /// Leases handed out per job, in this coordinator's lifetime.
+    attempts: HashMap<String, u32>,
+    next_lease: u64,
+}
+
+/// A job handed to a worker.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Granted {
+    pub job_id: String,
+    pub lease: u64,
+}
+
+impl Leases {
+    /// A fresh table for a generation's open jobs, in the order they are to be handed out.
+    pub fn open(&mut self, jobs: impl IntoIterator<Item = String>) {
+        self.waiting = jobs.into_iter().collect();
+        self.held.clear();
+        self.attempts.clear();
+    }
+
+    pub fn grant(&mut self, worker: &ClientId, now: Instant, duration: Duration) -> Option<Granted> {
+        let job_id = self.waiting.pop_front()?;
+        self.held.insert(job_id.clone(), Held { worker: worker.clone(), deadline: now + duration });
+        *self.attempts.entry(job_id.clone()).or_default() += 1;
+        self.next_lease += 1;
+        Some(Granted { job_id, lease: self.next_lease })
+    }
+
+    /// Whether the job is open (waiting or leased).
+    pub fn is_open(&self, job_id: &str) -> bool {
+        self.held.contains_key(job_id) || self.waiting.iter().any(|j| j == job_id)
+    }
+
+    /// Closes a job whose result is committed; returns how many leases it took (at least 1).
+    pub fn close(&mut self, job_id: &str) -> u32 {
+        self.held.remove(job_id);
+        self.waiting.retain(|j| j != job_id);
+        self.attempts.remove(job_id).unwrap_or(0).max(1)
+    }
+
+    /// Gives a job back to the queue (its result was refused).
+    pub fn requeue(&mut self, job_id: &str) {
+        if self.held.remove(job_id).is_some() {
+            self.waiting.push_front(job_id.to_owned());
+        }
+    }
+
+    /// Requeues every job held by a worker that vanished; returns them.
+    pub fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
+        self.take_back(|held| held.worker == *worker)
+    }
+
+    /// Requeues every job whose lease has expired; returns them.
+    pub fn expire(&mut self, now: Instant) -> Vec<String> {
+        self.take_back(|held| held.deadline <= now)
+    }
+
+    fn take_back(&mut self, lost: impl Fn(&Held) -> bool) -> Vec<String> {
+        let mut jobs: Vec<String> = self.held.iter().filter(|(_, h)| lost(h)).map(|(j, _)| j.clone()).collect();
+        jobs.sort();
+        for job in jobs.iter().rev() {
+            self.held.remove(job);
+            self.waiting.push_front(job.clone());
+        }
+        jobs
+    }
+
+    pub fn waiting(&self) -> usize {
+        self.waiting.len()
+    }
+
+    pub fn held(&self) -> usize {
+        self.held.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lost_jobs_go_back_to_the_front() {
+        let (a, b) = (ClientId::new("a").unwrap(), ClientId::new("b").unwrap());
+        let mut leases = Leases::default();
+        leases.open(["j1", "j2", "j3"].map(String::from));
+        let now = Instant::now();
+        let minute = Duration::from_secs(60);
+        assert_eq!(leases.grant(&a, now, minute).unwrap().job_id, "j1");
+        assert_eq!(leases.grant(&b, now, Duration::from_secs(1)).unwrap().job_id, "j2");
+        assert_eq!(leases.worker_gone(&a), vec!["j1".to_owned()]);
+        assert_eq!(leases.expire(now + Duration::from_secs(2)), vec!["j2".to_owned()]);
+        let again = leases.grant(&b, now, minute).unwrap();
+        assert_eq!(again.job_id, "j2");
+        assert_eq!(again.lease, 3, "a new lease number");
+        assert!(leases.is_open("j1") && leases.is_open("j2"));
+        assert_eq!(leases.close("j2"), 2, "j2 was leased twice");
+        assert!(!leases.is_open("j2"));
+        assert_eq!((leases.waiting(), leases.held()), (2, 0));
+    }
+}

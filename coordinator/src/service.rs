@@ -1,0 +1,265 @@
+//! The coordinator on the network: one event loop that owns the [`Run`] and answers workers'
+//! lease and result requests, notices workers vanish, expires leases, serves the run's history
+//! and publishes every committed evaluation, each generation's summary and the run's status.
+//!
+//! Workers pull: a lease request finding no open job is held (up to `hold`) and answered as
+//! soon as a job is free, so idle workers learn of new work at once and load balances itself.
+
+use crate::run::{Run, RunError, Submitted};
+use gaitfarm_protocol::connect::reliable_publisher;
+use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
+use gaitfarm_protocol::{ClientId, RunId, codec, keys};
+use std::future::Future;
+use std::time::{Duration, Instant};
+use tokio::sync::mpsc;
+use zenoh::Session;
+use zenoh::pubsub::Publisher;
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ServiceError {
+    #[error("cannot declare {key} on zenoh: {reason}")]
+    Declare { key: String, reason: String },
+    #[error(transparent)]
+    Run(#[from] RunError),
+}
+
+#[derive(Debug, Clone)]
+pub struct ServiceOptions {
+    pub run: RunId,
+    /// How long a lease request may be held when no job is open.
+    pub hold: Duration,
+    /// How long to keep answering (with "finished") once the run has ended, so that every
+    /// worker and watcher learns of it.
+    pub linger: Duration,
+}
+
+impl ServiceOptions {
+    pub fn new(run: RunId) -> Self {
+        Self { run, hold: Duration::from_secs(5), linger: Duration::from_secs(2) }
+    }
+}
+
+/// Why the loop returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ending {
+    Finished,
+    Stopped,
+}
+
+enum Event {
+    Lease(Query),
+    Result(Query),
+    History(Query),
+    WorkerGone(ClientId),
+}
+
+struct Streams {
+    evaluations: Publisher<'static>,
+    generations: Publisher<'static>,
+    status: Publisher<'static>,
+}
+
+/// A lease request with no job for it yet.
+struct Held {
+    query: Query,
+    worker: ClientId,
+    since: Instant,
+}
+
+pub async fn serve(
+    session: &Session,
+    mut run: Run,
+    options: &ServiceOptions,
+    shutdown: impl Future<Output = ()>,
+) -> Result<(Run, Ending), ServiceError> {
+    let id = &options.run;
+    let (events, mut inbox) = mpsc::unbounded_channel();
+    let declare_error =
+        |key: &str, e: zenoh::Error| ServiceError::Declare { key: key.to_owned(), reason: e.to_string() };
+    let mut queryables = Vec::new();
+    for (key, make) in [
+        (keys::run_lease(id), Event::Lease as fn(Query) -> Event),
+        (keys::run_result(id), Event::Result),
+        (keys::run_history(id), Event::History),
+    ] {
+        let events = events.clone();
+        let queryable = session
+            .declare_queryable(key.clone())
+            .callback(move |query| {
+                let _ = events.send(make(query));
+            })
+            .await
+            .map_err(|e| declare_error(&key, e))?;
+        queryables.push(queryable);
+    }
+    let clients_key = keys::all_clients_alive();
+    let worker_events = events.clone();
+    let _workers = session
+        .liveliness()
+        .declare_subscriber(clients_key.clone())
+        .callback(move |sample| {
+            if sample.kind() == SampleKind::Delete {
+                if let Some(client) = keys::client_from_alive_key(sample.key_expr().as_str()) {
+                    let _ = worker_events.send(Event::WorkerGone(client));
+                }
+            }
+        })
+        .await
+        .map_err(|e| declare_error(&clients_key, e))?;
+    let publisher = |key: String| {
+        reliable_publisher(session, key.clone()).map_err(|e| ServiceError::Declare { key, reason: e.to_string() })
+    };
+    let streams = Streams {
+        evaluations: publisher(keys::run_evaluations(id))?,
+        generations: publisher(keys::run_generations(id))?,
+        status: publisher(keys::run_status(id))?,
+    };
+    // Declared last: whoever sees the token can be sure every queryable above is in place.
+    let alive_key = keys::run_alive(id);
+    let _token =
+        session.liveliness().declare_token(alive_key.clone()).await.map_err(|e| declare_error(&alive_key, e))?;
+    tracing::info!(run = %id, generation = run.generation(), "coordinator serving");
+    publish_json(&streams.status, &run.status(id.as_str())).await;
+
+    let mut held: Vec<Held> = Vec::new();
+    let mut finished_at = run.is_finished().then(Instant::now);
+    let mut tick = tokio::time::interval(Duration::from_millis(200));
+    tokio::pin!(shutdown);
+    loop {
+        tokio::select! {
+            () = &mut shutdown => {
+                tracing::info!("coordinator stopping; the run can be resumed");
+                return Ok((run, Ending::Stopped));
+            }
+            Some(event) = inbox.recv() => match event {
+                Event::Lease(query) => match decode::<LeaseRequest>(&query) {
+                    Ok(request) => {
+                        match run.lease(&request.worker, Instant::now()) {
+                            LeaseReply::NoJobYet => held.push(Held { query, worker: request.worker, since: Instant::now() }),
+                            reply => reply_bincode(&query, &reply).await,
+                        }
+                    }
+                    Err(reason) => reply_error(&query, &reason).await,
+                },
+                Event::Result(query) => match decode::<JobResult>(&query) {
+                    Ok(result) => {
+                        let submitted = run.submit(&result)?;
+                        reply_bincode(&query, &submitted.reply).await;
+                        publish(&streams, &run, id, submitted).await;
+                        if run.is_finished() && finished_at.is_none() {
+                            finished_at = Some(Instant::now());
+                        }
+                        answer_held(&mut run, &mut held).await;
+                    }
+                    Err(reason) => reply_error(&query, &reason).await,
+                },
+                Event::History(query) => {
+                    let from = query.parameters().get("from").and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
+                    match run.history(id.as_str(), from) {
+                        Ok(history) => reply_json(&query, &history).await,
+                        Err(error) => reply_error(&query, &error.to_string()).await,
+                    }
+                }
+                Event::WorkerGone(worker) => {
+                    held.retain(|h| h.worker != worker);
+                    let jobs = run.worker_gone(&worker);
+                    if !jobs.is_empty() {
+                        tracing::warn!(%worker, ?jobs, "worker vanished; its jobs go back to the queue");
+                        answer_held(&mut run, &mut held).await;
+                    }
+                }
+            },
+            _ = tick.tick() => {
+                let now = Instant::now();
+                let expired = run.expire(now);
+                if !expired.is_empty() {
+                    tracing::warn!(jobs = ?expired, "leases expired; the jobs go back to the queue");
+                    answer_held(&mut run, &mut held).await;
+                }
+                // Answer long-held requests so that the workers' queries do not time out.
+                let (stale, fresh): (Vec<Held>, Vec<Held>) =
+                    held.drain(..).partition(|h| now.duration_since(h.since) >= options.hold);
+                held = fresh;
+                for h in stale {
+                    reply_bincode(&h.query, &LeaseReply::NoJobYet).await;
+                }
+                if finished_at.is_some_and(|at| now.duration_since(at) >= options.linger) {
+                    tracing::info!(evaluations = run.status(id.as_str()).evaluations, "run finished");
+                    return Ok((run, Ending::Finished));
+                }
+            }
+        }
+    }
+}
+
+/// Hands newly opened jobs (or "finished") to the held lease requests, oldest first.
+async fn answer_held(run: &mut Run, held: &mut Vec<Held>) {
+    let mut still = Vec::new();
+    for h in held.drain(..) {
+        match run.lease(&h.worker, Instant::now()) {
+            LeaseReply::NoJobYet => still.push(h),
+            reply => reply_bincode(&h.query, &reply).await,
+        }
+    }
+    *held = still;
+}
+
+async fn publish(streams: &Streams, run: &Run, id: &RunId, submitted: Submitted) {
+    if let Some(evaluation) = &submitted.committed {
+        publish_json(&streams.evaluations, evaluation).await;
+    }
+    for summary in &submitted.generation {
+        publish_json(&streams.generations, summary).await;
+    }
+    if submitted.committed.is_some() {
+        publish_json(&streams.status, &run.status(id.as_str())).await;
+    }
+}
+
+fn decode<T: serde::de::DeserializeOwned>(query: &Query) -> Result<T, String> {
+    let payload = query.payload().ok_or("the request has no payload")?;
+    codec::decode(&payload.to_bytes()).map_err(|e| format!("malformed request: {e}"))
+}
+
+async fn reply_bincode<T: serde::Serialize>(query: &Query, value: &T) {
+    match codec::encode(value) {
+        Ok(bytes) => {
+            if let Err(error) = query.reply(query.key_expr().clone(), bytes).await {
+                tracing::warn!(%error, key = %query.key_expr(), "cannot send a reply");
+            }
+        }
+        Err(error) => tracing::error!(%error, "cannot encode a reply"),
+    }
+}
+
+async fn reply_json<T: serde::Serialize>(query: &Query, value: &T) {
+    match serde_json::to_vec(value) {
+        Ok(bytes) => {
+            if let Err(error) = query.reply(query.key_expr().clone(), bytes).await {
+                tracing::warn!(%error, key = %query.key_expr(), "cannot send a reply");
+            }
+        }
+        Err(error) => tracing::error!(%error, "cannot encode a reply"),
+    }
+}
+
+async fn reply_error(query: &Query, reason: &str) {
+    tracing::debug!(key = %query.key_expr(), reason, "request refused");
+    if let Err(error) = query.reply_err(reason.to_owned()).await {
+        tracing::warn!(%error, "cannot send an error reply");
+    }
+}
+
+async fn publish_json<T: serde::Serialize>(publisher: &Publisher<'static>, value: &T) {
+    match serde_json::to_vec(value) {
+        Ok(bytes) => {
+            if let Err(error) = publisher.put(bytes).await {
+                tracing::warn!(%error, key = %publisher.key_expr(), "cannot publish");
+            }
+        }
+        Err(error) => tracing::error!(%error, "cannot encode a stream message"),
+    }
+}

@@ -1,0 +1,70 @@
+//! What a coordinator publishes about its run, as JSON so that any zenoh client in any language
+//! can read it. The keys are in [`crate::keys`]; `docs/streams.md` documents the schema.
+
+use crate::evaluation::Outcome;
+use serde::{Deserialize, Serialize};
+
+/// One evaluation, as committed to the run store, on `keys::run_evaluations`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CommittedEvaluation {
+    /// 1, 2, 3, ... in commit order: a subscriber that sees a gap fetches the history.
+    pub seq: u64,
+    pub job_id: String,
+    pub generation: u32,
+    /// With a single population both ids name the same individual.
+    pub forward_id: u64,
+    pub backward_id: u64,
+    pub worker: String,
+    /// How many times the job was leased before this result came in.
+    pub attempts: u32,
+    pub outcome: Outcome,
+}
+
+/// One population's state once a generation is fully evaluated, on `keys::run_generations`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GenerationSummary {
+    pub generation: u32,
+    /// `forward`, `backward` or `single`.
+    pub population: String,
+    pub best_id: u64,
+    pub best_fitness: f64,
+    pub mean_fitness: f64,
+    /// (id, fitness) of every member, best first.
+    pub ranked: Vec<(u64, f64)>,
+    /// The sequence number of the evaluation that completed the generation: a watcher shows
+    /// the summary after that evaluation.
+    pub completed_at_seq: u64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunState {
+    Running,
+    Finished,
+}
+
+/// The run as a whole, on `keys::run_status` whenever it changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunStatus {
+    pub run: String,
+    pub state: RunState,
+    /// The generation being evaluated (the last one once finished).
+    pub generation: u32,
+    pub generations: u32,
+    /// Jobs of the current generation committed so far, and how many it has.
+    pub generation_done: u32,
+    pub generation_jobs: u32,
+    /// Evaluations committed in the whole run, and how many the run will make.
+    pub evaluations: u64,
+    pub expected_evaluations: u64,
+    /// The best fitness so far per population name.
+    pub best: Vec<(String, f64)>,
+}
+
+/// The answer of `keys::run_history`: everything committed from a sequence number on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct History {
+    pub status: RunStatus,
+    pub evaluations: Vec<CommittedEvaluation>,
+    pub generations: Vec<GenerationSummary>,
+}

@@ -1,0 +1,234 @@
+//! The coordinator, robot-sim and workers as separate processes over real zenoh sessions:
+//! the store holds exactly the expected evaluations, crashes lose and double nothing, and the
+//! results do not depend on the number of workers or on a coordinator restart.
+
+mod harness;
+
+use gaitfarm_coordinator::store::Store;
+use gaitfarm_protocol::run_stream::CommittedEvaluation;
+use harness::Deployment;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+const RUN_TIMEOUT: Duration = Duration::from_secs(240);
+
+/// A run directory and, unless `population` is the paper's, a configuration file in it.
+fn run_dir(population: usize) -> (tempfile::TempDir, PathBuf, Vec<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let mut args = vec!["--run-dir".to_owned(), run.display().to_string()];
+    if population != 10 {
+        let config = dir.path().join("config.json");
+        std::fs::write(&config, format!(r#"{{"ga": {{"population": {population}}}}}"#)).unwrap();
+        args.extend(["--config".to_owned(), config.display().to_string()]);
+    }
+    (dir, run, args)
+}
+
+/// Starts a coordinator, a robot-sim with `workers` robots and the workers.
+async fn farm(deployment: &mut Deployment, workers: usize, coordinator_args: &[String], extra: &[&str]) {
+    let mut args: Vec<&str> = vec!["coordinator"];
+    args.extend(coordinator_args.iter().map(String::as_str));
+    args.extend_from_slice(extra);
+    deployment.spawn("coordinator", &args);
+    deployment.robot_sim("sim", workers, &[]).await;
+    for i in 0..workers {
+        let (name, robot) = (format!("w{i}"), format!("sim-{i}"));
+        deployment.spawn(&name, &["worker", "--name", &name, "--robot", &robot]);
+    }
+}
+
+/// The final populations (genes, origins, fitness) and every evaluation's outcome by job,
+/// without what may differ between runs (wall times, workers, attempts).
+fn results(run: &Path) -> (serde_json::Value, BTreeMap<String, serde_json::Value>) {
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    let state: serde_json::Value = serde_json::from_str(&store.meta("state").unwrap().unwrap()).unwrap();
+    let outcomes = store
+        .evaluations_from(0)
+        .unwrap()
+        .into_iter()
+        .map(|mut e| {
+            e.outcome.wall_s = 0.0;
+            (e.job_id.clone(), serde_json::to_value(&e.outcome).unwrap())
+        })
+        .collect();
+    (state["populations"].clone(), outcomes)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn two_workers_run_two_generations_and_a_late_watcher_sees_every_evaluation_once() {
+    let mut deployment = Deployment::new().await;
+    let evaluations = deployment.router.declare_subscriber("gaitfarm/run/main/evaluations").await.unwrap();
+    let (_dir, run, args) = run_dir(10);
+    farm(&mut deployment, 2, &args, &["--generations", "2", "--seed", "11"]).await;
+    // The watcher joins once three evaluations are committed: those come from the history.
+    for _ in 0..3 {
+        tokio::time::timeout(RUN_TIMEOUT, evaluations.recv_async()).await.unwrap().unwrap();
+    }
+    let watched = deployment.run("watch", &["watch", "--json"]).await;
+    assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the coordinator failed");
+    for worker in ["w0", "w1"] {
+        assert!(deployment.wait(worker, Duration::from_secs(20)).await, "{worker} did not end with the run");
+    }
+
+    // Ten individuals of each population, then five offspring of each.
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    let stored = store.evaluations_from(0).unwrap();
+    let mut expected: Vec<String> = (0..10).map(|i| format!("g0-f{i}-b{i}")).collect();
+    expected.extend((10..15).map(|i| format!("g1-f{i}-b{i}")));
+    let mut jobs: Vec<String> = stored.iter().map(|e| e.job_id.clone()).collect();
+    jobs.sort();
+    expected.sort();
+    assert_eq!(jobs, expected);
+    assert!(stored.iter().all(|e| e.attempts == 1 && e.outcome.backward.is_some()));
+    for population in ["forward", "backward"] {
+        let individuals = store.individuals(population).unwrap();
+        assert_eq!(individuals.len(), 15, "{population}");
+        assert_eq!(individuals.iter().filter(|i| i.generation == 1).count(), 5);
+    }
+    assert_eq!(store.generations().unwrap().len(), 4);
+    assert!(run.join("best-forward.json").exists() && run.join("best-backward.json").exists());
+
+    // The watcher printed every committed evaluation exactly once, in order, then the status.
+    let lines: Vec<serde_json::Value> = watched.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let seen: Vec<CommittedEvaluation> =
+        lines.iter().filter_map(|l| l.get("evaluation")).map(|e| serde_json::from_value(e.clone()).unwrap()).collect();
+    assert_eq!(seen, stored);
+    assert_eq!(lines.iter().filter(|l| l.get("generation").is_some()).count(), 4);
+    assert_eq!(lines.last().unwrap()["status"]["state"], "finished");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_worker_killed_mid_evaluation_has_its_job_reissued() {
+    let mut deployment = Deployment::new().await;
+    let (_dir, run, args) = run_dir(4);
+    farm(&mut deployment, 2, &args, &["--generations", "2", "--seed", "5"]).await;
+    // Kill w0 while it holds a lease: it has started more evaluations than it finished.
+    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
+    loop {
+        let log = deployment.log("w0");
+        let started = log.matches("evaluating").count();
+        if started >= 2 && started > log.matches("result committed").count() {
+            break;
+        }
+        assert!(tokio::time::Instant::now() < deadline, "w0 never started a second evaluation");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    deployment.kill("w0");
+    assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the coordinator failed");
+
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    let stored = store.evaluations_from(0).unwrap();
+    // 4 + 2 evaluations, none missing, none twice, and the killed worker's job done again.
+    assert_eq!(stored.len(), 6);
+    let mut jobs: Vec<&str> = stored.iter().map(|e| e.job_id.as_str()).collect();
+    jobs.dedup();
+    assert_eq!(jobs.len(), 6);
+    assert!(stored.iter().any(|e| e.attempts == 2 && e.worker == "w1"), "{stored:#?}");
+    assert!(deployment.log("coordinator").contains("worker vanished"));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_coordinator_killed_and_resumed_ends_like_an_uninterrupted_run() {
+    let reference = {
+        let mut deployment = Deployment::new().await;
+        let (_dir, run, args) = run_dir(4);
+        farm(&mut deployment, 2, &args, &["--generations", "3", "--seed", "9"]).await;
+        assert!(deployment.wait("coordinator", RUN_TIMEOUT).await);
+        results(&run)
+    };
+
+    let mut deployment = Deployment::new().await;
+    let evaluations = deployment.router.declare_subscriber("gaitfarm/run/main/evaluations").await.unwrap();
+    let (_dir, run, args) = run_dir(4);
+    farm(&mut deployment, 2, &args, &["--generations", "3", "--seed", "9"]).await;
+    // Killed in the middle of the second generation (jobs 5 and 6 of 8).
+    for _ in 0..5 {
+        tokio::time::timeout(RUN_TIMEOUT, evaluations.recv_async()).await.unwrap().unwrap();
+    }
+    deployment.kill("coordinator");
+    let resume = ["--run-dir".to_owned(), run.display().to_string(), "--resume".to_owned()];
+    let mut args: Vec<&str> = vec!["coordinator"];
+    args.extend(resume.iter().map(String::as_str));
+    deployment.spawn("coordinator", &args);
+    assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the resumed coordinator failed");
+
+    let resumed = results(&run);
+    assert_eq!(resumed.1.len(), 8);
+    assert_eq!(resumed, reference, "the resumed run must end exactly as the uninterrupted one");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn one_worker_and_three_workers_give_identical_results() {
+    let mut outcomes = Vec::new();
+    for workers in [1, 3] {
+        let mut deployment = Deployment::new().await;
+        let (_dir, run, args) = run_dir(4);
+        farm(&mut deployment, workers, &args, &["--generations", "2", "--seed", "21"]).await;
+        assert!(deployment.wait("coordinator", RUN_TIMEOUT).await);
+        let store = Store::open(&run.join("run.sqlite")).unwrap();
+        let names: std::collections::BTreeSet<String> =
+            store.evaluations_from(0).unwrap().into_iter().map(|e| e.worker).collect();
+        assert_eq!(names.len(), workers, "every worker took part: {names:?}");
+        outcomes.push(results(&run));
+    }
+    assert_eq!(outcomes[0], outcomes[1]);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
+    let mut deployment = Deployment::new().await;
+    let (_dir, run, args) = run_dir(4);
+    let mut coordinator: Vec<&str> = vec!["coordinator"];
+    coordinator.extend(args.iter().map(String::as_str));
+    deployment.spawn("coordinator", &coordinator);
+    let client = deployment.client("prober").await;
+    let alive = tokio::time::timeout(Duration::from_secs(20), async {
+        loop {
+            let replies = client.session.liveliness().get("gaitfarm/run/main/alive").await.unwrap();
+            if replies.recv_async().await.is_ok() {
+                break;
+            }
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    });
+    alive.await.expect("the coordinator serves");
+    // Garbage on the lease key: an error reply that says what is wrong.
+    let replies = client.session.get("gaitfarm/run/main/lease").payload(vec![0u8, 1, 2]).await.unwrap();
+    let reply = replies.recv_async().await.unwrap();
+    let error = String::from_utf8_lossy(&reply.result().unwrap_err().payload().to_bytes()).into_owned();
+    assert!(error.contains("malformed request"), "{error}");
+    // A result for a job that does not exist: refused, nothing stored.
+    use gaitfarm_protocol::coordinator_to_worker::ResultReply;
+    use gaitfarm_protocol::worker_to_coordinator::JobResult;
+    let fake: CommittedEvaluation = serde_json::from_value(serde_json::json!({
+        "seq": 0, "job_id": "g7-f1-b1", "generation": 7, "forward_id": 1, "backward_id": 1, "worker": "x",
+        "attempts": 1, "outcome": {"forward": {"xdot_mm_s": 1.0, "dy_mm": 1.0, "dphi_rad": 0.0, "zddot_mm2_s4": 0.0,
+        "p_blind": 0.0, "fitness": 1e9, "frames": 1, "seconds": 1.0}, "backward": null, "combined": 1e9,
+        "aborted": null, "frames": 1, "simulated_s": 1.0, "wall_s": 1.0}
+    }))
+    .unwrap();
+    let result = JobResult {
+        worker: gaitfarm_protocol::ClientId::new("prober").unwrap(),
+        job_id: fake.job_id.clone(),
+        lease: 1,
+        outcome: fake.outcome.clone(),
+    };
+    let reply: ResultReply =
+        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &result, Duration::from_secs(5))
+            .await
+            .unwrap();
+    assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("not a job")), "{reply:?}");
+    // A real job with a NaN in its outcome: refused too.
+    let mut nan = result.clone();
+    nan.job_id = "g0-f0-b0".into();
+    nan.outcome.forward.dy_mm = f64::NAN;
+    let reply: ResultReply =
+        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &nan, Duration::from_secs(5))
+            .await
+            .unwrap();
+    assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("NaN")), "{reply:?}");
+    deployment.kill("coordinator");
+    assert_eq!(Store::open(&run.join("run.sqlite")).unwrap().evaluation_count().unwrap(), 0);
+}
