@@ -82,7 +82,7 @@ pub fn open_run(args: &RunArgs, dir: &Path) -> anyhow::Result<Run> {
     }
     let config = args.load_config()?;
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
-    Ok(Run::start(config, &store).with_context(|| format!("cannot start a run in {}", dir.display()))?)
+    Run::start(config, &store).with_context(|| format!("cannot start a run in {}", dir.display()))
 }
 
 /// Writes each population's best parameter set as `best-{population}.json`.

@@ -1,0 +1,142 @@
+//! The run as a state machine, driven with the synthetic stand-in evaluation: resuming at any
+//! point, taking results in any order, re-evaluating survivors and the single population all
+//! give what they must.
+
+use gaitfarm_coordinator::config::{Populations, RunConfig};
+use gaitfarm_coordinator::generation::Population;
+use gaitfarm_coordinator::run::Run;
+use gaitfarm_coordinator::synthetic::synthetic_outcome;
+use gaitfarm_protocol::ClientId;
+use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply};
+use gaitfarm_protocol::worker_to_coordinator::JobResult;
+use std::path::Path;
+use std::time::Instant;
+
+fn config(populations: Populations, reevaluate: bool) -> RunConfig {
+    let mut config = RunConfig { seed: 4, generations: 4, populations, reevaluate_survivors: reevaluate, ..RunConfig::default() };
+    config.ga.population = 6;
+    config
+}
+
+fn worker() -> ClientId {
+    ClientId::new("w").unwrap()
+}
+
+fn result(lease: &Lease) -> JobResult {
+    JobResult { worker: worker(), job_id: lease.job_id.clone(), lease: lease.lease, outcome: synthetic_outcome(&lease.job) }
+}
+
+/// Leases every open job, then hands the results in (reversed if asked), generation by
+/// generation, until `limit` results are committed or the run is finished.
+fn drive(run: &mut Run, limit: usize, reversed: bool) -> usize {
+    let mut committed = 0;
+    while !run.is_finished() && committed < limit {
+        let mut leases = Vec::new();
+        while let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) {
+            leases.push(*lease);
+        }
+        assert!(!leases.is_empty(), "an unfinished run with no job to lease: a job is held elsewhere");
+        if reversed {
+            leases.reverse();
+        }
+        for lease in leases {
+            if committed == limit {
+                break;
+            }
+            assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Committed { .. }));
+            committed += 1;
+        }
+    }
+    committed
+}
+
+fn finished_populations(path: &Path, config: RunConfig, reversed: bool) -> Vec<Population> {
+    let mut run = Run::start(config, path).unwrap();
+    drive(&mut run, usize::MAX, reversed);
+    assert!(run.is_finished());
+    run.populations().to_vec()
+}
+
+#[test]
+fn a_run_resumed_after_any_number_of_results_ends_exactly_like_an_uninterrupted_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let reference = finished_populations(&dir.path().join("reference.sqlite"), config(Populations::Two, false), false);
+    let total = config(Populations::Two, false).expected_evaluations() as usize;
+    for stop_after in [0, 1, 5, 6, 7, 9, total - 1, total] {
+        let path = dir.path().join(format!("stopped-{stop_after}.sqlite"));
+        {
+            let mut run = Run::start(config(Populations::Two, false), &path).unwrap();
+            assert_eq!(drive(&mut run, stop_after, false), stop_after);
+            // Dropped with leases outstanding: a crash.
+        }
+        let mut run = Run::resume(&path).unwrap();
+        drive(&mut run, usize::MAX, false);
+        assert!(run.is_finished());
+        assert_eq!(run.populations(), &reference[..], "stopped after {stop_after}");
+        assert_eq!(run.store().evaluation_count().unwrap() as usize, total);
+    }
+}
+
+#[test]
+fn results_in_another_order_give_the_same_populations() {
+    let dir = tempfile::tempdir().unwrap();
+    let forward = finished_populations(&dir.path().join("a.sqlite"), config(Populations::Two, false), false);
+    let reversed = finished_populations(&dir.path().join("b.sqlite"), config(Populations::Two, false), true);
+    assert_eq!(forward, reversed);
+}
+
+#[test]
+fn duplicates_and_strangers_are_not_recorded() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Run::start(config(Populations::Two, false), &dir.path().join("run.sqlite")).unwrap();
+    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) else { panic!("a job") };
+    assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Committed { seq: 1 }));
+    assert_eq!(run.submit(&result(&lease)).unwrap().reply, ResultReply::AlreadyRecorded);
+    let stranger = JobResult { job_id: "g9-f1-b2".into(), ..result(&lease) };
+    assert!(matches!(run.submit(&stranger).unwrap().reply, ResultReply::Refused { .. }));
+    let hostile = JobResult { job_id: "x".repeat(10_000), ..result(&lease) };
+    assert!(matches!(run.submit(&hostile).unwrap().reply, ResultReply::Refused { .. }));
+    assert_eq!(run.store().evaluation_count().unwrap(), 1);
+}
+
+#[test]
+fn survivors_are_evaluated_again_and_averaged_when_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = config(Populations::Two, true);
+    assert_eq!(config.expected_evaluations(), 6 * 4);
+    let mut run = Run::start(config, &dir.path().join("run.sqlite")).unwrap();
+    drive(&mut run, usize::MAX, false);
+    let store = run.store();
+    assert_eq!(store.evaluation_count().unwrap(), 24);
+    let evaluations = store.evaluations_from(0).unwrap();
+    for individual in &run.populations()[0].individuals {
+        let scores: Vec<f64> = evaluations
+            .iter()
+            .filter(|e| e.forward_id == individual.id)
+            .map(|e| e.outcome.forward.fitness)
+            .collect();
+        assert_eq!(individual.evaluations as usize, scores.len());
+        let mean = scores.iter().sum::<f64>() / scores.len() as f64;
+        assert!((individual.fitness.unwrap() - mean).abs() < 1e-9);
+    }
+    // The known set survived every generation here, so it was evaluated four times.
+    assert!(run.populations()[0].individuals.iter().any(|i| i.evaluations == 4));
+}
+
+#[test]
+fn a_single_population_is_scored_on_the_whole_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut run = Run::start(config(Populations::Single, false), &dir.path().join("run.sqlite")).unwrap();
+    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) else { panic!("a job") };
+    assert_eq!(lease.job_id, "g0-i0");
+    assert_eq!(lease.job.forward_gait, lease.job.backward_gait);
+    assert!(!lease.job.always_run_backward);
+    run.submit(&result(&lease)).unwrap();
+    drive(&mut run, usize::MAX, false);
+    assert_eq!(run.populations().len(), 1);
+    let evaluations = run.store().evaluations_from(0).unwrap();
+    for individual in run.populations()[0].individuals.iter() {
+        let e = evaluations.iter().find(|e| e.forward_id == individual.id).unwrap();
+        assert_eq!(individual.fitness, Some(e.outcome.combined));
+    }
+}
