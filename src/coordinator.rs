@@ -5,7 +5,7 @@
 use anyhow::{Context, bail};
 use gaitfarm_coordinator::config::{Populations, RunConfig};
 use gaitfarm_coordinator::run::Run;
-use gaitfarm_coordinator::service::{Ending, ServiceOptions, serve};
+use gaitfarm_coordinator::service::{Ending, Served, ServiceOptions, serve};
 use gaitfarm_protocol::RunId;
 use gaitfarm_protocol::connect::ConnectArgs;
 use std::path::{Path, PathBuf};
@@ -108,7 +108,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let run = open_run(&args.run, &dir)?;
     let session = args.connect.open().await?;
     let options = ServiceOptions::new(args.run.run.clone());
-    let (run, ending) = serve(&session, run, &options, crate::robot_sim::wait_for_stop_signal()).await?;
+    let Served { run, ending, .. } = serve(&session, run, &options, crate::robot_sim::wait_for_stop_signal()).await?;
     match ending {
         Ending::Finished => {
             for path in write_best(&run, &dir)? {

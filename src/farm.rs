@@ -19,12 +19,23 @@ pub struct Args {
     /// Where the coordinator's embedded zenoh router listens; every child connects there
     #[arg(long, default_value = DEFAULT_ROUTER)]
     pub listen: String,
-    /// Workers, each driving a simulated robot of its own (two fill two cores)
-    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
+    /// Workers, each driving a simulated robot of its own (three fill two cores best: a
+    /// worker and its robot take turns, and a third pair uses the gaps)
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=64))]
     pub workers: u16,
+    /// Where the robots are simulated: in a robot-sim process, reached over zenoh as a real
+    /// robot would be, or inside each worker (no robot traffic; the fastest farm)
+    #[arg(long, value_enum, default_value_t = Simulation::RobotSim)]
+    pub simulation: Simulation,
     /// Print the run as JSON lines (as `gaitfarm watch --json`) instead of a progress bar
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Simulation {
+    RobotSim,
+    Worker,
 }
 
 fn default_run_dir() -> PathBuf {
@@ -145,14 +156,19 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 
     let connect = |role: &str| vec![role.to_owned(), "--connect".into(), args.listen.clone()];
     let mut helpers = Vec::new();
-    let mut robot_sim = connect("robot-sim");
-    robot_sim.extend(["--name".into(), "farm".into(), "--robots".into(), args.workers.to_string()]);
-    helpers.push(ChildProcess::spawn("robot-sim", &robot_sim, Log::File(&log("robot-sim")))?);
+    if args.simulation == Simulation::RobotSim {
+        let mut robot_sim = connect("robot-sim");
+        robot_sim.extend(["--name".into(), "farm".into(), "--robots".into(), args.workers.to_string()]);
+        helpers.push(ChildProcess::spawn("robot-sim", &robot_sim, Log::File(&log("robot-sim")))?);
+    }
     for i in 0..args.workers {
         let name = format!("worker-{i}");
         let mut worker = connect("worker");
         worker.extend(["--run".into(), args.run.run.to_string(), "--name".into(), format!("farm-w{i}")]);
-        worker.extend(["--robot".into(), format!("farm-{i}")]);
+        match args.simulation {
+            Simulation::RobotSim => worker.extend(["--robot".into(), format!("farm-{i}")]),
+            Simulation::Worker => worker.push("--simulate-here".into()),
+        }
         helpers.push(ChildProcess::spawn(&name, &worker, Log::File(&log(&name)))?);
     }
     if !args.json {

@@ -199,15 +199,17 @@ impl Run {
         self.jobs.len() as u32
     }
 
-    /// The jobs of the populations' current generation, all open.
+    /// The jobs of the populations' current generation, all open. Once the run is finished
+    /// the last generation's jobs stay known (late results for them are duplicates) but none
+    /// is open.
     fn open_generation(&mut self) {
-        let specs = generation_jobs(&self.populations, &self.config);
-        self.generation_done = 0;
         if self.finished {
-            self.jobs.clear();
             self.leases.open(Vec::new());
+            self.generation_done = self.generation_jobs();
             return;
         }
+        let specs = generation_jobs(&self.populations, &self.config);
+        self.generation_done = 0;
         self.leases.open(specs.iter().map(|s| s.job_id.clone()));
         self.jobs = specs.into_iter().map(|s| (s.job_id.clone(), s)).collect();
     }
@@ -384,7 +386,7 @@ impl Run {
             state: if self.finished { RunState::Finished } else { RunState::Running },
             generation: self.generation(),
             generations: self.config.generations,
-            generation_done: if self.finished { self.generation_jobs() } else { self.generation_done },
+            generation_done: self.generation_done,
             generation_jobs: self.generation_jobs(),
             evaluations: self.evaluations,
             expected_evaluations: self.config.expected_evaluations(),

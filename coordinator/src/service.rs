@@ -38,7 +38,7 @@ pub struct ServiceOptions {
 
 impl ServiceOptions {
     pub fn new(run: RunId) -> Self {
-        Self { run, hold: Duration::from_secs(5), linger: Duration::from_secs(2) }
+        Self { run, hold: Duration::from_secs(5), linger: Duration::from_secs(1) }
     }
 }
 
@@ -47,6 +47,21 @@ impl ServiceOptions {
 pub enum Ending {
     Finished,
     Stopped,
+}
+
+/// What the loop did, for the benchmarks: time spent handling lease requests and results
+/// (decoding, deciding, committing, replying, publishing), not waiting.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ServiceStats {
+    pub leases: u64,
+    pub results: u64,
+    pub busy: Duration,
+}
+
+pub struct Served {
+    pub run: Run,
+    pub ending: Ending,
+    pub stats: ServiceStats,
 }
 
 enum Event {
@@ -74,7 +89,7 @@ pub async fn serve(
     mut run: Run,
     options: &ServiceOptions,
     shutdown: impl Future<Output = ()>,
-) -> Result<(Run, Ending), ServiceError> {
+) -> Result<Served, ServiceError> {
     let id = &options.run;
     let (events, mut inbox) = mpsc::unbounded_channel();
     let declare_error =
@@ -124,6 +139,7 @@ pub async fn serve(
     tracing::info!(run = %id, generation = run.generation(), "coordinator serving");
     publish_json(&streams.status, &run.status(id.as_str())).await;
 
+    let mut stats = ServiceStats::default();
     let mut held: Vec<Held> = Vec::new();
     let mut finished_at = run.is_finished().then(Instant::now);
     let mut tick = tokio::time::interval(Duration::from_millis(200));
@@ -132,30 +148,38 @@ pub async fn serve(
         tokio::select! {
             () = &mut shutdown => {
                 tracing::info!("coordinator stopping; the run can be resumed");
-                return Ok((run, Ending::Stopped));
+                return Ok(Served { run, ending: Ending::Stopped, stats });
             }
             Some(event) = inbox.recv() => match event {
-                Event::Lease(query) => match decode::<LeaseRequest>(&query) {
-                    Ok(request) => {
-                        match run.lease(&request.worker, Instant::now()) {
-                            LeaseReply::NoJobYet => held.push(Held { query, worker: request.worker, since: Instant::now() }),
+                Event::Lease(query) => {
+                    let started = Instant::now();
+                    match decode::<LeaseRequest>(&query) {
+                        Ok(request) => match run.lease(&request.worker, started) {
+                            LeaseReply::NoJobYet => held.push(Held { query, worker: request.worker, since: started }),
                             reply => reply_bincode(&query, &reply).await,
-                        }
+                        },
+                        Err(reason) => reply_error(&query, &reason).await,
                     }
-                    Err(reason) => reply_error(&query, &reason).await,
-                },
-                Event::Result(query) => match decode::<JobResult>(&query) {
-                    Ok(result) => {
-                        let submitted = run.submit(&result)?;
-                        reply_bincode(&query, &submitted.reply).await;
-                        publish(&streams, &run, id, submitted).await;
-                        if run.is_finished() && finished_at.is_none() {
-                            finished_at = Some(Instant::now());
+                    stats.leases += 1;
+                    stats.busy += started.elapsed();
+                }
+                Event::Result(query) => {
+                    let started = Instant::now();
+                    match decode::<JobResult>(&query) {
+                        Ok(result) => {
+                            let submitted = run.submit(&result)?;
+                            reply_bincode(&query, &submitted.reply).await;
+                            publish(&streams, &run, id, submitted).await;
+                            if run.is_finished() && finished_at.is_none() {
+                                finished_at = Some(Instant::now());
+                            }
+                            answer_held(&mut run, &mut held).await;
                         }
-                        answer_held(&mut run, &mut held).await;
+                        Err(reason) => reply_error(&query, &reason).await,
                     }
-                    Err(reason) => reply_error(&query, &reason).await,
-                },
+                    stats.results += 1;
+                    stats.busy += started.elapsed();
+                }
                 Event::History(query) => {
                     let from = query.parameters().get("from").and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
                     match run.history(id.as_str(), from) {
@@ -188,7 +212,7 @@ pub async fn serve(
                 }
                 if finished_at.is_some_and(|at| now.duration_since(at) >= options.linger) {
                     tracing::info!(evaluations = run.status(id.as_str()).evaluations, "run finished");
-                    return Ok((run, Ending::Finished));
+                    return Ok(Served { run, ending: Ending::Finished, stats });
                 }
             }
         }

@@ -254,6 +254,16 @@ impl Store {
         Ok(found.is_some())
     }
 
+    /// Seconds between the first and the last commit.
+    pub fn commit_span_s(&self) -> Result<f64, StoreError> {
+        let span: Option<f64> = self.connection.query_row(
+            "SELECT (julianday(MAX(committed_at)) - julianday(MIN(committed_at))) * 86400.0 FROM evaluations",
+            [],
+            |row| row.get(0),
+        )?;
+        Ok(span.unwrap_or(0.0))
+    }
+
     pub fn evaluation_count(&self) -> Result<u64, StoreError> {
         Ok(self.connection.query_row("SELECT COUNT(*) FROM evaluations", [], |row| row.get::<_, i64>(0))? as u64)
     }

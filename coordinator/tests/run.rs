@@ -13,7 +13,8 @@ use std::path::Path;
 use std::time::Instant;
 
 fn config(populations: Populations, reevaluate: bool) -> RunConfig {
-    let mut config = RunConfig { seed: 4, generations: 4, populations, reevaluate_survivors: reevaluate, ..RunConfig::default() };
+    let mut config =
+        RunConfig { seed: 4, generations: 4, populations, reevaluate_survivors: reevaluate, ..RunConfig::default() };
     config.ga.population = 6;
     config
 }
@@ -23,7 +24,12 @@ fn worker() -> ClientId {
 }
 
 fn result(lease: &Lease) -> JobResult {
-    JobResult { worker: worker(), job_id: lease.job_id.clone(), lease: lease.lease, outcome: synthetic_outcome(&lease.job) }
+    JobResult {
+        worker: worker(),
+        job_id: lease.job_id.clone(),
+        lease: lease.lease,
+        outcome: synthetic_outcome(&lease.job),
+    }
 }
 
 /// Leases every open job, then hands the results in (reversed if asked), generation by
@@ -110,11 +116,8 @@ fn survivors_are_evaluated_again_and_averaged_when_asked() {
     assert_eq!(store.evaluation_count().unwrap(), 24);
     let evaluations = store.evaluations_from(0).unwrap();
     for individual in &run.populations()[0].individuals {
-        let scores: Vec<f64> = evaluations
-            .iter()
-            .filter(|e| e.forward_id == individual.id)
-            .map(|e| e.outcome.forward.fitness)
-            .collect();
+        let scores: Vec<f64> =
+            evaluations.iter().filter(|e| e.forward_id == individual.id).map(|e| e.outcome.forward.fitness).collect();
         assert_eq!(individual.evaluations as usize, scores.len());
         let mean = scores.iter().sum::<f64>() / scores.len() as f64;
         assert!((individual.fitness.unwrap() - mean).abs() < 1e-9);

@@ -1,8 +1,10 @@
 //! `gaitfarm bench`: the measurements behind `docs/benchmarks.md`. Each prints its figures with
 //! the settings it ran under.
 
+mod coordinator_cost;
 mod cpu_time;
 mod eval_cost;
+mod farm_throughput;
 mod fidelity;
 mod localization;
 mod roundtrip;
@@ -28,6 +30,10 @@ pub enum Which {
     Localization(localization::Args),
     /// Lockstep step request to sensor reply over zenoh on loopback, less the simulation work
     Roundtrip(roundtrip::Args),
+    /// The coordinator's cost per job with 1, 10 and 100 worker sessions (synthetic jobs)
+    Coordinator(coordinator_cost::Args),
+    /// A whole farm's throughput on this machine against twice one core's in-process rate
+    Farm(farm_throughput::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -37,5 +43,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Roundtrip(args) => roundtrip::run(args).await,
         Which::Localization(args) => localization::run(args),
         Which::Eval(args) => eval_cost::run(args).await,
+        Which::Coordinator(args) => coordinator_cost::run(args).await,
+        Which::Farm(args) => farm_throughput::run(args).await,
     }
 }
