@@ -43,8 +43,12 @@ impl ChildProcess {
             .stderr(match log {
                 Log::Inherit => Stdio::inherit(),
                 Log::Discard => Stdio::null(),
-                Log::File(path) => std::fs::File::create(path)
-                    .with_context(|| format!("cannot create the log file {}", path.display()))?
+                // Appended to, so that a resumed farm keeps the logs of the run's first part.
+                Log::File(path) => std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(path)
+                    .with_context(|| format!("cannot open the log file {}", path.display()))?
                     .into(),
             })
             .spawn()

@@ -96,8 +96,20 @@ impl RobotClient {
         }
     }
 
+    /// Takes the robot. A token declared moments ago may not have reached the robot yet, so
+    /// a refusal for a missing token is retried for a few seconds.
     pub async fn claim(&self) -> Result<(), ClientError> {
-        self.expect_done(Command::Claim, "Claim").await
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
+        loop {
+            match self.expect_done(Command::Claim, "Claim").await {
+                Err(ClientError::Refused { error: RobotError::ClientNotAlive { .. }, .. })
+                    if tokio::time::Instant::now() < deadline =>
+                {
+                    tokio::time::sleep(Duration::from_millis(20)).await;
+                }
+                result => return result,
+            }
+        }
     }
     pub async fn release(&self) -> Result<(), ClientError> {
         self.expect_done(Command::Release, "Release").await
