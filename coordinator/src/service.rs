@@ -249,18 +249,15 @@ fn decode<T: serde::de::DeserializeOwned>(query: &Query) -> Result<T, String> {
 }
 
 async fn reply_bincode<T: serde::Serialize>(query: &Query, value: &T) {
-    match codec::encode(value) {
-        Ok(bytes) => {
-            if let Err(error) = query.reply(query.key_expr().clone(), bytes).await {
-                tracing::warn!(%error, key = %query.key_expr(), "cannot send a reply");
-            }
-        }
-        Err(error) => tracing::error!(%error, "cannot encode a reply"),
-    }
+    send_reply(query, codec::encode(value).map_err(|e| e.to_string())).await;
 }
 
 async fn reply_json<T: serde::Serialize>(query: &Query, value: &T) {
-    match serde_json::to_vec(value) {
+    send_reply(query, serde_json::to_vec(value).map_err(|e| e.to_string())).await;
+}
+
+async fn send_reply(query: &Query, bytes: Result<Vec<u8>, String>) {
+    match bytes {
         Ok(bytes) => {
             if let Err(error) = query.reply(query.key_expr().clone(), bytes).await {
                 tracing::warn!(%error, key = %query.key_expr(), "cannot send a reply");
