@@ -7,6 +7,7 @@
 //! walk requests, sensor frames, jobs and outcomes) live in modules of their own, and
 //! `run_stream` holds what a coordinator publishes in JSON.
 
+pub mod calibration;
 pub mod client_to_robot;
 pub mod codec;
 pub mod connect;
@@ -19,6 +20,7 @@ pub mod robot_to_client;
 pub mod run_stream;
 pub mod sensors;
 pub mod walk;
+pub mod walk_polar;
 pub mod worker_to_coordinator;
 
 pub use codec::{CodecError, decode, encode};
