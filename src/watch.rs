@@ -138,7 +138,10 @@ impl View {
 
     /// Whether everything of a finished run has been shown.
     fn complete(&self, status: &RunStatus) -> bool {
-        status.state == RunState::Finished && self.next_seq > status.evaluations && self.pending.is_empty()
+        status.state == RunState::Finished
+            && self.next_seq > status.evaluations
+            && self.pending.is_empty()
+            && self.generations_seen.len() as u64 >= status.summaries
     }
 }
 

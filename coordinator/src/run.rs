@@ -390,6 +390,7 @@ impl Run {
             generation_jobs: self.generation_jobs(),
             evaluations: self.evaluations,
             expected_evaluations: self.config.expected_evaluations(),
+            summaries: (self.generation() as u64 + u64::from(self.finished)) * self.populations.len() as u64,
             best,
         }
     }

@@ -10,7 +10,7 @@
 
 use crate::gait_params::{GENE_BOUNDS, GENE_NAMES, GaitParams};
 use crate::walk::WalkRequest;
-use crate::walk_polar::{BoundaryPoint, DECLINATIONS, DIRECTIONS, Heading, LEVELS, Normalisation, PolarRequest};
+use crate::walk_polar::{BoundaryPoint, DECLINATIONS, Heading, LEVELS, Normalisation, PolarRequest};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
@@ -58,6 +58,9 @@ pub struct Calibrated {
     /// The request as it will be walked: the request itself, or its direction at the
     /// fastest calibrated speed when it asked for more.
     pub expected: WalkRequest,
+    /// command = gains * expected, per component (forward, sideways, turning): how the engine
+    /// turns what it executes back into the motion it believes it made.
+    pub gains: [f64; 3],
 }
 
 /// A heading's weight in the interpolation of one request.
@@ -252,7 +255,8 @@ impl CalibrationTable {
         let n = &self.normalisation;
         let polar = PolarRequest::from_request(request, n);
         if polar.r == 0.0 {
-            return Calibrated { command: WalkRequest::STAND, expected: WalkRequest::STAND };
+            let gains = self.headings[0][0].gain;
+            return Calibrated { command: WalkRequest::STAND, expected: WalkRequest::STAND, gains };
         }
         let weights = Self::weights(polar.alpha_rad, polar.delta_rad);
         let (levels, gains) = self.blend(&weights);
@@ -260,16 +264,18 @@ impl CalibrationTable {
         let unit = PolarRequest { r: 1.0, ..polar }.to_request(&Normalisation { linear_mm_s: 1.0, turn_rad_s: 1.0 });
         let unit = [unit.forward_mm_s, unit.left_mm_s, unit.turn_rad_s];
         // Linear in speed within the range: from the lower boundary's command to the upper's.
-        let command_at = |k: usize| std::array::from_fn::<f64, 3, _>(|c| gains[k][c] * levels[k] * unit[c]);
-        let high = command_at(upper);
-        let low = lower.map_or([0.0; 3], command_at);
-        let command: [f64; 3] = std::array::from_fn(|c| low[c] + s * (high[c] - low[c]));
+        // Per component, the command is (gain times speed) interpolated, times the direction.
+        let scaled = |k: usize| std::array::from_fn::<f64, 3, _>(|c| gains[k][c] * levels[k]);
+        let high = scaled(upper);
+        let low = lower.map_or([0.0; 3], scaled);
+        let effective: [f64; 3] = std::array::from_fn(|c| (low[c] + s * (high[c] - low[c])) / r);
+        let command: [f64; 3] = std::array::from_fn(|c| effective[c] * r * unit[c]);
         let scale = |v: [f64; 3]| WalkRequest {
             forward_mm_s: v[0] * n.linear_mm_s,
             left_mm_s: v[1] * n.linear_mm_s,
             turn_rad_s: v[2] * n.turn_rad_s,
         };
-        Calibrated { command: scale(command), expected: scale(unit.map(|u| u * r)) }
+        Calibrated { command: scale(command), expected: scale(unit.map(|u| u * r)), gains: effective }
     }
 
     /// The parameter set for `request`: the boundaries' sets (or `base`) interpolated gene by
@@ -298,7 +304,7 @@ impl CalibrationTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::walk_polar::boundary_points;
+    use crate::walk_polar::{DIRECTIONS, boundary_points};
     use proptest::prelude::*;
 
     fn base() -> GaitParams {

@@ -1,5 +1,6 @@
 //! Requests a client (a worker, a test, the demo) sends to one robot's `rpc` queryable.
 
+use crate::calibration::CalibrationTable;
 use crate::gait_params::GaitParams;
 use crate::ids::ClientId;
 use crate::sensors::Pose2;
@@ -52,4 +53,7 @@ pub struct RobotConfig {
     pub seed: u64,
     /// Where the robot starts, in the world frame.
     pub start: Pose2,
+    /// The odometry calibration the walking engine applies to every request (and its
+    /// parameter sets per boundary point), or none: requests are stepped as they are.
+    pub calibration: Option<Box<CalibrationTable>>,
 }

@@ -9,7 +9,7 @@ use bincode::Options;
 use serde::{Serialize, de::DeserializeOwned};
 
 /// Bumped whenever any message's encoding changes.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

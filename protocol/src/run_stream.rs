@@ -57,6 +57,8 @@ pub struct RunStatus {
     /// Evaluations committed in the whole run, and how many the run will make.
     pub evaluations: u64,
     pub expected_evaluations: u64,
+    /// Generation summaries published so far (one per population and completed generation).
+    pub summaries: u64,
     /// The best fitness so far per population name.
     pub best: Vec<(String, f64)>,
 }

@@ -1,5 +1,7 @@
 //! Every message type survives the codec, and no input, however broken, makes decoding panic.
 
+use gaitfarm_protocol::calibration::CalibrationTable;
+use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
 use gaitfarm_protocol::gait_params::GENE_BOUNDS;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo};
@@ -17,6 +19,7 @@ fn config() -> RobotConfig {
         surface: Surface::HardFloor,
         seed: 42,
         start: Pose2 { x_mm: -1000.0, y_mm: 20.0, theta_rad: 0.1 },
+        calibration: Some(Box::new(CalibrationTable::uncalibrated(Normalisation::default()))),
     }
 }
 

@@ -1,12 +1,15 @@
 //! The walking engine: every 8 ms motor frame it turns the current walk request and the
 //! parameter set into paw targets (wheel model, rhomboids) and those into joint targets
 //! (inverse kinematics). A change of request is blended in over several frames, and the engine
-//! keeps the odometry: the motion it believes it made.
+//! keeps the odometry: the motion it believes it made. With a calibration table, every request
+//! is first turned into the step sizes that really walk it (and, where the table has sets of
+//! its own, into an interpolated parameter set); the odometry then believes the request.
 
 use crate::ers7::Leg;
 use crate::kinematics::{self, IkOutcome, LegAngles};
 use crate::rhomboid::Rhomboid;
 use crate::wheel;
+use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
 use gaitfarm_protocol::{GaitParams, WalkRequest};
@@ -41,6 +44,11 @@ pub struct GaitEngine {
     lift: f64,
     odometry: Pose2,
     ik_clamps: u64,
+    calibration: Option<Box<CalibrationTable>>,
+    /// The parameter set the calibration's sets fall back on.
+    base: GaitParams,
+    /// Per component, what the engine executes for each unit it believes it walks.
+    believed_gains: [f64; 3],
 }
 
 impl GaitEngine {
@@ -54,7 +62,16 @@ impl GaitEngine {
             lift: 0.0,
             odometry: start,
             ik_clamps: 0,
+            calibration: None,
+            base: params,
+            believed_gains: [1.0; 3],
         }
+    }
+
+    /// Applies `table` to every request from now on (validated by the caller).
+    pub fn with_calibration(mut self, table: Option<Box<CalibrationTable>>) -> Self {
+        self.calibration = table;
+        self
     }
 
     pub fn params(&self) -> &GaitParams {
@@ -67,15 +84,32 @@ impl GaitEngine {
 
     /// Switches to another parameter set, keeping the step phase, the request and the odometry.
     pub fn set_params(&mut self, params: GaitParams) {
+        self.base = params;
+        self.switch_params(params);
+    }
+
+    fn switch_params(&mut self, params: GaitParams) {
+        if params == self.params {
+            return;
+        }
         self.phase_base = self.phase();
         self.frames = 0;
         self.params = params;
         self.target = self.limited(self.target);
     }
 
-    /// Takes a new request; it is limited to the longest stroke this gait can make.
+    /// Takes a new request, calibrated if there is a table; it is limited to the longest
+    /// stroke this gait can make.
     pub fn set_request(&mut self, request: WalkRequest) {
-        self.target = self.limited(request);
+        let Some(table) = &self.calibration else {
+            self.target = self.limited(request);
+            return;
+        };
+        let calibrated = table.apply(&request);
+        let params = table.gait_for(&request, &self.base);
+        self.believed_gains = calibrated.gains;
+        self.switch_params(params);
+        self.target = self.limited(calibrated.command);
     }
 
     /// The request being executed now (after blending and limiting).
@@ -159,7 +193,12 @@ impl GaitEngine {
 
     fn integrate_odometry(&mut self, dt: f64) {
         let (s, c) = self.odometry.theta_rad.sin_cos();
-        let v = &self.current;
+        let g = self.believed_gains;
+        let v = WalkRequest {
+            forward_mm_s: self.current.forward_mm_s / g[0],
+            left_mm_s: self.current.left_mm_s / g[1],
+            turn_rad_s: self.current.turn_rad_s / g[2],
+        };
         self.odometry.x_mm += (c * v.forward_mm_s - s * v.left_mm_s) * dt;
         self.odometry.y_mm += (s * v.forward_mm_s + c * v.left_mm_s) * dt;
         self.odometry.theta_rad += v.turn_rad_s * dt;
@@ -231,6 +270,29 @@ mod tests {
         let top = engine.executed().forward_mm_s;
         let stance = known_gait().gp_f * known_gait().step_seconds();
         assert!((top - MAX_STROKE_MM / stance).abs() < 1e-6, "limited to {top}");
+    }
+
+    #[test]
+    fn a_calibration_table_changes_the_steps_but_not_the_belief() {
+        use gaitfarm_protocol::walk_polar::Normalisation;
+        let mut table = CalibrationTable::uncalibrated(Normalisation::default());
+        for levels in &mut table.headings {
+            for boundary in levels.iter_mut() {
+                boundary.gain = [1.5, 1.0, 0.5];
+            }
+        }
+        let request = WalkRequest { forward_mm_s: 100.0, left_mm_s: 0.0, turn_rad_s: 0.3 };
+        let mut engine = GaitEngine::new(known_gait(), Pose2::default()).with_calibration(Some(Box::new(table)));
+        engine.set_request(request);
+        for _ in 0..200 {
+            engine.next_frame();
+        }
+        // The legs step 150 mm/s and 0.15 rad/s; the odometry believes 100 mm/s and 0.3 rad/s.
+        let executed = engine.executed();
+        assert!((executed.forward_mm_s - 150.0).abs() < 1e-6 && (executed.turn_rad_s - 0.15).abs() < 1e-6);
+        let plain = walking_engine(request);
+        assert!((engine.odometry().theta_rad - plain.odometry().theta_rad).abs() < 0.02);
+        assert!((engine.odometry().x_mm - plain.odometry().x_mm).abs() < 3.0);
     }
 
     #[test]

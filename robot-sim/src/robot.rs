@@ -46,7 +46,7 @@ impl SimRobot {
         config.gait.validate()?;
         let world = World::build(config.surface, config.start, settings);
         let mut robot = Self {
-            gait: GaitEngine::new(config.gait, config.start),
+            gait: GaitEngine::new(config.gait, config.start).with_calibration(config.calibration.clone()),
             camera: Camera::new(surface::gray_level(config.surface)),
             noise: ChaCha8Rng::seed_from_u64(config.seed),
             head: HeadRequest::default(),
@@ -90,7 +90,7 @@ impl SimRobot {
             self.motor_frame(&mut Vec::new());
         }
         self.motor_frames = 0;
-        self.gait = GaitEngine::new(self.config.gait, self.config.start);
+        self.gait = GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
         self.previous_velocity = to_na(self.world.torso_velocity());
     }
 

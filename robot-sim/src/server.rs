@@ -51,6 +51,7 @@ pub fn default_config() -> RobotConfig {
         surface: Surface::Carpet,
         seed: 0,
         start: Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 },
+        calibration: None,
     }
 }
 
@@ -270,6 +271,9 @@ impl RobotThread {
                     "start pose {:?} must be finite, in front of the pattern (x < -300 mm) and within 5 m of it",
                     config.start
                 ))),
+                Ok(()) if let Some(Err(error)) = config.calibration.as_ref().map(|t| t.validate(&config.gait)) => {
+                    Reply::Error(RobotError::InvalidRequest(format!("bad calibration table: {error}")))
+                }
                 Ok(()) => match SimRobot::new(config, self.settings) {
                     Ok(robot) => {
                         self.robot = robot;

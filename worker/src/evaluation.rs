@@ -118,7 +118,8 @@ pub async fn evaluate(
 ) -> Result<Outcome, LinkError> {
     let started = Instant::now();
     let start = settings.course.start();
-    robot.configure(RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start }).await?;
+    let config = RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start, calibration: None };
+    robot.configure(config).await?;
     // The run starts where the course does: that is the prior of the track.
     let mut smoother = Smoother::new(Gains::default());
     smoother.update(0.0, Some(start));
@@ -135,7 +136,8 @@ pub async fn evaluate(
                 // Two populations: the backward individual still gets its run, from the
                 // backward part's start, as if the forward part had ended there.
                 let start = part.at(0.0);
-                robot.configure(RobotConfig { gait, surface: job.surface, seed: job.seed, start }).await?;
+                let config = RobotConfig { gait, surface: job.surface, seed: job.seed, start, calibration: None };
+                robot.configure(config).await?;
                 smoother = Smoother::new(Gains::default());
                 smoother.update(0.0, Some(start));
                 time_s = 0.0;
