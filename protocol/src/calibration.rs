@@ -5,12 +5,15 @@
 //! declination between the neighbouring headings, and linearly in speed within each of the
 //! ranges [0, small], [small, medium] and [medium, max].
 //!
-//! The gains apply per component of the normalised request (forward, sideways, turning): a
-//! gain above 1 asks the engine for more than the request because the robot falls short.
+//! A boundary's correction is what must be added to the request (normalised forward, sideways
+//! and turning components) for the robot to walk it: a robot that falls short is asked for
+//! more, one that drifts left while walking forward is asked to step a little right. At
+//! standing the correction is 0; within a range it is interpolated, so that the step sizes
+//! asked for are linear in the requested speed.
 
 use crate::gait_params::{GENE_BOUNDS, GENE_NAMES, GaitParams};
 use crate::walk::WalkRequest;
-use crate::walk_polar::{BoundaryPoint, DECLINATIONS, Heading, LEVELS, Normalisation, PolarRequest};
+use crate::walk_polar::{self, BoundaryPoint, DECLINATIONS, Heading, LEVELS, Normalisation, PolarRequest};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
@@ -19,8 +22,8 @@ use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 pub struct Boundary {
     /// The normalised overall speed this boundary stands for.
     pub r: f64,
-    /// Gains on the normalised forward, sideways and turning components.
-    pub gain: [f64; 3],
+    /// Added to the normalised forward, sideways and turning components of a request here.
+    pub correction: [f64; 3],
     /// A parameter set of its own [default: the table's base set].
     pub gait: Option<GaitParams>,
 }
@@ -56,17 +59,15 @@ pub struct Calibrated {
     /// What to ask the uncalibrated engine for.
     pub command: WalkRequest,
     /// The request as it will be walked: the request itself, or its direction at the
-    /// fastest calibrated speed when it asked for more.
+    /// fastest calibrated speed when it asked for more. The engine's odometry believes this.
     pub expected: WalkRequest,
-    /// command = gains * expected, per component (forward, sideways, turning): how the engine
-    /// turns what it executes back into the motion it believes it made.
-    pub gains: [f64; 3],
 }
 
 /// A heading's weight in the interpolation of one request.
 type Weighted = Vec<(usize, f64)>;
 
-const MAX_GAIN: f64 = 4.0;
+/// The largest correction of a component, in normalised units.
+const MAX_CORRECTION: f64 = 2.0;
 
 fn heading_index(direction: usize, declination: usize) -> usize {
     (direction % 8) * 5 + declination
@@ -75,10 +76,10 @@ const TURN_LEFT: usize = 40;
 const TURN_RIGHT: usize = 41;
 
 impl CalibrationTable {
-    /// A table that changes nothing: every gain 1, the speeds at a quarter, 60 % and all of
-    /// the normalising speed, no parameter sets of its own.
+    /// A table that changes nothing: no corrections, the speeds at a quarter, 60 % and all
+    /// of the normalising speed, no parameter sets of its own.
     pub fn uncalibrated(normalisation: Normalisation) -> Self {
-        let level = |r| Boundary { r, gain: [1.0; 3], gait: None };
+        let level = |r| Boundary { r, correction: [0.0; 3], gait: None };
         Self {
             normalisation,
             headings: vec![[level(0.25), level(0.6), level(1.0)]; 42],
@@ -121,8 +122,9 @@ impl CalibrationTable {
                     return Err(invalid(point, format!("speed {} must be above {previous} and at most 2", b.r)));
                 }
                 previous = b.r;
-                if !b.gain.iter().all(|g| g.is_finite() && *g > 0.0 && *g <= MAX_GAIN) {
-                    return Err(invalid(point, format!("gains {:?} must be in (0, {MAX_GAIN}]", b.gain)));
+                if !b.correction.iter().all(|c| c.is_finite() && c.abs() <= MAX_CORRECTION) {
+                    let what = format!("corrections {:?} must be within +-{MAX_CORRECTION}", b.correction);
+                    return Err(invalid(point, what));
                 }
                 if let Some(gait) = &b.gait {
                     gait.validate().map_err(|e| invalid(point, e.to_string()))?;
@@ -234,20 +236,20 @@ impl CalibrationTable {
         (Some(k), k + 1, (r - levels[k]) / (levels[k + 1] - levels[k]), r)
     }
 
-    /// The blended speeds and gains of the three levels around a request.
+    /// The blended speeds and corrections of the three levels around a request.
     fn blend(&self, weights: &Weighted) -> ([f64; 3], [[f64; 3]; 3]) {
         let mut levels = [0.0; 3];
-        let mut gains = [[0.0; 3]; 3];
+        let mut corrections = [[0.0; 3]; 3];
         for &(h, w) in weights {
             for k in 0..3 {
                 let b = &self.headings[h][k];
                 levels[k] += w * b.r;
                 for c in 0..3 {
-                    gains[k][c] += w * b.gain[c];
+                    corrections[k][c] += w * b.correction[c];
                 }
             }
         }
-        (levels, gains)
+        (levels, corrections)
     }
 
     /// What to ask the engine for, so that it walks `request`.
@@ -255,27 +257,51 @@ impl CalibrationTable {
         let n = &self.normalisation;
         let polar = PolarRequest::from_request(request, n);
         if polar.r == 0.0 {
-            let gains = self.headings[0][0].gain;
-            return Calibrated { command: WalkRequest::STAND, expected: WalkRequest::STAND, gains };
+            return Calibrated { command: WalkRequest::STAND, expected: WalkRequest::STAND };
         }
         let weights = Self::weights(polar.alpha_rad, polar.delta_rad);
-        let (levels, gains) = self.blend(&weights);
+        let (levels, corrections) = self.blend(&weights);
         let (lower, upper, s, r) = Self::range(&levels, polar.r);
         let unit = PolarRequest { r: 1.0, ..polar }.to_request(&Normalisation { linear_mm_s: 1.0, turn_rad_s: 1.0 });
-        let unit = [unit.forward_mm_s, unit.left_mm_s, unit.turn_rad_s];
-        // Linear in speed within the range: from the lower boundary's command to the upper's.
-        // Per component, the command is (gain times speed) interpolated, times the direction.
-        let scaled = |k: usize| std::array::from_fn::<f64, 3, _>(|c| gains[k][c] * levels[k]);
-        let high = scaled(upper);
-        let low = lower.map_or([0.0; 3], scaled);
-        let effective: [f64; 3] = std::array::from_fn(|c| (low[c] + s * (high[c] - low[c])) / r);
-        let command: [f64; 3] = std::array::from_fn(|c| effective[c] * r * unit[c]);
+        let expected = [unit.forward_mm_s * r, unit.left_mm_s * r, unit.turn_rad_s * r];
+        // The correction goes linearly from the lower boundary's (0 when standing) to the upper's.
+        let low = lower.map_or([0.0; 3], |k| corrections[k]);
+        let high = corrections[upper];
+        let command: [f64; 3] = std::array::from_fn(|c| expected[c] + low[c] + s * (high[c] - low[c]));
         let scale = |v: [f64; 3]| WalkRequest {
             forward_mm_s: v[0] * n.linear_mm_s,
             left_mm_s: v[1] * n.linear_mm_s,
             turn_rad_s: v[2] * n.turn_rad_s,
         };
-        Calibrated { command: scale(command), expected: scale(unit.map(|u| u * r)), gains: effective }
+        Calibrated { command: scale(command), expected: scale(expected) }
+    }
+
+    /// Adjusts one boundary toward walking its own speed (the paper's second pass): its
+    /// correction moves by half of the difference between the requested and the measured
+    /// motion, so that repeated passes converge without flipping the error's sign.
+    pub fn adjust(&mut self, point: BoundaryPoint, requested: &WalkRequest, measured: &WalkRequest) {
+        let BoundaryPoint::Moving { heading, level } = point else { return };
+        let Some(h) = walk_polar::headings().iter().position(|x| *x == heading) else { return };
+        let k = LEVELS.iter().position(|l| *l == level).unwrap_or(0);
+        let n = &self.normalisation;
+        let difference = [
+            (requested.forward_mm_s - measured.forward_mm_s) / n.linear_mm_s,
+            (requested.left_mm_s - measured.left_mm_s) / n.linear_mm_s,
+            (requested.turn_rad_s - measured.turn_rad_s) / n.turn_rad_s,
+        ];
+        let boundary = &mut self.headings[h][k];
+        for (c, d) in boundary.correction.iter_mut().zip(difference) {
+            *c = (*c + 0.5 * d).clamp(-MAX_CORRECTION, MAX_CORRECTION);
+        }
+    }
+
+    /// The request that stands exactly at a boundary point.
+    pub fn request_at(&self, point: BoundaryPoint) -> WalkRequest {
+        let BoundaryPoint::Moving { heading, level } = point else { return WalkRequest::STAND };
+        let h = walk_polar::headings().iter().position(|x| *x == heading).unwrap_or(0);
+        let k = LEVELS.iter().position(|l| *l == level).unwrap_or(0);
+        let (alpha_rad, delta_rad) = heading.angles();
+        PolarRequest { alpha_rad, delta_rad, r: self.headings[h][k].r }.to_request(&self.normalisation)
     }
 
     /// The parameter set for `request`: the boundaries' sets (or `base`) interpolated gene by
@@ -304,7 +330,7 @@ impl CalibrationTable {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::walk_polar::{DIRECTIONS, boundary_points};
+    use crate::walk_polar::{DIRECTIONS, Level, boundary_points};
     use proptest::prelude::*;
 
     fn base() -> GaitParams {
@@ -315,12 +341,12 @@ mod tests {
         (a.forward_mm_s - b.forward_mm_s).abs() + (a.left_mm_s - b.left_mm_s).abs() + 100.0 * (a.turn_rad_s - b.turn_rad_s).abs()
     }
 
-    /// A table with gains that vary from heading to heading and level to level.
+    /// A table with corrections that vary from heading to heading and level to level.
     fn calibrated() -> CalibrationTable {
         let mut table = CalibrationTable::uncalibrated(Normalisation::default());
         for (h, levels) in table.headings.iter_mut().enumerate() {
             for (k, b) in levels.iter_mut().enumerate() {
-                b.gain = [1.0 + 0.01 * h as f64, 1.2 - 0.05 * k as f64, 0.8 + 0.02 * (h % 5) as f64];
+                b.correction = [0.01 * h as f64, 0.1 - 0.05 * k as f64, -0.2 + 0.02 * (h % 5) as f64];
                 b.r += 0.01 * (h % 3) as f64;
             }
         }
@@ -341,16 +367,33 @@ mod tests {
     }
 
     #[test]
-    fn at_a_boundary_point_the_command_is_its_gains_times_its_speed() {
+    fn at_a_boundary_point_the_command_is_its_request_plus_its_correction() {
         let table = calibrated();
         let n = table.normalisation;
         let (h, k) = (heading_index(2, 3), 1);
         let b = table.headings[h][k];
         let request = PolarRequest { alpha_rad: DIRECTIONS[2], delta_rad: DECLINATIONS[3], r: b.r }.to_request(&n);
+        let point = BoundaryPoint::Moving { heading: Heading::Walk { direction: 2, declination: 3 }, level: Level::Medium };
+        assert!(distance(&table.request_at(point), &request) < 1e-9);
         let command = table.apply(&request).command;
-        assert!((command.forward_mm_s - b.gain[0] * request.forward_mm_s).abs() < 1e-9);
-        assert!((command.left_mm_s - b.gain[1] * request.left_mm_s).abs() < 1e-9);
-        assert!((command.turn_rad_s - b.gain[2] * request.turn_rad_s).abs() < 1e-9);
+        assert!((command.forward_mm_s - request.forward_mm_s - b.correction[0] * n.linear_mm_s).abs() < 1e-9);
+        assert!((command.left_mm_s - request.left_mm_s - b.correction[1] * n.linear_mm_s).abs() < 1e-9);
+        assert!((command.turn_rad_s - request.turn_rad_s - b.correction[2] * n.turn_rad_s).abs() < 1e-9);
+    }
+
+    #[test]
+    fn adjusting_moves_the_correction_by_half_the_difference() {
+        let mut table = CalibrationTable::uncalibrated(Normalisation::default());
+        let point = BoundaryPoint::Moving { heading: Heading::Turn { left: true }, level: Level::Max };
+        let requested = table.request_at(point);
+        let measured = WalkRequest { forward_mm_s: 40.0, left_mm_s: 0.0, turn_rad_s: requested.turn_rad_s - 0.6 };
+        table.adjust(point, &requested, &measured);
+        let correction = table.headings[TURN_LEFT][2].correction;
+        for (c, want) in correction.iter().zip([-0.05, 0.0, 0.1]) {
+            assert!((c - want).abs() < 1e-12, "{correction:?}");
+        }
+        // The other points are untouched.
+        assert_eq!(table.headings[TURN_LEFT][1].correction, [0.0; 3]);
     }
 
     #[test]

@@ -47,8 +47,10 @@ pub struct GaitEngine {
     calibration: Option<Box<CalibrationTable>>,
     /// The parameter set the calibration's sets fall back on.
     base: GaitParams,
-    /// Per component, what the engine executes for each unit it believes it walks.
-    believed_gains: [f64; 3],
+    /// With a calibration, the motion the engine believes it makes: the calibrated request,
+    /// blended in like the executed one; the odometry integrates it.
+    believed_target: WalkRequest,
+    believed: WalkRequest,
 }
 
 impl GaitEngine {
@@ -64,7 +66,8 @@ impl GaitEngine {
             ik_clamps: 0,
             calibration: None,
             base: params,
-            believed_gains: [1.0; 3],
+            believed_target: WalkRequest::STAND,
+            believed: WalkRequest::STAND,
         }
     }
 
@@ -107,9 +110,9 @@ impl GaitEngine {
         };
         let calibrated = table.apply(&request);
         let params = table.gait_for(&request, &self.base);
-        self.believed_gains = calibrated.gains;
         self.switch_params(params);
         self.target = self.limited(calibrated.command);
+        self.believed_target = calibrated.expected;
     }
 
     /// The request being executed now (after blending and limiting).
@@ -193,11 +196,11 @@ impl GaitEngine {
 
     fn integrate_odometry(&mut self, dt: f64) {
         let (s, c) = self.odometry.theta_rad.sin_cos();
-        let g = self.believed_gains;
-        let v = WalkRequest {
-            forward_mm_s: self.current.forward_mm_s / g[0],
-            left_mm_s: self.current.left_mm_s / g[1],
-            turn_rad_s: self.current.turn_rad_s / g[2],
+        let v = if self.calibration.is_some() {
+            self.believed = blend(self.believed, self.believed_target, dt);
+            self.believed
+        } else {
+            self.current
         };
         self.odometry.x_mm += (c * v.forward_mm_s - s * v.left_mm_s) * dt;
         self.odometry.y_mm += (s * v.forward_mm_s + c * v.left_mm_s) * dt;
@@ -276,9 +279,11 @@ mod tests {
     fn a_calibration_table_changes_the_steps_but_not_the_belief() {
         use gaitfarm_protocol::walk_polar::Normalisation;
         let mut table = CalibrationTable::uncalibrated(Normalisation::default());
+        // Ask for half again the forward speed and half the turning speed, everywhere at once
+        // (a correction of 50 mm/s and -0.15 rad/s at the request below).
         for levels in &mut table.headings {
             for boundary in levels.iter_mut() {
-                boundary.gain = [1.5, 1.0, 0.5];
+                boundary.correction = [50.0 / 400.0, 0.0, -0.15 / 3.0];
             }
         }
         let request = WalkRequest { forward_mm_s: 100.0, left_mm_s: 0.0, turn_rad_s: 0.3 };
