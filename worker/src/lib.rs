@@ -6,6 +6,7 @@
 //! [`course`], the [`controller`] and the [`fitness`] make one [`evaluation`] run through a
 //! robot [`link`]; [`job_loop`] takes such runs from a coordinator until the run is finished.
 
+pub mod arc_measurement;
 pub mod bearings;
 pub mod controller;
 pub mod course;
