@@ -2,6 +2,7 @@
 //! the work is in the library crates.
 
 mod bench;
+mod calibrate;
 mod children;
 mod coordinator;
 mod demo;
@@ -40,6 +41,8 @@ enum Role {
     Worker(worker::Args),
     /// Follow a run live: every evaluation, each generation, the best so far
     Watch(watch::Args),
+    /// Calibrate a parameter set's odometry over the 127 boundary points, in this process
+    Calibrate(calibrate::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
     /// Run one evaluation of a gait on the course in this process and print every fitness term
@@ -63,6 +66,7 @@ fn main() -> ExitCode {
             Role::Farm(args) => farm::run(args).await,
             Role::Coordinator(args) => coordinator::run(args).await,
             Role::Watch(args) => watch::run(args).await,
+            Role::Calibrate(args) => calibrate::run(args),
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,

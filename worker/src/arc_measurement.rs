@@ -11,8 +11,8 @@ use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
 use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
-use gaitfarm_protocol::walk::CAMERA_FPS;
-use gaitfarm_protocol::WalkRequest;
+use gaitfarm_protocol::walk::{CAMERA_FPS, HEAD_PAN_RANGE};
+use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -83,23 +83,33 @@ fn arc_matrix(turn_rad_s: f64, t: f64) -> [[f64; 2]; 2] {
     [[s, -c], [c, s]]
 }
 
+const MIN_WALK_S: f64 = 0.6;
+
 /// How long to walk: as long as allowed, short enough to stay in view and in range.
 fn walk_time(request: &WalkRequest, settings: &MeasureSettings) -> f64 {
     let speed = request.forward_mm_s.hypot(request.left_mm_s);
     let mut t = settings.walk_s;
-    if request.turn_rad_s.abs() > 1e-9 {
-        t = t.min(settings.max_turn_rad / request.turn_rad_s.abs());
+    let turn = request.turn_rad_s.abs();
+    if speed < 1e-9 && turn * MIN_WALK_S > settings.max_turn_rad {
+        // Too fast a spin to stay in view: one whole turn, which ends facing the pattern again.
+        return (2.0 * std::f64::consts::PI / turn * CAMERA_FPS).round() / CAMERA_FPS;
+    }
+    if turn > 1e-9 {
+        t = t.min(settings.max_turn_rad / turn);
     }
     if speed > 1e-9 {
         t = t.min(settings.max_travel_mm / speed);
     }
-    (t * CAMERA_FPS).round().max(1.0) / CAMERA_FPS
+    // Never shorter than the engine's speed ramps, which cancel out only on longer walks.
+    (t.max(MIN_WALK_S) * CAMERA_FPS).round() / CAMERA_FPS
 }
 
 /// Where to start so that the arc is centred on `settings.centre` with the heading swinging
 /// symmetrically about facing the pattern.
 fn start_pose(request: &WalkRequest, t: f64, settings: &MeasureSettings) -> Pose2 {
-    let theta = settings.centre.theta_rad - 0.5 * request.turn_rad_s * t;
+    // Half the turn before the centre, half after; a whole turn starts facing the pattern.
+    let half = 0.5 * wrap_angle(request.turn_rad_s * t);
+    let theta = settings.centre.theta_rad - half;
     let m = arc_matrix(request.turn_rad_s, t);
     let (f, l) = (request.forward_mm_s, request.left_mm_s);
     let (dx, dy) = (m[0][0] * f + m[0][1] * l, m[1][0] * f + m[1][1] * l);
@@ -135,27 +145,53 @@ fn dead_reckon(pose: Pose2, from: Pose2, to: Pose2) -> Pose2 {
     }
 }
 
-/// Stands for the settings' time looking at the pattern from `believed`, and returns the mean
-/// localized pose of the last part, and the odometry then.
+/// Stands looking at the pattern from where the robot believes it is. When the pattern is
+/// not where it should be (the robot turned more or less than it believes), the head sweeps
+/// the pan range until it is found. Returns the mean localized pose over the last
+/// `average_s` once found, and the odometry then.
 async fn stand_and_look(
     robot: &mut impl RobotLink,
     localizer: &mut Localizer,
     believed: Pose2,
     settings: &MeasureSettings,
 ) -> Result<(Option<Pose2>, Pose2), LinkError> {
-    let frames = (settings.stand_s * CAMERA_FPS).round() as usize;
+    let settle = (settings.stand_s * CAMERA_FPS).round() as usize;
     let averaged = (settings.average_s * CAMERA_FPS).round() as usize;
+    let sweep = (SWEEP_S * CAMERA_FPS).round() as usize;
     let mut seen = Vec::new();
+    let mut looking_at = believed;
+    let mut found_at: Option<usize> = None;
     let mut odometry = believed;
-    for i in 0..frames {
-        let frame = robot.step(WalkRequest::STAND, gaze(believed)).await?;
+    for i in 0..settle + sweep + averaged {
+        let head = match found_at {
+            None if i >= settle => {
+                let (lo, hi) = HEAD_PAN_RANGE;
+                let share = ((i - settle) as f64 / sweep as f64).min(1.0);
+                HeadRequest { tilt_rad: 0.0, pan_rad: lo + (hi - lo) * share }
+            }
+            _ => gaze(looking_at),
+        };
+        let frame = robot.step(WalkRequest::STAND, head).await?;
         odometry = frame.odometry;
-        if let Some(pose) = localizer.localize(&frame).filter(|_| i + averaged >= frames) {
-            seen.push(pose);
+        let pose = localizer.localize(&frame);
+        match (found_at, pose) {
+            (None, Some(pose)) if i >= settle.saturating_sub(averaged) => {
+                found_at = Some(i);
+                looking_at = pose;
+                seen.push(pose);
+            }
+            (Some(at), Some(pose)) if i < at + averaged => seen.push(pose),
+            _ => {}
+        }
+        if found_at.is_some_and(|at| i + 1 >= at + averaged && i + 1 >= settle) {
+            break;
         }
     }
     Ok((mean_pose(&seen), odometry))
 }
+
+/// How long the head takes to sweep its pan range looking for the pattern.
+const SWEEP_S: f64 = 2.0;
 
 pub async fn measure_arc(
     robot: &mut impl RobotLink,
@@ -186,17 +222,26 @@ pub async fn measure_arc(
     let believed = dead_reckon(start, odometry_start, odometry);
     let (end, _) = stand_and_look(robot, &mut localizer, believed, settings).await?;
     let end = end.ok_or(MeasureError::Blind("end"))?;
-    Ok(ArcMeasurement { requested: request, measured: speeds(start, end, t), walked_s: t, start, end })
+    let measured = speeds(start, end, t, request.turn_rad_s * t);
+    Ok(ArcMeasurement { requested: request, measured, walked_s: t, start, end })
 }
 
-/// The constant body-frame speeds that carry `start` to `end` in `t` seconds on an arc.
-pub fn speeds(start: Pose2, end: Pose2, t: f64) -> WalkRequest {
-    let turn = wrap_angle(end.theta_rad - start.theta_rad) / t;
+/// The constant body-frame speeds that carry `start` to `end` in `t` seconds on an arc; the
+/// whole turns come from `planned_turn` (the heading alone cannot tell them). Walking on a
+/// (nearly) whole circle ends where it began, so its walking speed cannot be told either and
+/// is reported as 0.
+pub fn speeds(start: Pose2, end: Pose2, t: f64, planned_turn: f64) -> WalkRequest {
+    let wrapped = wrap_angle(end.theta_rad - start.theta_rad);
+    let whole = ((planned_turn - wrapped) / (2.0 * std::f64::consts::PI)).round();
+    let turn = (wrapped + 2.0 * std::f64::consts::PI * whole) / t;
     let (s, c) = start.theta_rad.sin_cos();
     let (dx, dy) = (end.x_mm - start.x_mm, end.y_mm - start.y_mm);
     let (bx, by) = (c * dx + s * dy, -s * dx + c * dy);
     let m = arc_matrix(turn, t);
     let det = m[0][0] * m[1][1] - m[0][1] * m[1][0];
+    if det.abs() < 0.05 * t * t {
+        return WalkRequest { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: turn };
+    }
     WalkRequest {
         forward_mm_s: (m[1][1] * bx - m[0][1] * by) / det,
         left_mm_s: (-m[1][0] * bx + m[0][0] * by) / det,
@@ -225,7 +270,7 @@ mod tests {
                 y_mm: start.y_mm + s * bx + c * by,
                 theta_rad: start.theta_rad + v.turn_rad_s * t,
             };
-            let got = speeds(start, end, t);
+            let got = speeds(start, end, t, v.turn_rad_s * t);
             assert!((got.forward_mm_s - v.forward_mm_s).abs() < 1e-9, "{got:?}");
             assert!((got.left_mm_s - v.left_mm_s).abs() < 1e-9);
             assert!((got.turn_rad_s - v.turn_rad_s).abs() < 1e-12);

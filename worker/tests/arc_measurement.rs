@@ -40,8 +40,9 @@ fn measure(request: WalkRequest) -> (WalkRequest, WalkRequest) {
     let measured = runtime.block_on(measure_arc(&mut robot, &job, &settings)).unwrap();
     // The truth at the end of each stand (the robot is still then).
     let stand = (settings.stand_s * 30.0).round() as usize;
-    let walk = (measured.walked_s * 30.0).round() as usize;
-    let truth = speeds(robot.truth[stand - 1], robot.truth[2 * stand + walk - 1], measured.walked_s);
+    let turn = request.turn_rad_s * measured.walked_s;
+    let end = *robot.truth.last().unwrap();
+    let truth = speeds(robot.truth[stand - 1], end, measured.walked_s, turn);
     (measured.measured, truth)
 }
 
@@ -53,6 +54,8 @@ fn measured_speeds_match_the_truth() {
         WalkRequest { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 1.0 },
         WalkRequest { forward_mm_s: 150.0, left_mm_s: -60.0, turn_rad_s: 0.4 },
         WalkRequest { forward_mm_s: -150.0, left_mm_s: 0.0, turn_rad_s: 0.0 },
+        // A fast spin: one whole turn.
+        WalkRequest { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 2.5 },
     ] {
         let (measured, truth) = measure(request);
         eprintln!("request {request:?}\n  measured {measured:?}\n  truth    {truth:?}");

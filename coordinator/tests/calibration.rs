@@ -1,0 +1,42 @@
+//! A calibration of a few boundary points, with real simulated measurements, reduces their
+//! speed error.
+
+use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, Phase};
+use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::walk_polar::Heading;
+use gaitfarm_robot_sim::known_gait::known_gait;
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::arc_measurement::{MeasureSettings, measure_arc};
+use gaitfarm_worker::link::InProcess;
+
+#[test]
+fn calibrating_a_few_points_reduces_their_error() {
+    let plan = CalibrationPlan {
+        first_pass_speeds: Vec::new(),
+        iterations: 2,
+        headings: Some(vec![Heading::Walk { direction: 0, declination: 2 }, Heading::Turn { left: true }]),
+        ..CalibrationPlan::default()
+    };
+    let mut run = CalibrationRun::new(plan, known_gait(), Surface::Carpet, 5);
+    let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
+    let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+    let mut rounds = 0;
+    while run.phase() != Phase::Done {
+        let jobs = run.jobs().to_vec();
+        assert_eq!(jobs.len(), 6, "two headings, three levels each");
+        for (id, job) in jobs {
+            let measured = runtime.block_on(measure_arc(&mut robot, &job, &MeasureSettings::default()));
+            if let Err(error) = &measured {
+                eprintln!("{id:?} {:?}: {error}", job.request);
+            }
+            run.submit(id, measured.ok());
+        }
+        rounds += 1;
+    }
+    assert_eq!(rounds, 3);
+    let errors = run.errors();
+    eprintln!("errors per round: {errors:?}");
+    assert_eq!(errors.len(), 3);
+    assert!(errors[2] < 0.5 * errors[0], "two adjustments at least halve the error: {errors:?}");
+    run.table().validate(&known_gait()).unwrap();
+}

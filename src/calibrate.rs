@@ -1,0 +1,142 @@
+//! `gaitfarm calibrate`: the odometry calibration of a parameter set on a surface, its
+//! measurements run in parallel on simulated robots in this process (one thread each), with
+//! live progress; writes the calibration table as JSON.
+
+use crate::surface_arg::SurfaceArg;
+use anyhow::Context;
+use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, MeasureId, Phase};
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement, MeasureError, MeasureSettings, measure_arc};
+use gaitfarm_worker::link::InProcess;
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::PathBuf;
+use std::sync::Mutex;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The parameter set to calibrate: a JSON file of Table 1's parameters, or `default`
+    #[arg(long, default_value = "default")]
+    pub params: String,
+    /// Floor the robot walks on (each surface needs its own calibration)
+    #[arg(long, value_enum, default_value_t = SurfaceArg::Carpet)]
+    pub surface: SurfaceArg,
+    /// Seed of the robots' sensor noise
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Second-pass adjustments [default: the plan's, 3]
+    #[arg(long)]
+    pub iterations: Option<u32>,
+    /// The plan as JSON (speeds of the first pass, iterations, headings); `--print-plan`
+    /// shows the default
+    #[arg(long, value_name = "FILE")]
+    pub plan: Option<PathBuf>,
+    /// Print the default plan as JSON and exit
+    #[arg(long)]
+    pub print_plan: bool,
+    /// Simulated robots measuring at once
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
+    pub threads: u16,
+    /// Where to write the calibration table
+    #[arg(long, default_value = "calibration.json")]
+    pub out: PathBuf,
+}
+
+/// Runs one phase's jobs on `threads` robots and returns the measurements.
+fn run_phase(
+    jobs: &[(MeasureId, ArcJob)],
+    threads: usize,
+    bar: &ProgressBar,
+) -> anyhow::Result<Vec<(MeasureId, Option<ArcMeasurement>)>> {
+    let queue = Mutex::new(jobs.iter().collect::<Vec<_>>());
+    let results = Mutex::new(Vec::with_capacity(jobs.len()));
+    let settings = MeasureSettings::default();
+    std::thread::scope(|scope| -> anyhow::Result<()> {
+        let mut handles = Vec::new();
+        for _ in 0..threads {
+            handles.push(scope.spawn(|| -> anyhow::Result<()> {
+                let runtime = tokio::runtime::Builder::new_current_thread().build()?;
+                let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+                loop {
+                    let next = queue.lock().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))?.pop();
+                    let Some((id, job)) = next else { return Ok(()) };
+                    let measured = match runtime.block_on(measure_arc(&mut robot, job, &settings)) {
+                        Ok(measured) => Some(measured),
+                        Err(MeasureError::Blind(end)) => {
+                            tracing::warn!(?id, end, "the pattern was out of sight; measurement left out");
+                            None
+                        }
+                        Err(error) => return Err(error).with_context(|| format!("measuring {id:?}")),
+                    };
+                    results.lock().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))?.push((*id, measured));
+                    bar.inc(1);
+                }
+            }));
+        }
+        for handle in handles {
+            handle.join().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))??;
+        }
+        Ok(())
+    })?;
+    results.into_inner().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.print_plan {
+        println!("{}", serde_json::to_string_pretty(&CalibrationPlan::default())?);
+        return Ok(());
+    }
+    let mut plan = match &args.plan {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            serde_json::from_str(&text).with_context(|| format!("{} is not a calibration plan", path.display()))?
+        }
+        None => CalibrationPlan::default(),
+    };
+    if let Some(iterations) = args.iterations {
+        plan.iterations = iterations;
+    }
+    let gait = crate::eval::load_params(&args.params)?;
+    let mut calibration = CalibrationRun::new(plan, gait, args.surface.into(), args.seed);
+    let started = std::time::Instant::now();
+    while calibration.phase() != Phase::Done {
+        let phase = calibration.phase();
+        let jobs = calibration.jobs().to_vec();
+        let bar = ProgressBar::new(jobs.len() as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_message(match phase {
+            Phase::FirstPass => "first pass (speed sweeps)".to_owned(),
+            Phase::Round(0) => "round 0 (before calibration)".to_owned(),
+            Phase::Round(k) => format!("round {k} (after adjustment {k})"),
+            Phase::Done => String::new(),
+        });
+        let results = run_phase(&jobs, args.threads as usize, &bar)?;
+        bar.finish_and_clear();
+        for (id, measured) in results {
+            calibration.submit(id, measured);
+        }
+        if let (Phase::Round(k), Some(error), Some(missed)) =
+            (phase, calibration.errors().last(), calibration.unmeasured().last())
+        {
+            println!(
+                "round {k}: mean speed error {error:.4} (normalised: 1 = 400 mm/s or 3 rad/s), {missed} points not measurable"
+            );
+        }
+    }
+    let table = calibration.table();
+    table.validate(&gait).context("the calibration produced an invalid table")?;
+    std::fs::write(&args.out, serde_json::to_string_pretty(table)? + "\n")
+        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let errors = calibration.errors();
+    if let (Some(first), Some(last)) = (errors.first(), errors.last()) {
+        println!(
+            "calibrated in {:.0} s: mean speed error {first:.4} -> {last:.4} ({:.1} times smaller); table written to {}",
+            started.elapsed().as_secs_f64(),
+            first / last.max(1e-12),
+            args.out.display()
+        );
+    }
+    Ok(())
+}
