@@ -5,6 +5,8 @@
 use crate::surface_arg::SurfaceArg;
 use anyhow::Context;
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, MeasureId, Phase};
+use gaitfarm_protocol::calibration::CalibrationTable;
+use gaitfarm_protocol::walk_polar::DIRECTIONS;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement, MeasureError, MeasureSettings, measure_arc};
 use gaitfarm_worker::link::InProcess;
@@ -33,6 +35,10 @@ pub struct Args {
     /// Print the default plan as JSON and exit
     #[arg(long)]
     pub print_plan: bool,
+    /// Continue from this calibration table (no first pass); with `--iterations 0`, only
+    /// measure how well it does, e.g. on another surface
+    #[arg(long, value_name = "TABLE")]
+    pub from: Option<PathBuf>,
     /// Simulated robots measuring at once
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
     pub threads: u16,
@@ -80,6 +86,17 @@ fn run_phase(
     results.into_inner().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))
 }
 
+/// The paper's figure 6a for this table: small, medium and maximum speed in the eight walk
+/// directions without turning.
+fn print_speed_ranges(table: &CalibrationTable) {
+    println!("speeds without turning (mm/s):   direction  small  medium    max");
+    for (direction, alpha) in DIRECTIONS.iter().enumerate() {
+        let heading = direction * 5 + 2;
+        let [small, medium, max] = table.headings[heading].map(|b| b.r * table.normalisation.linear_mm_s);
+        println!("{:>42.0} deg {small:>6.0} {medium:>7.0} {max:>6.0}", alpha.to_degrees());
+    }
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.print_plan {
         println!("{}", serde_json::to_string_pretty(&CalibrationPlan::default())?);
@@ -96,7 +113,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plan.iterations = iterations;
     }
     let gait = crate::eval::load_params(&args.params)?;
-    let mut calibration = CalibrationRun::new(plan, gait, args.surface.into(), args.seed);
+    let mut calibration = match &args.from {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+            let table: CalibrationTable =
+                serde_json::from_str(&text).with_context(|| format!("{} is not a calibration table", path.display()))?;
+            table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
+            CalibrationRun::continuing(plan, table, gait, args.surface.into(), args.seed)
+        }
+        None => CalibrationRun::new(plan, gait, args.surface.into(), args.seed),
+    };
     let started = std::time::Instant::now();
     while calibration.phase() != Phase::Done {
         let phase = calibration.phase();
@@ -127,6 +153,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let table = calibration.table();
     table.validate(&gait).context("the calibration produced an invalid table")?;
+    print_speed_ranges(table);
     std::fs::write(&args.out, serde_json::to_string_pretty(table)? + "\n")
         .with_context(|| format!("cannot write {}", args.out.display()))?;
     let errors = calibration.errors();

@@ -86,8 +86,21 @@ pub fn speed_error(a: &WalkRequest, b: &WalkRequest, n: &Normalisation) -> f64 {
 }
 
 impl CalibrationRun {
+    /// A calibration from scratch: the first pass, then the plan's iterations.
     pub fn new(plan: CalibrationPlan, gait: GaitParams, surface: Surface, seed: u64) -> Self {
         let table = CalibrationTable::uncalibrated(plan.normalisation);
+        Self::from_table(plan, table, gait, surface, seed)
+    }
+
+    /// A calibration that continues from `table` (its speeds kept: no first pass). With no
+    /// iterations it only measures how well the table does, e.g. on another surface.
+    pub fn continuing(mut plan: CalibrationPlan, table: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
+        plan.first_pass_speeds.clear();
+        plan.normalisation = table.normalisation;
+        Self::from_table(plan, table, gait, surface, seed)
+    }
+
+    fn from_table(plan: CalibrationPlan, table: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
         let mut run = Self {
             plan,
             gait,

@@ -7,6 +7,7 @@ mod eval_cost;
 mod farm_throughput;
 mod fidelity;
 mod localization;
+mod rectangle;
 mod roundtrip;
 mod sim_speed;
 
@@ -34,6 +35,8 @@ pub enum Which {
     Coordinator(coordinator_cost::Args),
     /// A whole farm's throughput on this machine against twice one core's in-process rate
     Farm(farm_throughput::Args),
+    /// Walking a rectangle on odometry alone, uncalibrated and with a calibration table
+    Rectangle(rectangle::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -45,5 +48,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Eval(args) => eval_cost::run(args).await,
         Which::Coordinator(args) => coordinator_cost::run(args).await,
         Which::Farm(args) => farm_throughput::run(args).await,
+        Which::Rectangle(args) => rectangle::run(args),
     }
 }
