@@ -116,8 +116,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut calibration = match &args.from {
         Some(path) => {
             let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            let table: CalibrationTable =
-                serde_json::from_str(&text).with_context(|| format!("{} is not a calibration table", path.display()))?;
+            let table: CalibrationTable = serde_json::from_str(&text)
+                .with_context(|| format!("{} is not a calibration table", path.display()))?;
             table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
             CalibrationRun::continuing(plan, table, gait, args.surface.into(), args.seed)
         }

@@ -94,13 +94,25 @@ impl CalibrationRun {
 
     /// A calibration that continues from `table` (its speeds kept: no first pass). With no
     /// iterations it only measures how well the table does, e.g. on another surface.
-    pub fn continuing(mut plan: CalibrationPlan, table: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
+    pub fn continuing(
+        mut plan: CalibrationPlan,
+        table: CalibrationTable,
+        gait: GaitParams,
+        surface: Surface,
+        seed: u64,
+    ) -> Self {
         plan.first_pass_speeds.clear();
         plan.normalisation = table.normalisation;
         Self::from_table(plan, table, gait, surface, seed)
     }
 
-    fn from_table(plan: CalibrationPlan, table: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
+    fn from_table(
+        plan: CalibrationPlan,
+        table: CalibrationTable,
+        gait: GaitParams,
+        surface: Surface,
+        seed: u64,
+    ) -> Self {
         let mut run = Self {
             plan,
             gait,
@@ -155,7 +167,10 @@ impl CalibrationRun {
                     for level in LEVELS {
                         let point = BoundaryPoint::Moving { heading, level };
                         let salt = 1000 + jobs.len() as u64;
-                        jobs.push((MeasureId::Point { point, round }, self.job(self.table.request_at(point), true, salt)));
+                        jobs.push((
+                            MeasureId::Point { point, round },
+                            self.job(self.table.request_at(point), true, salt),
+                        ));
                     }
                 }
                 jobs

@@ -244,8 +244,8 @@ impl CalibrationTable {
             for k in 0..3 {
                 let b = &self.headings[h][k];
                 levels[k] += w * b.r;
-                for c in 0..3 {
-                    corrections[k][c] += w * b.correction[c];
+                for (sum, c) in corrections[k].iter_mut().zip(b.correction) {
+                    *sum += w * c;
                 }
             }
         }
@@ -338,7 +338,9 @@ mod tests {
     }
 
     fn distance(a: &WalkRequest, b: &WalkRequest) -> f64 {
-        (a.forward_mm_s - b.forward_mm_s).abs() + (a.left_mm_s - b.left_mm_s).abs() + 100.0 * (a.turn_rad_s - b.turn_rad_s).abs()
+        (a.forward_mm_s - b.forward_mm_s).abs()
+            + (a.left_mm_s - b.left_mm_s).abs()
+            + 100.0 * (a.turn_rad_s - b.turn_rad_s).abs()
     }
 
     /// A table with corrections that vary from heading to heading and level to level.
@@ -373,7 +375,8 @@ mod tests {
         let (h, k) = (heading_index(2, 3), 1);
         let b = table.headings[h][k];
         let request = PolarRequest { alpha_rad: DIRECTIONS[2], delta_rad: DECLINATIONS[3], r: b.r }.to_request(&n);
-        let point = BoundaryPoint::Moving { heading: Heading::Walk { direction: 2, declination: 3 }, level: Level::Medium };
+        let point =
+            BoundaryPoint::Moving { heading: Heading::Walk { direction: 2, declination: 3 }, level: Level::Medium };
         assert!(distance(&table.request_at(point), &request) < 1e-9);
         let command = table.apply(&request).command;
         assert!((command.forward_mm_s - request.forward_mm_s - b.correction[0] * n.linear_mm_s).abs() < 1e-9);

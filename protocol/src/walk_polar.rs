@@ -70,16 +70,8 @@ impl PolarRequest {
 }
 
 /// The eight walk directions of the boundary points, radians.
-pub const DIRECTIONS: [f64; 8] = [
-    0.0,
-    FRAC_PI_4,
-    2.0 * FRAC_PI_4,
-    3.0 * FRAC_PI_4,
-    4.0 * FRAC_PI_4,
-    -3.0 * FRAC_PI_4,
-    -2.0 * FRAC_PI_4,
-    -FRAC_PI_4,
-];
+pub const DIRECTIONS: [f64; 8] =
+    [0.0, FRAC_PI_4, 2.0 * FRAC_PI_4, 3.0 * FRAC_PI_4, 4.0 * FRAC_PI_4, -3.0 * FRAC_PI_4, -2.0 * FRAC_PI_4, -FRAC_PI_4];
 
 /// The five declinations of the walking boundary points, radians; turning only is +-pi/2.
 pub const DECLINATIONS: [f64; 5] = [-2.0 * FRAC_PI_6, -FRAC_PI_6, 0.0, FRAC_PI_6, 2.0 * FRAC_PI_6];
@@ -157,7 +149,8 @@ mod tests {
         assert_eq!(points.len(), 127);
         let distinct: std::collections::BTreeSet<_> = points.iter().collect();
         assert_eq!(distinct.len(), 127);
-        let turning = points.iter().filter(|p| matches!(p, BoundaryPoint::Moving { heading: Heading::Turn { .. }, .. }));
+        let turning =
+            points.iter().filter(|p| matches!(p, BoundaryPoint::Moving { heading: Heading::Turn { .. }, .. }));
         assert_eq!(turning.count(), 6);
     }
 

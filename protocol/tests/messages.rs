@@ -1,11 +1,11 @@
 //! Every message type survives the codec, and no input, however broken, makes decoding panic.
 
 use gaitfarm_protocol::calibration::CalibrationTable;
-use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
 use gaitfarm_protocol::gait_params::GENE_BOUNDS;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo};
 use gaitfarm_protocol::sensors::{GroundTruth, Image, JointAngles, Pose2, Pose3, SensorFrame};
+use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest, decode, encode};
 use proptest::prelude::*;
 

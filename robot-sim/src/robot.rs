@@ -90,7 +90,8 @@ impl SimRobot {
             self.motor_frame(&mut Vec::new());
         }
         self.motor_frames = 0;
-        self.gait = GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
+        self.gait =
+            GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
         self.previous_velocity = to_na(self.world.torso_velocity());
     }
 

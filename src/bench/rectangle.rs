@@ -63,8 +63,9 @@ fn walk(args: &Args, calibration: Option<Box<CalibrationTable>>) -> anyhow::Resu
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.table)
-        .with_context(|| format!("cannot read the calibration table {} (make one with gaitfarm calibrate)", args.table.display()))?;
+    let text = std::fs::read_to_string(&args.table).with_context(|| {
+        format!("cannot read the calibration table {} (make one with gaitfarm calibrate)", args.table.display())
+    })?;
     let table: CalibrationTable =
         serde_json::from_str(&text).with_context(|| format!("{} is not a calibration table", args.table.display()))?;
     table.validate(&default_config().gait).context("the calibration table is invalid")?;

@@ -263,7 +263,8 @@ mod tests {
         ] {
             let t = 2.0;
             let m = arc_matrix(v.turn_rad_s, t);
-            let (bx, by) = (m[0][0] * v.forward_mm_s + m[0][1] * v.left_mm_s, m[1][0] * v.forward_mm_s + m[1][1] * v.left_mm_s);
+            let (bx, by) =
+                (m[0][0] * v.forward_mm_s + m[0][1] * v.left_mm_s, m[1][0] * v.forward_mm_s + m[1][1] * v.left_mm_s);
             let (s, c) = start.theta_rad.sin_cos();
             let end = Pose2 {
                 x_mm: start.x_mm + c * bx - s * by,
