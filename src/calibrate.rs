@@ -39,6 +39,14 @@ pub struct Args {
     /// measure how well it does, e.g. on another surface
     #[arg(long, value_name = "TABLE")]
     pub from: Option<PathBuf>,
+    /// A specialised set for turning on the spot: a JSON parameter file, or `auto` to derive it
+    /// from --params with the front and hind feet 12 mm closer together
+    #[arg(long, value_name = "FILE|auto", conflicts_with = "from")]
+    pub turning_set: Option<String>,
+    /// A specialised set for walking straight backward (the evolved backward set fits): a
+    /// JSON parameter file
+    #[arg(long, value_name = "FILE", conflicts_with = "from")]
+    pub backward_set: Option<String>,
     /// Simulated robots measuring at once
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
     pub threads: u16,
@@ -95,6 +103,10 @@ fn print_speed_ranges(table: &CalibrationTable) {
         let [small, medium, max] = table.headings[heading].map(|b| b.r * table.normalisation.linear_mm_s);
         println!("{:>42.0} deg {small:>6.0} {medium:>7.0} {max:>6.0}", alpha.to_degrees());
     }
+    for (name, heading) in [("turning left", 40), ("turning right", 41)] {
+        let [small, medium, max] = table.headings[heading].map(|b| b.r * table.normalisation.turn_rad_s);
+        println!("{name:>30} (rad/s)    {small:>6.2} {medium:>7.2} {max:>6.2}");
+    }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -121,7 +133,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
             CalibrationRun::continuing(plan, table, gait, args.surface.into(), args.seed)
         }
-        None => CalibrationRun::new(plan, gait, args.surface.into(), args.seed),
+        None => {
+            let turning = match args.turning_set.as_deref() {
+                Some("auto") => Some(gaitfarm_robot_sim::special_gaits::fast_turning(&gait, 12.0)),
+                Some(path) => Some(crate::eval::load_params(path)?),
+                None => None,
+            };
+            let backward = args.backward_set.as_deref().map(crate::eval::load_params).transpose()?;
+            let start = CalibrationTable::uncalibrated(plan.normalisation).with_specialised(turning, backward);
+            start.validate(&gait).context("the specialised sets cannot be interpolated with --params")?;
+            CalibrationRun::new(plan, start, gait, args.surface.into(), args.seed)
+        }
     };
     let started = std::time::Instant::now();
     while calibration.phase() != Phase::Done {

@@ -86,10 +86,10 @@ pub fn speed_error(a: &WalkRequest, b: &WalkRequest, n: &Normalisation) -> f64 {
 }
 
 impl CalibrationRun {
-    /// A calibration from scratch: the first pass, then the plan's iterations.
-    pub fn new(plan: CalibrationPlan, gait: GaitParams, surface: Surface, seed: u64) -> Self {
-        let table = CalibrationTable::uncalibrated(plan.normalisation);
-        Self::from_table(plan, table, gait, surface, seed)
+    /// A calibration from scratch: the first pass, then the plan's iterations. `start` gives
+    /// the parameter sets of the boundary points (specialised ones, or none).
+    pub fn new(plan: CalibrationPlan, start: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
+        Self::from_table(plan, start, gait, surface, seed)
     }
 
     /// A calibration that continues from `table` (its speeds kept: no first pass). With no
@@ -136,10 +136,10 @@ impl CalibrationRun {
         self.plan.headings.clone().unwrap_or_else(headings)
     }
 
-    fn job(&self, request: WalkRequest, calibrated: bool, salt: u64) -> ArcJob {
+    fn job(&self, request: WalkRequest, table: CalibrationTable, salt: u64) -> ArcJob {
         ArcJob {
             gait: self.gait,
-            calibration: calibrated.then(|| Box::new(self.table.clone())),
+            calibration: Some(Box::new(table)),
             request,
             surface: self.surface,
             seed: self.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(salt),
@@ -151,12 +151,13 @@ impl CalibrationRun {
         self.pending = match self.phase {
             Phase::FirstPass => {
                 let mut jobs = Vec::new();
+                let sweeps = self.table.for_sweeps();
                 for heading in self.headings() {
                     let (alpha_rad, delta_rad) = heading.angles();
                     for (step, &r) in self.plan.first_pass_speeds.iter().enumerate() {
                         let request = PolarRequest { alpha_rad, delta_rad, r }.to_request(&self.plan.normalisation);
                         let salt = jobs.len() as u64;
-                        jobs.push((MeasureId::Sweep { heading, step }, self.job(request, false, salt)));
+                        jobs.push((MeasureId::Sweep { heading, step }, self.job(request, sweeps.clone(), salt)));
                     }
                 }
                 jobs
@@ -167,10 +168,8 @@ impl CalibrationRun {
                     for level in LEVELS {
                         let point = BoundaryPoint::Moving { heading, level };
                         let salt = 1000 + jobs.len() as u64;
-                        jobs.push((
-                            MeasureId::Point { point, round },
-                            self.job(self.table.request_at(point), true, salt),
-                        ));
+                        let request = self.table.request_at(point);
+                        jobs.push((MeasureId::Point { point, round }, self.job(request, self.table.clone(), salt)));
                     }
                 }
                 jobs

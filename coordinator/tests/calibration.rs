@@ -2,6 +2,7 @@
 //! speed error.
 
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, Phase};
+use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::walk_polar::Heading;
 use gaitfarm_robot_sim::known_gait::known_gait;
@@ -17,7 +18,8 @@ fn calibrating_a_few_points_reduces_their_error() {
         headings: Some(vec![Heading::Walk { direction: 0, declination: 2 }, Heading::Turn { left: true }]),
         ..CalibrationPlan::default()
     };
-    let mut run = CalibrationRun::new(plan, known_gait(), Surface::Carpet, 5);
+    let start = CalibrationTable::uncalibrated(plan.normalisation);
+    let mut run = CalibrationRun::new(plan, start, known_gait(), Surface::Carpet, 5);
     let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
     let mut robot = InProcess::new(SolverSettings::PRODUCTION);
     let mut rounds = 0;

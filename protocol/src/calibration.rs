@@ -88,6 +88,33 @@ impl CalibrationTable {
         }
     }
 
+    /// Installs specialised parameter sets: `turning` at every turning-only point, `backward`
+    /// at every point that walks straight backward. `validate` then says whether they are
+    /// close enough to their neighbours.
+    pub fn with_specialised(mut self, turning: Option<GaitParams>, backward: Option<GaitParams>) -> Self {
+        for (h, gait) in [(TURN_LEFT, turning), (TURN_RIGHT, turning), (heading_index(4, 2), backward)] {
+            if let Some(gait) = gait {
+                for boundary in &mut self.headings[h] {
+                    boundary.gait = Some(gait);
+                }
+            }
+        }
+        self
+    }
+
+    /// The table with every correction cleared and the fastest speeds raised to 2, as the
+    /// first pass measures with it: requests go through unchanged (bar the parameter sets).
+    pub fn for_sweeps(&self) -> Self {
+        let mut table = self.clone();
+        for levels in &mut table.headings {
+            for boundary in levels.iter_mut() {
+                boundary.correction = [0.0; 3];
+            }
+            levels[2].r = 2.0;
+        }
+        table
+    }
+
     fn point(heading: usize, level: usize) -> BoundaryPoint {
         let heading = match heading {
             TURN_LEFT => Heading::Turn { left: true },
@@ -456,6 +483,24 @@ mod tests {
             let (ga, gb) = (table.gait_for(&a, &base()), table.gait_for(&b, &base()));
             prop_assert!((ga.x_f - gb.x_f).abs() <= 8.0 * 0.05 + 1e-9);
         }
+    }
+
+    #[test]
+    fn specialised_sets_go_to_their_points() {
+        let mut turning = base();
+        turning.x_f -= 8.0;
+        let mut backward = base();
+        backward.step_frames += 2.0;
+        let table =
+            CalibrationTable::uncalibrated(Normalisation::default()).with_specialised(Some(turning), Some(backward));
+        table.validate(&base()).unwrap();
+        let back = WalkRequest { forward_mm_s: -300.0, left_mm_s: 0.0, turn_rad_s: 0.0 };
+        assert_eq!(table.gait_for(&back, &base()), backward);
+        let spin = WalkRequest { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: -2.0 };
+        assert_eq!(table.gait_for(&spin, &base()), turning);
+        // The sweeps' table passes requests through, beyond the usual fastest speed too.
+        let fast = WalkRequest { forward_mm_s: 600.0, left_mm_s: 0.0, turn_rad_s: 0.0 };
+        assert_eq!(table.for_sweeps().apply(&fast).command, fast);
     }
 
     #[test]

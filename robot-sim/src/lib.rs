@@ -18,6 +18,7 @@ pub mod pattern;
 pub mod rhomboid;
 pub mod robot;
 pub mod server;
+pub mod special_gaits;
 pub mod surface;
 pub mod wheel;
 pub mod world;
