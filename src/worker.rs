@@ -110,8 +110,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     };
     let presence = Presence::declare(&session, name.clone()).await?;
     let fitness = reliable_publisher(&session, keys::worker_fitness(&name))?;
+    let worker = Worker { args: &args, session: &session, presence: &presence, fitness: &fitness };
     let result = tokio::select! {
-        result = work(&args, &session, &presence, &fitness, one_job) => result,
+        result = worker.work(one_job) => result,
         () = crate::robot_sim::wait_for_stop_signal() => {
             tracing::info!("stopping");
             Ok(())
@@ -124,46 +125,42 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     result
 }
 
-async fn work(
-    args: &Args,
-    session: &Session,
-    presence: &Presence,
-    fitness: &Publisher<'_>,
-    one_job: Option<(Job, Settings)>,
-) -> anyhow::Result<()> {
-    if args.simulate_here {
-        let mut link = InProcess::new(SolverSettings::PRODUCTION);
-        return drive(&mut link, args, session, presence, fitness, one_job).await;
-    }
-    let client = claim(session, presence, args.robot.clone()).await?;
-    tracing::info!(robot = %client.robot(), "claimed");
-    if args.realtime {
-        let mut link = Realtime::new(session, client).await?;
-        drive(&mut link, args, session, presence, fitness, one_job).await
-    } else {
-        let mut link = Lockstep { client };
-        drive(&mut link, args, session, presence, fitness, one_job).await
-    }
+/// What a worker holds while it works: its arguments, session, presence and fitness key.
+struct Worker<'a> {
+    args: &'a Args,
+    session: &'a Session,
+    presence: &'a Presence,
+    fitness: &'a Publisher<'static>,
 }
 
-/// Runs the one job, or the coordinator's jobs until its run is finished.
-async fn drive(
-    link: &mut impl RobotLink,
-    args: &Args,
-    session: &Session,
-    presence: &Presence,
-    fitness: &Publisher<'_>,
-    one_job: Option<(Job, Settings)>,
-) -> anyhow::Result<()> {
-    if let Some((job, settings)) = one_job {
-        let outcome = evaluate(link, &job, &settings, None).await?;
-        let json = serde_json::to_string(&outcome)?;
-        fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
-        println!("{json}");
-        return Ok(());
+impl Worker<'_> {
+    /// Gets a robot (claimed over zenoh, or simulated here) and drives it.
+    async fn work(&self, one_job: Option<(Job, Settings)>) -> anyhow::Result<()> {
+        if self.args.simulate_here {
+            return self.drive(&mut InProcess::new(SolverSettings::PRODUCTION), one_job).await;
+        }
+        let client = claim(self.session, self.presence, self.args.robot.clone()).await?;
+        tracing::info!(robot = %client.robot(), "claimed");
+        if self.args.realtime {
+            self.drive(&mut Realtime::new(self.session, client).await?, one_job).await
+        } else {
+            self.drive(&mut Lockstep { client }, one_job).await
+        }
     }
-    tracing::info!(run = %args.run, "asking the coordinator for jobs");
-    let done = work_for_run(session, &presence.client, &args.run, link, fitness).await?;
-    tracing::info!(jobs = done, run = %args.run, "the run is finished");
-    Ok(())
+
+    /// Runs the one job, or the coordinator's jobs until its run is finished.
+    async fn drive(&self, link: &mut impl RobotLink, one_job: Option<(Job, Settings)>) -> anyhow::Result<()> {
+        if let Some((job, settings)) = one_job {
+            let outcome = evaluate(link, &job, &settings, None).await?;
+            let json = serde_json::to_string(&outcome)?;
+            self.fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
+            println!("{json}");
+            return Ok(());
+        }
+        let run = &self.args.run;
+        tracing::info!(%run, "asking the coordinator for jobs");
+        let done = work_for_run(self.session, &self.presence.client, run, link, self.fitness).await?;
+        tracing::info!(jobs = done, %run, "the run is finished");
+        Ok(())
+    }
 }
