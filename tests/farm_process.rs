@@ -232,3 +232,56 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     deployment.kill("coordinator");
     assert_eq!(Store::open(&run.join("run.sqlite")).unwrap().evaluation_count().unwrap(), 0);
 }
+
+/// The processes whose command line mentions `needle`, this test's own aside.
+fn processes_mentioning(needle: &str) -> Vec<String> {
+    let mut found = Vec::new();
+    for entry in std::fs::read_dir("/proc").unwrap().flatten() {
+        let pid = entry.file_name().to_string_lossy().into_owned();
+        if pid.parse::<u32>().is_err() || pid == std::process::id().to_string() {
+            continue;
+        }
+        if let Ok(cmdline) = std::fs::read(entry.path().join("cmdline")) {
+            let cmdline = String::from_utf8_lossy(&cmdline).replace('\0', " ");
+            if cmdline.contains(needle) {
+                found.push(format!("{pid}: {cmdline}"));
+            }
+        }
+    }
+    found
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn ctrl_c_stops_the_whole_farm_and_resume_finishes_the_run() {
+    let mut deployment = Deployment::new().await;
+    let (_dir, run, mut args) = run_dir(4);
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    args.extend(["--listen".to_owned(), listen.clone(), "--generations".to_owned(), "2".to_owned()]);
+    let mut farm: Vec<&str> = vec!["farm", "--json"];
+    farm.extend(args.iter().map(String::as_str));
+    deployment.spawn_alone("farm", &farm);
+    // Interrupted once two evaluations are committed.
+    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
+    while deployment.log("farm").matches("{\"evaluation\"").count() < 2 {
+        assert!(tokio::time::Instant::now() < deadline, "the farm committed nothing");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    deployment.interrupt("farm");
+    assert!(deployment.wait("farm", Duration::from_secs(30)).await, "an interrupted farm exits 0");
+    // No child is left behind: every farm process named the farm's endpoint.
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
+    while !processes_mentioning(&listen).is_empty() {
+        assert!(tokio::time::Instant::now() < deadline, "orphans: {:?}", processes_mentioning(&listen));
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let before = Store::open(&run.join("run.sqlite")).unwrap().evaluation_count().unwrap();
+    assert!((2..6).contains(&before), "{before} evaluations before the interruption");
+
+    let resume = ["farm", "--json", "--resume", "--run-dir", run.to_str().unwrap(), "--listen", &listen];
+    deployment.spawn_alone("resumed", &resume);
+    assert!(deployment.wait("resumed", RUN_TIMEOUT).await, "the resumed farm failed");
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    assert_eq!(store.evaluation_count().unwrap(), 6, "4 + 2 evaluations, none lost or doubled");
+    assert!(deployment.log("resumed").contains("\"state\":\"finished\""));
+}

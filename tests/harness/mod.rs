@@ -33,10 +33,18 @@ impl Deployment {
 
     /// Starts `gaitfarm ARGS... --connect ENDPOINT`, logging to `NAME.log`.
     pub fn spawn(&mut self, name: &str, args: &[&str]) {
+        let endpoint = self.endpoint.clone();
+        let mut with_endpoint = args.to_vec();
+        with_endpoint.extend(["--connect", &endpoint]);
+        self.spawn_alone(name, &with_endpoint);
+    }
+
+    /// Starts `gaitfarm ARGS...` as given (a farm, which brings its own router), logging its
+    /// standard output and error to `NAME.log`.
+    pub fn spawn_alone(&mut self, name: &str, args: &[&str]) {
         let log = std::fs::File::create(self.log_path(name)).unwrap();
         let child = Command::new(env!("CARGO_BIN_EXE_gaitfarm"))
             .args(args)
-            .args(["--connect", &self.endpoint])
             .env("RUST_LOG", "debug,zenoh=warn")
             .stdin(Stdio::null())
             .stdout(log.try_clone().unwrap())
@@ -107,6 +115,14 @@ impl Deployment {
             }
             assert!(tokio::time::Instant::now() < deadline, "{name} did not exit within {timeout:?}");
             tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    }
+
+    /// Sends SIGINT to a child, as Ctrl-C in its terminal would.
+    pub fn interrupt(&mut self, name: &str) {
+        if let Some((_, child)) = self.children.iter_mut().find(|(n, _)| n == name) {
+            // SAFETY: kill(2) on our own child's pid has no memory effects.
+            unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
         }
     }
 
