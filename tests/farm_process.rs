@@ -130,6 +130,50 @@ async fn a_worker_killed_mid_evaluation_has_its_job_reissued() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
+async fn a_frozen_worker_loses_its_lease_and_its_late_result_is_ignored() {
+    let mut deployment = Deployment::new().await;
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("run");
+    let config = dir.path().join("config.json");
+    std::fs::write(&config, r#"{"ga": {"population": 4}, "lease_s": 3.0}"#).unwrap();
+    let args = ["--run-dir", run.to_str().unwrap(), "--config", config.to_str().unwrap(), "--generations", "2"];
+    let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+    farm(&mut deployment, 2, &args, &[]).await;
+    // Freeze w0 while it holds a lease: its liveliness stays (the link lease is 10 s), so only
+    // the 3 s job deadline can take the job back.
+    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
+    loop {
+        let log = deployment.log("w0");
+        if log.matches("evaluating").count() > log.matches("result committed").count() {
+            break;
+        }
+        assert!(tokio::time::Instant::now() < deadline, "w0 never started an evaluation");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    deployment.signal("w0", libc::SIGSTOP);
+    let log = deployment.log("w0");
+    let job = log.rsplit("evaluating job=").next().and_then(|rest| rest.split_whitespace().next()).unwrap().to_owned();
+    // The deadline passes and w1 is given the same job.
+    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
+    while !deployment.log("w1").contains(&format!("evaluating job={job} ")) {
+        assert!(tokio::time::Instant::now() < deadline, "{job} was never leased again");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    assert!(deployment.log("coordinator").contains("leases expired"));
+    // Thawed, w0 finishes too: two results for one job, of which one is recorded.
+    deployment.signal("w0", libc::SIGCONT);
+    assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the coordinator failed");
+    let stored = Store::open(&run.join("run.sqlite")).unwrap().evaluations_from(0).unwrap();
+    let mut jobs: Vec<&str> = stored.iter().map(|e| e.job_id.as_str()).collect();
+    jobs.sort();
+    jobs.dedup();
+    assert_eq!((stored.len(), jobs.len()), (6, 6));
+    let duplicate = |name: &str| deployment.log(name).contains("the job was already recorded");
+    assert!(duplicate("w0") || duplicate("w1"), "one of the two results for the job was the duplicate");
+    assert!(stored.iter().any(|e| e.attempts == 2));
+}
+
+#[tokio::test(flavor = "multi_thread")]
 async fn a_coordinator_killed_and_resumed_ends_like_an_uninterrupted_run() {
     let reference = {
         let mut deployment = Deployment::new().await;

@@ -120,9 +120,14 @@ impl Deployment {
 
     /// Sends SIGINT to a child, as Ctrl-C in its terminal would.
     pub fn interrupt(&mut self, name: &str) {
+        self.signal(name, libc::SIGINT);
+    }
+
+    /// Sends a signal to a child (SIGSTOP freezes it, SIGCONT thaws it).
+    pub fn signal(&mut self, name: &str, signal: i32) {
         if let Some((_, child)) = self.children.iter_mut().find(|(n, _)| n == name) {
             // SAFETY: kill(2) on our own child's pid has no memory effects.
-            unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
+            unsafe { libc::kill(child.id() as i32, signal) };
         }
     }
 
