@@ -105,16 +105,11 @@ async fn a_worker_killed_mid_evaluation_has_its_job_reissued() {
     let (_dir, run, args) = run_dir(4);
     farm(&mut deployment, 2, &args, &["--generations", "2", "--seed", "5"]).await;
     // Kill w0 while it holds a lease: it has started more evaluations than it finished.
-    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
-    loop {
-        let log = deployment.log("w0");
+    let holds_second_lease = |log: &str| {
         let started = log.matches("evaluating").count();
-        if started >= 2 && started > log.matches("result committed").count() {
-            break;
-        }
-        assert!(tokio::time::Instant::now() < deadline, "w0 never started a second evaluation");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+        started >= 2 && started > log.matches("result committed").count()
+    };
+    deployment.wait_for_log("w0", RUN_TIMEOUT, "w0 never started a second evaluation", holds_second_lease).await;
     deployment.kill("w0");
     assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the coordinator failed");
 
@@ -141,24 +136,14 @@ async fn a_frozen_worker_loses_its_lease_and_its_late_result_is_ignored() {
     farm(&mut deployment, 2, &args, &[]).await;
     // Freeze w0 while it holds a lease: its liveliness stays (the link lease is 10 s), so only
     // the 3 s job deadline can take the job back.
-    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
-    loop {
-        let log = deployment.log("w0");
-        if log.matches("evaluating").count() > log.matches("result committed").count() {
-            break;
-        }
-        assert!(tokio::time::Instant::now() < deadline, "w0 never started an evaluation");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    let holds_lease = |log: &str| log.matches("evaluating").count() > log.matches("result committed").count();
+    deployment.wait_for_log("w0", RUN_TIMEOUT, "w0 never started an evaluation", holds_lease).await;
     deployment.signal("w0", libc::SIGSTOP);
     let log = deployment.log("w0");
     let job = log.rsplit("evaluating job=").next().and_then(|rest| rest.split_whitespace().next()).unwrap().to_owned();
     // The deadline passes and w1 is given the same job.
-    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
-    while !deployment.log("w1").contains(&format!("evaluating job={job} ")) {
-        assert!(tokio::time::Instant::now() < deadline, "{job} was never leased again");
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    let leased_again = |log: &str| log.contains(&format!("evaluating job={job} "));
+    deployment.wait_for_log("w1", RUN_TIMEOUT, "the job was never leased again", leased_again).await;
     assert!(deployment.log("coordinator").contains("leases expired"));
     // Thawed, w0 finishes too: two results for one job, of which one is recorded.
     deployment.signal("w0", libc::SIGCONT);
@@ -306,11 +291,8 @@ async fn ctrl_c_stops_the_whole_farm_and_resume_finishes_the_run() {
     farm.extend(args.iter().map(String::as_str));
     deployment.spawn_alone("farm", &farm);
     // Interrupted once two evaluations are committed.
-    let deadline = tokio::time::Instant::now() + RUN_TIMEOUT;
-    while deployment.log("farm").matches("{\"evaluation\"").count() < 2 {
-        assert!(tokio::time::Instant::now() < deadline, "the farm committed nothing");
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
+    let two_committed = |log: &str| log.matches("{\"evaluation\"").count() >= 2;
+    deployment.wait_for_log("farm", RUN_TIMEOUT, "the farm committed nothing", two_committed).await;
     deployment.interrupt("farm");
     assert!(deployment.wait("farm", Duration::from_secs(30)).await, "an interrupted farm exits 0");
     // No child is left behind: every farm process named the farm's endpoint.

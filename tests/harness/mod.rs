@@ -104,6 +104,15 @@ impl Deployment {
         std::fs::read_to_string(self.log_path(name)).unwrap_or_default()
     }
 
+    /// Waits until a child's log satisfies `condition`, failing with `what` after `timeout`.
+    pub async fn wait_for_log(&self, name: &str, timeout: Duration, what: &str, condition: impl Fn(&str) -> bool) {
+        let deadline = tokio::time::Instant::now() + timeout;
+        while !condition(&self.log(name)) {
+            assert!(tokio::time::Instant::now() < deadline, "{what} (within {timeout:?})");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    }
+
     /// Waits for a spawned child to exit and returns whether it succeeded.
     pub async fn wait(&mut self, name: &str, timeout: Duration) -> bool {
         let deadline = tokio::time::Instant::now() + timeout;
