@@ -1,11 +1,18 @@
 //! `gaitfarm calibrate`: the odometry calibration of a parameter set on a surface, its
 //! measurements run in parallel on simulated robots in this process (one thread each), with
-//! live progress; writes the calibration table as JSON.
+//! live progress; every measurement is stored as it comes in, so that `--resume` continues a
+//! stopped calibration; writes the calibration table as JSON.
+
+/// The store's file name inside a calibration's directory.
+const STORE_FILE: &str = "calibration.sqlite";
 
 use crate::surface_arg::SurfaceArg;
 use anyhow::Context;
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, MeasureId, Phase};
+use gaitfarm_coordinator::calibration_store::CalibrationStore;
+use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::calibration::CalibrationTable;
+use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::walk_polar::DIRECTIONS;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement, MeasureError, MeasureSettings, measure_arc};
@@ -50,30 +57,41 @@ pub struct Args {
     /// Simulated robots measuring at once
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
     pub threads: u16,
-    /// Where to write the calibration table
-    #[arg(long, default_value = "calibration.json")]
-    pub out: PathBuf,
+    /// Directory of the calibration: its store (calibration.sqlite, every measurement) and the
+    /// table [default: runs/calibration-TIME]
+    #[arg(long, value_name = "DIR")]
+    pub run_dir: Option<PathBuf>,
+    /// Continue the calibration stored in --run-dir where it stopped
+    #[arg(long, requires = "run_dir", conflicts_with_all = ["plan", "from", "turning_set", "backward_set", "iterations"])]
+    pub resume: bool,
+    /// Where to write the calibration table [default: calibration.json in the run directory]
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
-/// Runs one phase's jobs on `threads` robots and returns the measurements.
+/// Runs one phase's jobs on `threads` robots, handing each measurement to `take` (on this
+/// thread) as it comes in.
 fn run_phase(
-    jobs: &[(MeasureId, ArcJob)],
+    jobs: Vec<(MeasureId, ArcJob)>,
     threads: usize,
     bar: &ProgressBar,
-) -> anyhow::Result<Vec<(MeasureId, Option<ArcMeasurement>)>> {
-    let queue = Mutex::new(jobs.iter().collect::<Vec<_>>());
-    let results = Mutex::new(Vec::with_capacity(jobs.len()));
+    mut take: impl FnMut(MeasureId, Option<ArcMeasurement>) -> anyhow::Result<()>,
+) -> anyhow::Result<()> {
+    let queue = Mutex::new(jobs);
     let settings = MeasureSettings::default();
+    let (results, inbox) = std::sync::mpsc::channel();
     std::thread::scope(|scope| -> anyhow::Result<()> {
         let mut handles = Vec::new();
         for _ in 0..threads {
-            handles.push(scope.spawn(|| -> anyhow::Result<()> {
+            let results = results.clone();
+            let queue = &queue;
+            handles.push(scope.spawn(move || -> anyhow::Result<()> {
                 let runtime = tokio::runtime::Builder::new_current_thread().build()?;
                 let mut robot = InProcess::new(SolverSettings::PRODUCTION);
                 loop {
                     let next = queue.lock().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))?.pop();
                     let Some((id, job)) = next else { return Ok(()) };
-                    let measured = match runtime.block_on(measure_arc(&mut robot, job, &settings)) {
+                    let measured = match runtime.block_on(measure_arc(&mut robot, &job, &settings)) {
                         Ok(measured) => Some(measured),
                         Err(MeasureError::Blind(end)) => {
                             tracing::warn!(?id, end, "the pattern was out of sight; measurement left out");
@@ -81,17 +99,79 @@ fn run_phase(
                         }
                         Err(error) => return Err(error).with_context(|| format!("measuring {id:?}")),
                     };
-                    results.lock().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))?.push((*id, measured));
-                    bar.inc(1);
+                    if results.send((id, measured)).is_err() {
+                        return Ok(());
+                    }
                 }
             }));
+        }
+        drop(results);
+        for (id, measured) in inbox {
+            take(id, measured)?;
+            bar.inc(1);
         }
         for handle in handles {
             handle.join().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))??;
         }
         Ok(())
-    })?;
-    results.into_inner().map_err(|_| anyhow::anyhow!("a measuring thread panicked"))
+    })
+}
+
+/// What a calibration starts from, kept in its store so that `--resume` starts it again.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Setup {
+    plan: CalibrationPlan,
+    start: CalibrationTable,
+    gait: GaitParams,
+    surface: Surface,
+    seed: u64,
+}
+
+impl Setup {
+    fn from_args(args: &Args) -> anyhow::Result<Self> {
+        let mut plan = match &args.plan {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+                serde_json::from_str(&text).with_context(|| format!("{} is not a calibration plan", path.display()))?
+            }
+            None => CalibrationPlan::default(),
+        };
+        if let Some(iterations) = args.iterations {
+            plan.iterations = iterations;
+        }
+        let gait = crate::eval::load_params(&args.params)?;
+        let start = match &args.from {
+            Some(path) => {
+                let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+                let table: CalibrationTable = serde_json::from_str(&text)
+                    .with_context(|| format!("{} is not a calibration table", path.display()))?;
+                table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
+                plan = plan.continuing(&table);
+                table
+            }
+            None => {
+                let turning = match args.turning_set.as_deref() {
+                    Some("auto") => Some(gaitfarm_robot_sim::special_gaits::fast_turning(&gait, 12.0)),
+                    Some(path) => Some(crate::eval::load_params(path)?),
+                    None => None,
+                };
+                let backward = args.backward_set.as_deref().map(crate::eval::load_params).transpose()?;
+                let start = CalibrationTable::uncalibrated(plan.normalisation).with_specialised(turning, backward);
+                start.validate(&gait).context("the specialised sets cannot be interpolated with --params")?;
+                start
+            }
+        };
+        Ok(Self { plan, start, gait, surface: args.surface.into(), seed: args.seed })
+    }
+
+    fn calibration(&self) -> CalibrationRun {
+        CalibrationRun::new(self.plan.clone(), self.start.clone(), self.gait, self.surface, self.seed)
+    }
+}
+
+fn default_run_dir() -> PathBuf {
+    let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("calibration-{seconds}"))
 }
 
 /// The paper's figure 6a for this table: small, medium and maximum speed in the eight walk
@@ -114,42 +194,34 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&CalibrationPlan::default())?);
         return Ok(());
     }
-    let mut plan = match &args.plan {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            serde_json::from_str(&text).with_context(|| format!("{} is not a calibration plan", path.display()))?
+    let dir = args.run_dir.clone().unwrap_or_else(default_run_dir);
+    let path = dir.join(STORE_FILE);
+    let (setup, store, mut calibration) = if args.resume {
+        let store = CalibrationStore::open(&path)
+            .with_context(|| format!("cannot resume the calibration in {}", dir.display()))?;
+        let setup: Setup =
+            serde_json::from_value(store.setup()?).context("the stored calibration setup cannot be read")?;
+        let mut calibration = setup.calibration();
+        let done = store.measurements()?;
+        println!("resuming {}: {} measurements already made", dir.display(), done.len());
+        for (id, measured) in done {
+            calibration.submit(id, measured);
         }
-        None => CalibrationPlan::default(),
-    };
-    if let Some(iterations) = args.iterations {
-        plan.iterations = iterations;
-    }
-    let gait = crate::eval::load_params(&args.params)?;
-    let mut calibration = match &args.from {
-        Some(path) => {
-            let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-            let table: CalibrationTable = serde_json::from_str(&text)
-                .with_context(|| format!("{} is not a calibration table", path.display()))?;
-            table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
-            CalibrationRun::continuing(plan, table, gait, args.surface.into(), args.seed)
-        }
-        None => {
-            let turning = match args.turning_set.as_deref() {
-                Some("auto") => Some(gaitfarm_robot_sim::special_gaits::fast_turning(&gait, 12.0)),
-                Some(path) => Some(crate::eval::load_params(path)?),
-                None => None,
-            };
-            let backward = args.backward_set.as_deref().map(crate::eval::load_params).transpose()?;
-            let start = CalibrationTable::uncalibrated(plan.normalisation).with_specialised(turning, backward);
-            start.validate(&gait).context("the specialised sets cannot be interpolated with --params")?;
-            CalibrationRun::new(plan, start, gait, args.surface.into(), args.seed)
-        }
+        (setup, store, calibration)
+    } else {
+        let setup = Setup::from_args(&args)?;
+        std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+        let store = CalibrationStore::create(&path, &serde_json::to_value(&setup)?)
+            .with_context(|| format!("cannot start a calibration in {}", dir.display()))?;
+        let calibration = setup.calibration();
+        (setup, store, calibration)
     };
     let started = std::time::Instant::now();
     while calibration.phase() != Phase::Done {
         let phase = calibration.phase();
-        let jobs = calibration.jobs().to_vec();
-        let bar = ProgressBar::new(jobs.len() as u64);
+        let jobs = calibration.open_jobs();
+        let bar = ProgressBar::new(calibration.jobs().len() as u64);
+        bar.set_position((calibration.jobs().len() - jobs.len()) as u64);
         bar.set_style(
             ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
                 .unwrap_or_else(|_| ProgressStyle::default_bar()),
@@ -160,11 +232,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Phase::Round(k) => format!("round {k} (after adjustment {k})"),
             Phase::Done => String::new(),
         });
-        let results = run_phase(&jobs, args.threads as usize, &bar)?;
-        bar.finish_and_clear();
-        for (id, measured) in results {
+        run_phase(jobs, args.threads as usize, &bar, |id, measured| {
+            store.record(&id, measured.as_ref())?;
             calibration.submit(id, measured);
-        }
+            Ok(())
+        })?;
+        bar.finish_and_clear();
         if let (Phase::Round(k), Some(error), Some(missed)) =
             (phase, calibration.errors().last(), calibration.unmeasured().last())
         {
@@ -174,17 +247,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     let table = calibration.table();
-    table.validate(&gait).context("the calibration produced an invalid table")?;
+    table.validate(&setup.gait).context("the calibration produced an invalid table")?;
     print_speed_ranges(table);
-    std::fs::write(&args.out, serde_json::to_string_pretty(table)? + "\n")
-        .with_context(|| format!("cannot write {}", args.out.display()))?;
+    let out = args.out.clone().unwrap_or_else(|| dir.join("calibration.json"));
+    std::fs::write(&out, serde_json::to_string_pretty(table)? + "\n")
+        .with_context(|| format!("cannot write {}", out.display()))?;
     let errors = calibration.errors();
     if let (Some(first), Some(last)) = (errors.first(), errors.last()) {
         println!(
             "calibrated in {:.0} s: mean speed error {first:.4} -> {last:.4} ({:.1} times smaller); table written to {}",
             started.elapsed().as_secs_f64(),
             first / last.max(1e-12),
-            args.out.display()
+            out.display()
         );
     }
     Ok(())

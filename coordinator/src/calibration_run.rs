@@ -45,6 +45,16 @@ impl Default for CalibrationPlan {
     }
 }
 
+impl CalibrationPlan {
+    /// The plan for continuing from an existing table: its speeds and normalisation stay, so
+    /// there is no first pass. With no iterations it only measures how well the table does.
+    pub fn continuing(mut self, table: &CalibrationTable) -> Self {
+        self.first_pass_speeds.clear();
+        self.normalisation = table.normalisation;
+        self
+    }
+}
+
 /// Which job of which phase.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 pub enum MeasureId {
@@ -86,33 +96,10 @@ pub fn speed_error(a: &WalkRequest, b: &WalkRequest, n: &Normalisation) -> f64 {
 }
 
 impl CalibrationRun {
-    /// A calibration from scratch: the first pass, then the plan's iterations. `start` gives
-    /// the parameter sets of the boundary points (specialised ones, or none).
-    pub fn new(plan: CalibrationPlan, start: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
-        Self::from_table(plan, start, gait, surface, seed)
-    }
-
-    /// A calibration that continues from `table` (its speeds kept: no first pass). With no
-    /// iterations it only measures how well the table does, e.g. on another surface.
-    pub fn continuing(
-        mut plan: CalibrationPlan,
-        table: CalibrationTable,
-        gait: GaitParams,
-        surface: Surface,
-        seed: u64,
-    ) -> Self {
-        plan.first_pass_speeds.clear();
-        plan.normalisation = table.normalisation;
-        Self::from_table(plan, table, gait, surface, seed)
-    }
-
-    fn from_table(
-        plan: CalibrationPlan,
-        table: CalibrationTable,
-        gait: GaitParams,
-        surface: Surface,
-        seed: u64,
-    ) -> Self {
+    /// A calibration starting from `table`: the first pass (unless the plan has none), then
+    /// the plan's iterations. The table gives the parameter sets of the boundary points
+    /// (specialised ones, or none) and, without a first pass, the speeds.
+    pub fn new(plan: CalibrationPlan, table: CalibrationTable, gait: GaitParams, surface: Surface, seed: u64) -> Self {
         let mut run = Self {
             plan,
             gait,
@@ -185,6 +172,12 @@ impl CalibrationRun {
     /// The current phase's jobs; all of them independent of each other.
     pub fn jobs(&self) -> &[(MeasureId, ArcJob)] {
         &self.pending
+    }
+
+    /// The current phase's jobs not measured yet.
+    pub fn open_jobs(&self) -> Vec<(MeasureId, ArcJob)> {
+        let done = |id: &MeasureId| self.results.iter().any(|(r, _)| r == id);
+        self.pending.iter().filter(|(id, _)| !done(id)).cloned().collect()
     }
 
     pub fn table(&self) -> &CalibrationTable {

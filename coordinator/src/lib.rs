@@ -5,6 +5,7 @@
 //! stand-in evaluation for measuring and testing the coordinator without robots.
 
 pub mod calibration_run;
+pub mod calibration_store;
 pub mod config;
 pub mod generation;
 pub mod jobs;

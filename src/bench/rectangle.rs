@@ -15,8 +15,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The calibration table to compare with the uncalibrated walk (from `gaitfarm calibrate`)
-    #[arg(long, default_value = "calibration.json")]
+    /// The calibration table to compare with the uncalibrated walk (`gaitfarm calibrate`
+    /// writes it as calibration.json in its run directory)
+    #[arg(long, value_name = "FILE")]
     pub table: PathBuf,
     /// The rectangle's sides, mm
     #[arg(long, default_value_t = 1000.0)]

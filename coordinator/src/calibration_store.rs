@@ -1,0 +1,93 @@
+//! A calibration's store: one SQLite file with what the calibration was started with and every
+//! measurement as it came in, so that a stopped calibration resumes by replaying them (the
+//! calibration is deterministic given its measurements) and measures only what is missing.
+
+use crate::calibration_run::MeasureId;
+use crate::store::StoreError;
+use gaitfarm_worker::arc_measurement::ArcMeasurement;
+use rusqlite::{Connection, OptionalExtension, params};
+use std::path::Path;
+
+pub const CALIBRATION_SCHEMA_VERSION: i64 = 1;
+
+const SCHEMA: &str = "
+CREATE TABLE meta (
+    key   TEXT PRIMARY KEY,
+    value TEXT NOT NULL
+);
+CREATE TABLE measurements (
+    seq         INTEGER PRIMARY KEY,
+    id          TEXT NOT NULL UNIQUE,  -- JSON: which sweep step or which point in which round
+    measurement TEXT,                  -- JSON: requested and measured speeds; NULL if not measurable
+    committed_at TEXT NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))
+);
+";
+
+pub struct CalibrationStore {
+    connection: Connection,
+}
+
+impl CalibrationStore {
+    /// A new store holding `setup` (what the calibration needs to start again); refuses to
+    /// overwrite an existing one.
+    pub fn create(path: &Path, setup: &serde_json::Value) -> Result<Self, StoreError> {
+        if path.exists() {
+            return Err(StoreError::Exists(path.to_owned()));
+        }
+        let mut connection = Connection::open(path)?;
+        connection.pragma_update(None, "journal_mode", "WAL")?;
+        connection.pragma_update(None, "synchronous", "FULL")?;
+        let transaction = connection.transaction()?;
+        transaction.execute_batch(SCHEMA)?;
+        for (key, value) in [("schema_version", CALIBRATION_SCHEMA_VERSION.to_string()), ("setup", setup.to_string())] {
+            transaction.execute("INSERT INTO meta (key, value) VALUES (?1, ?2)", params![key, value])?;
+        }
+        transaction.commit()?;
+        Ok(Self { connection })
+    }
+
+    pub fn open(path: &Path) -> Result<Self, StoreError> {
+        if !path.exists() {
+            return Err(StoreError::Missing(path.to_owned()));
+        }
+        let connection = Connection::open(path)?;
+        let found: Option<String> = connection
+            .query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0))
+            .optional()?;
+        let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
+        if found != CALIBRATION_SCHEMA_VERSION {
+            return Err(StoreError::Version { path: path.to_owned(), found });
+        }
+        connection.pragma_update(None, "synchronous", "FULL")?;
+        Ok(Self { connection })
+    }
+
+    pub fn setup(&self) -> Result<serde_json::Value, StoreError> {
+        let text: String =
+            self.connection.query_row("SELECT value FROM meta WHERE key = 'setup'", [], |row| row.get(0))?;
+        Ok(serde_json::from_str(&text)?)
+    }
+
+    /// Records a measurement once; a second one for the same id is ignored (`false`).
+    pub fn record(&self, id: &MeasureId, measurement: Option<&ArcMeasurement>) -> Result<bool, StoreError> {
+        let measurement = measurement.map(serde_json::to_string).transpose()?;
+        let inserted = self.connection.execute(
+            "INSERT OR IGNORE INTO measurements (seq, id, measurement)
+             VALUES ((SELECT COALESCE(MAX(seq), 0) + 1 FROM measurements), ?1, ?2)",
+            params![serde_json::to_string(id)?, measurement],
+        )?;
+        Ok(inserted == 1)
+    }
+
+    /// Every measurement, in the order it came in.
+    pub fn measurements(&self) -> Result<Vec<(MeasureId, Option<ArcMeasurement>)>, StoreError> {
+        let mut statement = self.connection.prepare("SELECT id, measurement FROM measurements ORDER BY seq")?;
+        let rows = statement.query_map([], |row| Ok((row.get::<_, String>(0)?, row.get::<_, Option<String>>(1)?)))?;
+        let mut all = Vec::new();
+        for row in rows {
+            let (id, measurement) = row?;
+            all.push((serde_json::from_str(&id)?, measurement.map(|m| serde_json::from_str(&m)).transpose()?));
+        }
+        Ok(all)
+    }
+}

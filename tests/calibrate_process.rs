@@ -1,0 +1,52 @@
+//! `gaitfarm calibrate` as a process: killed part-way, `--resume` ends with exactly the table
+//! an uninterrupted calibration makes.
+
+mod harness;
+
+use gaitfarm_coordinator::calibration_store::CalibrationStore;
+use harness::Deployment;
+use std::time::Duration;
+
+const PLAN: &str = r#"{"first_pass_speeds": [0.2, 0.4, 0.6], "iterations": 1,
+    "headings": [{"walk": {"direction": 0, "declination": 2}}, {"turn": {"left": true}}]}"#;
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_killed_calibration_resumes_to_the_same_table() {
+    let mut deployment = Deployment::new().await;
+    let dir = tempfile::tempdir().unwrap();
+    let plan = dir.path().join("plan.json");
+    std::fs::write(&plan, PLAN).unwrap();
+    let (whole, parts) = (dir.path().join("whole"), dir.path().join("parts"));
+    let args = |run: &std::path::Path| {
+        vec![
+            "calibrate".to_owned(),
+            "--plan".into(),
+            plan.display().to_string(),
+            "--run-dir".into(),
+            run.display().to_string(),
+        ]
+    };
+    let whole_args = args(&whole);
+    deployment.spawn_alone("whole", &whole_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(deployment.wait("whole", Duration::from_secs(240)).await, "the calibration failed");
+
+    let part_args = args(&parts);
+    deployment.spawn_alone("parts", &part_args.iter().map(String::as_str).collect::<Vec<_>>());
+    // Killed once eight of the 18 measurements (6 sweeps, then 2 rounds of 6) are stored.
+    let store = parts.join("calibration.sqlite");
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(240);
+    while CalibrationStore::open(&store).and_then(|s| s.measurements()).map_or(0, |m| m.len()) < 8 {
+        assert!(tokio::time::Instant::now() < deadline, "the calibration measured nothing");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    deployment.kill("parts");
+    let resume = ["calibrate", "--resume", "--run-dir", parts.to_str().unwrap()];
+    deployment.spawn_alone("resumed", &resume);
+    assert!(deployment.wait("resumed", Duration::from_secs(240)).await, "the resumed calibration failed");
+    assert!(deployment.log("resumed").contains("already made"));
+
+    let table = |run: &std::path::Path| std::fs::read_to_string(run.join("calibration.json")).unwrap();
+    assert_eq!(table(&parts), table(&whole));
+    let measured = CalibrationStore::open(&store).unwrap().measurements().unwrap();
+    assert_eq!(measured.len(), 18, "every measurement once");
+}
