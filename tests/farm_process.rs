@@ -230,7 +230,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     assert!(error.contains("malformed request"), "{error}");
     // A result for a job that does not exist: refused, nothing stored.
     use gaitfarm_protocol::coordinator_to_worker::ResultReply;
-    use gaitfarm_protocol::worker_to_coordinator::JobResult;
+    use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
     let fake: CommittedEvaluation = serde_json::from_value(serde_json::json!({
         "seq": 0, "job_id": "g7-f1-b1", "generation": 7, "forward_id": 1, "backward_id": 1, "worker": "x",
         "attempts": 1, "outcome": {"forward": {"xdot_mm_s": 1.0, "dy_mm": 1.0, "dphi_rad": 0.0, "zddot_mm2_s4": 0.0,
@@ -242,7 +242,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
         worker: gaitfarm_protocol::ClientId::new("prober").unwrap(),
         job_id: fake.job_id.clone(),
         lease: 1,
-        outcome: fake.outcome.clone(),
+        outcome: TaskOutcome::Evaluated(fake.outcome.clone()),
     };
     let reply: ResultReply =
         gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &result, Duration::from_secs(5))
@@ -252,7 +252,9 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     // A real job with a NaN in its outcome: refused too.
     let mut nan = result.clone();
     nan.job_id = "g0-f0-b0".into();
-    nan.outcome.forward.dy_mm = f64::NAN;
+    let mut outcome = fake.outcome.clone();
+    outcome.forward.dy_mm = f64::NAN;
+    nan.outcome = TaskOutcome::Evaluated(outcome);
     let reply: ResultReply =
         gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &nan, Duration::from_secs(5))
             .await

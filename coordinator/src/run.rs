@@ -13,9 +13,9 @@ use crate::jobs::{JobSpec, generation_jobs};
 use crate::leases::Leases;
 use crate::store::{IndividualRecord, Store, StoreError};
 use gaitfarm_protocol::ClientId;
-use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply};
+use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, History, RunState, RunStatus};
-use gaitfarm_protocol::worker_to_coordinator::JobResult;
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -255,8 +255,7 @@ impl Run {
             job_id: granted.job_id,
             lease: granted.lease,
             deadline_s: self.config.lease_s,
-            job: spec.job.clone(),
-            settings_json: self.settings_json.clone(),
+            task: Task::Evaluate { job: spec.job.clone(), settings_json: self.settings_json.clone() },
         }))
     }
 
@@ -278,7 +277,11 @@ impl Run {
         if !self.leases.is_open(&result.job_id) {
             return Ok(already());
         }
-        if !result.outcome.is_finite() {
+        let TaskOutcome::Evaluated(outcome) = &result.outcome else {
+            self.leases.requeue(&result.job_id);
+            return Ok(refused(format!("{} is an evaluation; a measurement does not answer it", result.job_id)));
+        };
+        if !outcome.is_finite() {
             self.leases.requeue(&result.job_id);
             return Ok(refused(format!("the outcome of {} holds a NaN or infinite number", result.job_id)));
         }
@@ -291,7 +294,7 @@ impl Run {
             backward_id: spec.backward_id,
             worker: result.worker.to_string(),
             attempts,
-            outcome: result.outcome.clone(),
+            outcome: outcome.clone(),
         };
         let Some(seq) = self.store.record_evaluation(&evaluation)? else {
             return Ok(already());

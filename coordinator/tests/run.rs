@@ -7,8 +7,9 @@ use gaitfarm_coordinator::generation::Population;
 use gaitfarm_coordinator::run::Run;
 use gaitfarm_coordinator::synthetic::synthetic_outcome;
 use gaitfarm_protocol::ClientId;
-use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply};
-use gaitfarm_protocol::worker_to_coordinator::JobResult;
+use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
+use gaitfarm_protocol::evaluation::Job;
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use std::path::Path;
 use std::time::Instant;
 
@@ -23,12 +24,19 @@ fn worker() -> ClientId {
     ClientId::new("w").unwrap()
 }
 
+fn job(lease: &Lease) -> &Job {
+    match &lease.task {
+        Task::Evaluate { job, .. } => job,
+        Task::MeasureArc(_) => panic!("an evolution leases evaluations"),
+    }
+}
+
 fn result(lease: &Lease) -> JobResult {
     JobResult {
         worker: worker(),
         job_id: lease.job_id.clone(),
         lease: lease.lease,
-        outcome: synthetic_outcome(&lease.job),
+        outcome: TaskOutcome::Evaluated(synthetic_outcome(job(lease))),
     }
 }
 
@@ -132,8 +140,8 @@ fn a_single_population_is_scored_on_the_whole_run() {
     let mut run = Run::start(config(Populations::Single, false), &dir.path().join("run.sqlite")).unwrap();
     let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) else { panic!("a job") };
     assert_eq!(lease.job_id, "g0-i0");
-    assert_eq!(lease.job.forward_gait, lease.job.backward_gait);
-    assert!(!lease.job.always_run_backward);
+    assert_eq!(job(&lease).forward_gait, job(&lease).backward_gait);
+    assert!(!job(&lease).always_run_backward);
     run.submit(&result(&lease)).unwrap();
     drive(&mut run, usize::MAX, false);
     assert_eq!(run.populations().len(), 1);

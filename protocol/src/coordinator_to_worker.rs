@@ -1,6 +1,7 @@
 //! The coordinator's answers to a worker's requests.
 
 use crate::evaluation::Job;
+use crate::measurement::ArcJob;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -21,10 +22,17 @@ pub struct Lease {
     pub lease: u64,
     /// Seconds the worker has to hand in the result before the job is leased to another.
     pub deadline_s: f64,
-    pub job: Job,
-    /// The run's scoring settings (course, weights, controller), JSON as for
-    /// `gaitfarm eval --settings`, so that a worker needs no configuration of its own.
-    pub settings_json: String,
+    pub task: Task,
+}
+
+/// What a job asks of a worker.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Task {
+    /// An evaluation run, with the run's scoring settings (course, weights, controller) as
+    /// JSON as for `gaitfarm eval --settings`, so that a worker needs no configuration.
+    Evaluate { job: Job, settings_json: String },
+    /// A calibration measurement of one arc.
+    MeasureArc(Box<ArcJob>),
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -16,6 +16,7 @@ pub mod evaluation;
 pub mod gait_params;
 pub mod ids;
 pub mod keys;
+pub mod measurement;
 pub mod robot_to_client;
 pub mod run_stream;
 pub mod sensors;

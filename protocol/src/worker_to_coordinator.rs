@@ -2,6 +2,7 @@
 
 use crate::evaluation::Outcome;
 use crate::ids::ClientId;
+use crate::measurement::ArcMeasurement;
 use serde::{Deserialize, Serialize};
 
 /// Sent to `keys::run_lease`: "give me a job". The coordinator may hold the query until a job
@@ -19,5 +20,12 @@ pub struct JobResult {
     pub job_id: String,
     /// The lease this answers; results of expired leases are still accepted if the job is open.
     pub lease: u64,
-    pub outcome: Outcome,
+    pub outcome: TaskOutcome,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum TaskOutcome {
+    Evaluated(Outcome),
+    /// `None`: the pattern was out of sight at one end, so the arc could not be measured.
+    Measured(Option<ArcMeasurement>),
 }

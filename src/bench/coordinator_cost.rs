@@ -8,8 +8,8 @@ use gaitfarm_coordinator::run::Run;
 use gaitfarm_coordinator::service::{ServiceOptions, serve};
 use gaitfarm_coordinator::synthetic::synthetic_outcome;
 use gaitfarm_protocol::connect::{ConnectArgs, Mode, RpcError, call};
-use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
-use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
+use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply, Task};
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, RunId, keys};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -39,12 +39,9 @@ async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done:
                 break;
             }
         };
-        let result = JobResult {
-            worker: name.clone(),
-            job_id: lease.job_id.clone(),
-            lease: lease.lease,
-            outcome: synthetic_outcome(&lease.job),
-        };
+        let Task::Evaluate { job, .. } = &lease.task else { break };
+        let outcome = TaskOutcome::Evaluated(synthetic_outcome(job));
+        let result = JobResult { worker: name.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
         match call::<_, ResultReply>(&session, &keys::run_result(&run), &result, timeout).await {
             Ok(ResultReply::Committed { .. }) => {
                 done.fetch_add(1, Ordering::Relaxed);

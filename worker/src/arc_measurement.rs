@@ -7,9 +7,8 @@
 use crate::controller::gaze;
 use crate::link::{LinkError, RobotLink};
 use crate::localizer::Localizer;
-use gaitfarm_protocol::GaitParams;
-use gaitfarm_protocol::calibration::CalibrationTable;
-use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+pub use gaitfarm_protocol::measurement::{ArcJob, ArcMeasurement};
 use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
 use gaitfarm_protocol::walk::{CAMERA_FPS, HEAD_PAN_RANGE};
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
@@ -42,26 +41,6 @@ impl Default for MeasureSettings {
             centre: Pose2 { x_mm: -1600.0, y_mm: 0.0, theta_rad: 0.0 },
         }
     }
-}
-
-/// What to measure.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ArcJob {
-    pub gait: GaitParams,
-    pub calibration: Option<Box<CalibrationTable>>,
-    pub request: WalkRequest,
-    pub surface: Surface,
-    pub seed: u64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct ArcMeasurement {
-    pub requested: WalkRequest,
-    /// The average speeds in the body frame, from the localized start and end poses.
-    pub measured: WalkRequest,
-    pub walked_s: f64,
-    pub start: Pose2,
-    pub end: Pose2,
 }
 
 #[derive(Debug, thiserror::Error)]

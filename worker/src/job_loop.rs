@@ -1,12 +1,14 @@
-//! A worker's life on a farm: ask the run's coordinator for a job, evaluate it on the robot,
-//! publish the fitness, hand in the result until the coordinator confirms it is committed, and
-//! ask again, until the run is finished. The worker keeps nothing between jobs.
+//! A worker's life on a farm: ask the run's coordinator for a job, run it on the robot (an
+//! evaluation, whose fitness is published at once, or a calibration measurement), hand in the
+//! result until the coordinator confirms it is committed, and ask again, until the run is
+//! finished. The worker keeps nothing between jobs.
 
-use crate::evaluation::{Outcome, Settings, evaluate};
+use crate::arc_measurement::{MeasureError, MeasureSettings, measure_arc};
+use crate::evaluation::{Job, Outcome, Settings, evaluate};
 use crate::link::{LinkError, RobotLink};
 use gaitfarm_protocol::connect::{RpcError, call};
-use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply};
-use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
+use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, RunId, keys};
 use std::time::{Duration, Instant};
 use zenoh::Session;
@@ -57,33 +59,57 @@ pub async fn work_for_run(
             Err(error) => return Err(error.into()),
         };
         let leased_at = Instant::now();
-        let settings = settings_for(&lease, &mut settings_cache)?;
-        tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
-        let outcome = evaluate(robot, &lease.job, settings, None)
-            .await
-            .map_err(|source| JobLoopError::Robot { job_id: lease.job_id.clone(), source })?;
-        match serde_json::to_vec(&outcome) {
-            Ok(json) => {
-                if let Err(error) = fitness.put(json).await {
-                    tracing::warn!(%error, "cannot publish the fitness");
+        let robot_failed = |source| JobLoopError::Robot { job_id: lease.job_id.clone(), source };
+        let outcome = match &lease.task {
+            Task::Evaluate { job, settings_json } => {
+                let settings = settings_for(&lease.job_id, job, settings_json, &mut settings_cache)?;
+                tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
+                let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
+                publish_fitness(fitness, &outcome).await;
+                TaskOutcome::Evaluated(outcome)
+            }
+            Task::MeasureArc(job) => {
+                tracing::info!(job = %lease.job_id, lease = lease.lease, "measuring");
+                match measure_arc(robot, job, &MeasureSettings::default()).await {
+                    Ok(measured) => TaskOutcome::Measured(Some(measured)),
+                    Err(MeasureError::Blind(end)) => {
+                        tracing::warn!(job = %lease.job_id, end, "the pattern was out of sight; not measurable");
+                        TaskOutcome::Measured(None)
+                    }
+                    Err(MeasureError::Link(source)) => return Err(robot_failed(source)),
                 }
             }
-            Err(error) => tracing::warn!(%error, "cannot encode the fitness"),
-        }
+        };
         hand_in(session, worker, run, &lease, outcome, leased_at).await?;
         done += 1;
     }
 }
 
+async fn publish_fitness(fitness: &Publisher<'_>, outcome: &Outcome) {
+    match serde_json::to_vec(outcome) {
+        Ok(json) => {
+            if let Err(error) = fitness.put(json).await {
+                tracing::warn!(%error, "cannot publish the fitness");
+            }
+        }
+        Err(error) => tracing::warn!(%error, "cannot encode the fitness"),
+    }
+}
+
 /// The lease's settings, parsed once per distinct settings text.
-fn settings_for<'a>(lease: &Lease, cache: &'a mut Option<(String, Settings)>) -> Result<&'a Settings, JobLoopError> {
-    let bad = |reason: String| JobLoopError::Settings { job_id: lease.job_id.clone(), reason };
-    if cache.as_ref().is_none_or(|(text, _)| *text != lease.settings_json) {
-        let settings: Settings = serde_json::from_str(&lease.settings_json).map_err(|e| bad(e.to_string()))?;
+fn settings_for<'a>(
+    job_id: &str,
+    job: &Job,
+    settings_json: &str,
+    cache: &'a mut Option<(String, Settings)>,
+) -> Result<&'a Settings, JobLoopError> {
+    let bad = |reason: String| JobLoopError::Settings { job_id: job_id.to_owned(), reason };
+    job.forward_gait.validate().map_err(|e| bad(format!("forward gait: {e}")))?;
+    job.backward_gait.validate().map_err(|e| bad(format!("backward gait: {e}")))?;
+    if cache.as_ref().is_none_or(|(text, _)| text != settings_json) {
+        let settings: Settings = serde_json::from_str(settings_json).map_err(|e| bad(e.to_string()))?;
         settings.validate().map_err(|e| bad(e.to_string()))?;
-        lease.job.forward_gait.validate().map_err(|e| bad(format!("forward gait: {e}")))?;
-        lease.job.backward_gait.validate().map_err(|e| bad(format!("backward gait: {e}")))?;
-        *cache = Some((lease.settings_json.clone(), settings));
+        *cache = Some((settings_json.to_owned(), settings));
     }
     let Some((_, settings)) = cache.as_ref() else { unreachable!("filled above") };
     Ok(settings)
@@ -96,7 +122,7 @@ async fn hand_in(
     worker: &ClientId,
     run: &RunId,
     lease: &Lease,
-    outcome: Outcome,
+    outcome: TaskOutcome,
     leased_at: Instant,
 ) -> Result<(), JobLoopError> {
     let result = JobResult { worker: worker.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
@@ -105,7 +131,7 @@ async fn hand_in(
     loop {
         match call::<_, ResultReply>(session, &key, &result, RESULT_TIMEOUT).await {
             Ok(ResultReply::Committed { seq }) => {
-                tracing::info!(job = %lease.job_id, seq, fitness = result.outcome.combined, "result committed");
+                tracing::info!(job = %lease.job_id, seq, "result committed");
                 return Ok(());
             }
             Ok(ResultReply::AlreadyRecorded) => {
