@@ -255,7 +255,7 @@ impl Run {
             job_id: granted.job_id,
             lease: granted.lease,
             deadline_s: self.config.lease_s,
-            task: Task::Evaluate { job: spec.job.clone(), settings_json: self.settings_json.clone() },
+            task: Task::Evaluate { job: Box::new(spec.job.clone()), settings_json: self.settings_json.clone() },
         }))
     }
 

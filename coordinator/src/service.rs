@@ -1,4 +1,5 @@
-//! The coordinator on the network: one event loop that owns the [`Run`] and answers workers'
+//! The coordinator on the network: one event loop that owns a [`Board`] (an evolution [`Run`],
+//! or a calibration) and answers workers'
 //! lease and result requests, notices workers vanish, expires leases, serves the run's history
 //! and publishes every committed evaluation, each generation's summary and the run's status.
 //!
@@ -6,6 +7,7 @@
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
 
 use crate::run::{Run, RunError, Submitted};
+use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::connect::reliable_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
@@ -58,8 +60,76 @@ pub struct ServiceStats {
     pub busy: Duration,
 }
 
-pub struct Served {
-    pub run: Run,
+/// What the event loop serves: jobs to lease, results to take, and what to publish.
+pub trait Board {
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply;
+    /// Takes a result; returns the reply for the worker (sent after the commit) and what to
+    /// publish about it.
+    fn submit(&mut self, result: &JobResult) -> Result<Published, RunError>;
+    /// A worker's liveliness ended: its jobs go back to the queue; returns them.
+    fn worker_gone(&mut self, worker: &ClientId) -> Vec<String>;
+    /// Leases past their deadline go back to the queue; returns them.
+    fn expire(&mut self, now: Instant) -> Vec<String>;
+    fn is_finished(&self) -> bool;
+    /// The status, as published on `keys::run_status` (JSON).
+    fn status_json(&self, run: &str) -> Vec<u8>;
+    /// Everything committed from sequence number `from` on (JSON).
+    fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, RunError>;
+}
+
+/// The publications of one result, with the reply to send first.
+pub struct Published {
+    pub reply: ResultReply,
+    pub messages: Vec<(Stream, Vec<u8>)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stream {
+    Evaluations,
+    Generations,
+    Measurements,
+    Status,
+}
+
+fn json(value: &impl serde::Serialize) -> Vec<u8> {
+    serde_json::to_vec(value).unwrap_or_default()
+}
+
+impl Board for Run {
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply {
+        Run::lease(self, worker, now)
+    }
+    fn submit(&mut self, result: &JobResult) -> Result<Published, RunError> {
+        let Submitted { reply, committed, generation } = Run::submit(self, result)?;
+        let mut messages = Vec::new();
+        if let Some(evaluation) = &committed {
+            messages.push((Stream::Evaluations, json(evaluation)));
+        }
+        messages.extend(generation.iter().map(|summary| (Stream::Generations, json(summary))));
+        if committed.is_some() {
+            messages.push((Stream::Status, json(&self.status(""))));
+        }
+        Ok(Published { reply, messages })
+    }
+    fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
+        Run::worker_gone(self, worker)
+    }
+    fn expire(&mut self, now: Instant) -> Vec<String> {
+        Run::expire(self, now)
+    }
+    fn is_finished(&self) -> bool {
+        Run::is_finished(self)
+    }
+    fn status_json(&self, run: &str) -> Vec<u8> {
+        json(&self.status(run))
+    }
+    fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, RunError> {
+        Ok(json(&self.history(run, from)?))
+    }
+}
+
+pub struct Served<B> {
+    pub board: B,
     pub ending: Ending,
     pub stats: ServiceStats,
 }
@@ -74,7 +144,19 @@ enum Event {
 struct Streams {
     evaluations: Publisher<'static>,
     generations: Publisher<'static>,
+    measurements: Publisher<'static>,
     status: Publisher<'static>,
+}
+
+impl Streams {
+    fn of(&self, stream: Stream) -> &Publisher<'static> {
+        match stream {
+            Stream::Evaluations => &self.evaluations,
+            Stream::Generations => &self.generations,
+            Stream::Measurements => &self.measurements,
+            Stream::Status => &self.status,
+        }
+    }
 }
 
 /// A lease request with no job for it yet.
@@ -84,12 +166,12 @@ struct Held {
     since: Instant,
 }
 
-pub async fn serve(
+pub async fn serve<B: Board>(
     session: &Session,
-    mut run: Run,
+    mut run: B,
     options: &ServiceOptions,
     shutdown: impl Future<Output = ()>,
-) -> Result<Served, ServiceError> {
+) -> Result<Served<B>, ServiceError> {
     let id = &options.run;
     let (events, mut inbox) = mpsc::unbounded_channel();
     let declare_error =
@@ -130,14 +212,15 @@ pub async fn serve(
     let streams = Streams {
         evaluations: publisher(keys::run_evaluations(id))?,
         generations: publisher(keys::run_generations(id))?,
+        measurements: publisher(keys::run_measurements(id))?,
         status: publisher(keys::run_status(id))?,
     };
     // Declared last: whoever sees the token can be sure every queryable above is in place.
     let alive_key = keys::run_alive(id);
     let _token =
         session.liveliness().declare_token(alive_key.clone()).await.map_err(|e| declare_error(&alive_key, e))?;
-    tracing::info!(run = %id, generation = run.generation(), "coordinator serving");
-    publish_json(&streams.status, &run.status(id.as_str())).await;
+    tracing::info!(run = %id, "coordinator serving");
+    put(&streams.status, run.status_json(id.as_str())).await;
 
     let mut stats = ServiceStats::default();
     let mut held: Vec<Held> = Vec::new();
@@ -148,7 +231,7 @@ pub async fn serve(
         tokio::select! {
             () = &mut shutdown => {
                 tracing::info!("coordinator stopping; the run can be resumed");
-                return Ok(Served { run, ending: Ending::Stopped, stats });
+                return Ok(Served { board: run, ending: Ending::Stopped, stats });
             }
             Some(event) = inbox.recv() => match event {
                 Event::Lease(query) => {
@@ -167,9 +250,11 @@ pub async fn serve(
                     let started = Instant::now();
                     match decode::<JobResult>(&query) {
                         Ok(result) => {
-                            let submitted = run.submit(&result)?;
-                            reply_bincode(&query, &submitted.reply).await;
-                            publish(&streams, &run, id, submitted).await;
+                            let published = run.submit(&result)?;
+                            reply_bincode(&query, &published.reply).await;
+                            for (stream, message) in published.messages {
+                                put(streams.of(stream), message).await;
+                            }
                             if run.is_finished() && finished_at.is_none() {
                                 finished_at = Some(Instant::now());
                             }
@@ -182,8 +267,8 @@ pub async fn serve(
                 }
                 Event::History(query) => {
                     let from = query.parameters().get("from").and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
-                    match run.history(id.as_str(), from) {
-                        Ok(history) => reply_json(&query, &history).await,
+                    match run.history_json(id.as_str(), from) {
+                        Ok(history) => send_reply(&query, Ok(history)).await,
                         Err(error) => reply_error(&query, &error.to_string()).await,
                     }
                 }
@@ -211,8 +296,8 @@ pub async fn serve(
                     reply_bincode(&h.query, &LeaseReply::NoJobYet).await;
                 }
                 if finished_at.is_some_and(|at| now.duration_since(at) >= options.linger) {
-                    tracing::info!(evaluations = run.status(id.as_str()).evaluations, "run finished");
-                    return Ok(Served { run, ending: Ending::Finished, stats });
+                    tracing::info!("run finished");
+                    return Ok(Served { board: run, ending: Ending::Finished, stats });
                 }
             }
         }
@@ -220,7 +305,7 @@ pub async fn serve(
 }
 
 /// Hands newly opened jobs (or "finished") to the held lease requests, oldest first.
-async fn answer_held(run: &mut Run, held: &mut Vec<Held>) {
+async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>) {
     let mut still = Vec::new();
     for h in held.drain(..) {
         match run.lease(&h.worker, Instant::now()) {
@@ -231,18 +316,6 @@ async fn answer_held(run: &mut Run, held: &mut Vec<Held>) {
     *held = still;
 }
 
-async fn publish(streams: &Streams, run: &Run, id: &RunId, submitted: Submitted) {
-    if let Some(evaluation) = &submitted.committed {
-        publish_json(&streams.evaluations, evaluation).await;
-    }
-    for summary in &submitted.generation {
-        publish_json(&streams.generations, summary).await;
-    }
-    if submitted.committed.is_some() {
-        publish_json(&streams.status, &run.status(id.as_str())).await;
-    }
-}
-
 fn decode<T: serde::de::DeserializeOwned>(query: &Query) -> Result<T, String> {
     let payload = query.payload().ok_or("the request has no payload")?;
     codec::decode(&payload.to_bytes()).map_err(|e| format!("malformed request: {e}"))
@@ -250,10 +323,6 @@ fn decode<T: serde::de::DeserializeOwned>(query: &Query) -> Result<T, String> {
 
 async fn reply_bincode<T: serde::Serialize>(query: &Query, value: &T) {
     send_reply(query, codec::encode(value).map_err(|e| e.to_string())).await;
-}
-
-async fn reply_json<T: serde::Serialize>(query: &Query, value: &T) {
-    send_reply(query, serde_json::to_vec(value).map_err(|e| e.to_string())).await;
 }
 
 async fn send_reply(query: &Query, bytes: Result<Vec<u8>, String>) {
@@ -274,13 +343,8 @@ async fn reply_error(query: &Query, reason: &str) {
     }
 }
 
-async fn publish_json<T: serde::Serialize>(publisher: &Publisher<'static>, value: &T) {
-    match serde_json::to_vec(value) {
-        Ok(bytes) => {
-            if let Err(error) = publisher.put(bytes).await {
-                tracing::warn!(%error, key = %publisher.key_expr(), "cannot publish");
-            }
-        }
-        Err(error) => tracing::error!(%error, "cannot encode a stream message"),
+async fn put(publisher: &Publisher<'static>, message: Vec<u8>) {
+    if let Err(error) = publisher.put(message).await {
+        tracing::warn!(%error, key = %publisher.key_expr(), "cannot publish");
     }
 }

@@ -30,7 +30,7 @@ pub struct Lease {
 pub enum Task {
     /// An evaluation run, with the run's scoring settings (course, weights, controller) as
     /// JSON as for `gaitfarm eval --settings`, so that a worker needs no configuration.
-    Evaluate { job: Job, settings_json: String },
+    Evaluate { job: Box<Job>, settings_json: String },
     /// A calibration measurement of one arc.
     MeasureArc(Box<ArcJob>),
 }

@@ -12,7 +12,8 @@
 //! | `gaitfarm/run/{run}/result` | queryable | `worker_to_coordinator::JobResult` -> `coordinator_to_worker::ResultReply` |
 //! | `gaitfarm/run/{run}/evaluations` | publication | `run_stream::CommittedEvaluation`, JSON |
 //! | `gaitfarm/run/{run}/generations` | publication | `run_stream::GenerationSummary`, JSON |
-//! | `gaitfarm/run/{run}/status` | publication | `run_stream::RunStatus`, JSON |
+//! | `gaitfarm/run/{run}/measurements` | publication | a calibration's measurements, JSON |
+//! | `gaitfarm/run/{run}/status` | publication | the run's status (`run_stream::RunStatus` for an evolution), JSON |
 //! | `gaitfarm/run/{run}/history` | queryable | `from=SEQ` parameter -> `run_stream::History`, JSON |
 //! | `gaitfarm/run/{run}/alive` | liveliness token | declared once the coordinator serves |
 
@@ -76,6 +77,10 @@ pub fn run_result(run: &RunId) -> String {
 
 pub fn run_evaluations(run: &RunId) -> String {
     format!("{ROOT}/run/{run}/evaluations")
+}
+
+pub fn run_measurements(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/measurements")
 }
 
 pub fn run_generations(run: &RunId) -> String {
