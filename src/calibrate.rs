@@ -6,18 +6,24 @@
 /// The store's file name inside a calibration's directory.
 const STORE_FILE: &str = "calibration.sqlite";
 
+use crate::children::{ChildProcess, Log};
 use crate::surface_arg::SurfaceArg;
 use anyhow::Context;
+use gaitfarm_coordinator::calibration_board::CalibrationBoard;
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, MeasureId, Phase};
 use gaitfarm_coordinator::calibration_store::CalibrationStore;
+use gaitfarm_coordinator::service::{Ending, ServiceOptions, serve};
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::connect::{ConnectArgs, DEFAULT_ROUTER, Mode};
 use gaitfarm_protocol::walk_polar::DIRECTIONS;
+use gaitfarm_protocol::{RunId, keys};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement, MeasureError, MeasureSettings, measure_arc};
 use gaitfarm_worker::link::InProcess;
 use indicatif::{ProgressBar, ProgressStyle};
+use std::path::Path;
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -54,7 +60,20 @@ pub struct Args {
     /// JSON parameter file
     #[arg(long, value_name = "FILE", conflicts_with = "from")]
     pub backward_set: Option<String>,
-    /// Simulated robots measuring at once
+    /// Run the measurements as jobs on a local farm: this process is the coordinator (with the
+    /// farm's zenoh router), with a robot-sim process and --workers worker processes
+    #[arg(long)]
+    pub farm: bool,
+    /// Workers of the farm
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=64), requires = "farm")]
+    pub workers: u16,
+    /// Where the farm's router listens
+    #[arg(long, default_value = DEFAULT_ROUTER, requires = "farm")]
+    pub listen: String,
+    /// The calibration's name on the network
+    #[arg(long, default_value = "calibration")]
+    pub run: RunId,
+    /// Simulated robots measuring at once (without --farm)
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u16).range(1..=64))]
     pub threads: u16,
     /// Directory of the calibration: its store (calibration.sqlite, every measurement) and the
@@ -115,6 +134,92 @@ fn run_phase(
         }
         Ok(())
     })
+}
+
+/// Runs the remaining phases on threads of this process.
+fn in_process(args: &Args, store: &CalibrationStore, calibration: &mut CalibrationRun) -> anyhow::Result<()> {
+    while calibration.phase() != Phase::Done {
+        let phase = calibration.phase();
+        let jobs = calibration.open_jobs();
+        let bar = ProgressBar::new(calibration.jobs().len() as u64);
+        bar.set_position((calibration.jobs().len() - jobs.len()) as u64);
+        bar.set_style(
+            ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        bar.set_message(match phase {
+            Phase::FirstPass => "first pass (speed sweeps)".to_owned(),
+            Phase::Round(0) => "round 0 (before calibration)".to_owned(),
+            Phase::Round(k) => format!("round {k} (after adjustment {k})"),
+            Phase::Done => String::new(),
+        });
+        run_phase(jobs, args.threads as usize, &bar, |id, measured| {
+            store.record(&id, measured.as_ref())?;
+            calibration.submit(id, measured);
+            Ok(())
+        })?;
+        bar.finish_and_clear();
+        if let (Phase::Round(k), Some(error), Some(missed)) =
+            (phase, calibration.errors().last(), calibration.unmeasured().last())
+        {
+            println!(
+                "round {k}: mean speed error {error:.4} (normalised: 1 = 400 mm/s or 3 rad/s), {missed} points not measurable"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Runs the remaining phases on a farm of this process (coordinator and router), a robot-sim
+/// process and worker processes; returns when the calibration is done.
+async fn on_farm(args: &Args, dir: &Path, board: CalibrationBoard) -> anyhow::Result<CalibrationBoard> {
+    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![args.listen.clone()], ..ConnectArgs::default() };
+    let session =
+        router.open().await.with_context(|| format!("cannot listen on {}: is a farm running there?", args.listen))?;
+    let logs = dir.join("logs");
+    std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
+    let log = |name: &str| logs.join(format!("{name}.log"));
+    let connect = |role: &str| vec![role.to_owned(), "--connect".into(), args.listen.clone()];
+    let mut children = Vec::new();
+    let mut robot_sim = connect("robot-sim");
+    robot_sim.extend(["--name".into(), "calib".into(), "--robots".into(), args.workers.to_string()]);
+    children.push(ChildProcess::spawn("robot-sim", &robot_sim, Log::File(&log("robot-sim")))?);
+    for i in 0..args.workers {
+        let mut worker = connect("worker");
+        worker.extend(["--run".into(), args.run.to_string(), "--name".into(), format!("calib-w{i}")]);
+        worker.extend(["--robot".into(), format!("calib-{i}")]);
+        children.push(ChildProcess::spawn(&format!("worker-{i}"), &worker, Log::File(&log(&format!("worker-{i}"))))?);
+    }
+    let bar = ProgressBar::new(0);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let statuses = session
+        .declare_subscriber(keys::run_status(&args.run))
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot follow the calibration: {e}"))?;
+    let progress = bar.clone();
+    let follow = tokio::spawn(async move {
+        while let Ok(sample) = statuses.recv_async().await {
+            let Ok(status) = serde_json::from_slice::<serde_json::Value>(&sample.payload().to_bytes()) else {
+                continue;
+            };
+            progress.set_length(status["phase_jobs"].as_u64().unwrap_or(0));
+            progress.set_position(status["phase_done"].as_u64().unwrap_or(0));
+            progress.set_message(format!("phase {}", status["phase"]));
+        }
+    });
+    let options = ServiceOptions::new(args.run.clone());
+    let served = serve(&session, board, &options, crate::robot_sim::wait_for_stop_signal()).await?;
+    follow.abort();
+    bar.finish_and_clear();
+    drop(children);
+    let _ = tokio::time::timeout(std::time::Duration::from_secs(3), session.close()).await;
+    if served.ending == Ending::Stopped {
+        anyhow::bail!("stopped; continue with gaitfarm calibrate --farm --resume --run-dir {}", dir.display());
+    }
+    Ok(served.board)
 }
 
 /// What a calibration starts from, kept in its store so that `--resume` starts it again.
@@ -189,7 +294,7 @@ fn print_speed_ranges(table: &CalibrationTable) {
     }
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub async fn run(args: Args) -> anyhow::Result<()> {
     if args.print_plan {
         println!("{}", serde_json::to_string_pretty(&CalibrationPlan::default())?);
         return Ok(());
@@ -217,35 +322,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (setup, store, calibration)
     };
     let started = std::time::Instant::now();
-    while calibration.phase() != Phase::Done {
-        let phase = calibration.phase();
-        let jobs = calibration.open_jobs();
-        let bar = ProgressBar::new(calibration.jobs().len() as u64);
-        bar.set_position((calibration.jobs().len() - jobs.len()) as u64);
-        bar.set_style(
-            ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
-        bar.set_message(match phase {
-            Phase::FirstPass => "first pass (speed sweeps)".to_owned(),
-            Phase::Round(0) => "round 0 (before calibration)".to_owned(),
-            Phase::Round(k) => format!("round {k} (after adjustment {k})"),
-            Phase::Done => String::new(),
-        });
-        run_phase(jobs, args.threads as usize, &bar, |id, measured| {
-            store.record(&id, measured.as_ref())?;
-            calibration.submit(id, measured);
-            Ok(())
-        })?;
-        bar.finish_and_clear();
-        if let (Phase::Round(k), Some(error), Some(missed)) =
-            (phase, calibration.errors().last(), calibration.unmeasured().last())
-        {
-            println!(
-                "round {k}: mean speed error {error:.4} (normalised: 1 = 400 mm/s or 3 rad/s), {missed} points not measurable"
-            );
+    let calibration = if args.farm {
+        let board = on_farm(&args, &dir, CalibrationBoard::new(calibration, store)).await?;
+        let calibration = board.into_calibration();
+        for (k, (error, missed)) in calibration.errors().iter().zip(calibration.unmeasured()).enumerate() {
+            println!("round {k}: mean speed error {error:.4} (normalised), {missed} points not measurable");
         }
-    }
+        calibration
+    } else {
+        in_process(&args, &store, &mut calibration)?;
+        calibration
+    };
     let table = calibration.table();
     table.validate(&setup.gait).context("the calibration produced an invalid table")?;
     print_speed_ranges(table);

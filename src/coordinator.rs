@@ -108,7 +108,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let run = open_run(&args.run, &dir)?;
     let session = args.connect.open().await?;
     let options = ServiceOptions::new(args.run.run.clone());
-    let Served { board: run, ending, .. } = serve(&session, run, &options, crate::robot_sim::wait_for_stop_signal()).await?;
+    let Served { board: run, ending, .. } =
+        serve(&session, run, &options, crate::robot_sim::wait_for_stop_signal()).await?;
     match ending {
         Ending::Finished => {
             for path in write_best(&run, &dir)? {

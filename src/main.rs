@@ -66,7 +66,7 @@ fn main() -> ExitCode {
             Role::Farm(args) => farm::run(args).await,
             Role::Coordinator(args) => coordinator::run(args).await,
             Role::Watch(args) => watch::run(args).await,
-            Role::Calibrate(args) => calibrate::run(args),
+            Role::Calibrate(args) => calibrate::run(args).await,
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,

@@ -1,5 +1,6 @@
 //! `gaitfarm calibrate` as a process: killed part-way, `--resume` ends with exactly the table
-//! an uninterrupted calibration makes.
+//! an uninterrupted calibration makes, and so does a calibration whose measurements are jobs
+//! on a farm of worker processes.
 
 mod harness;
 
@@ -49,4 +50,21 @@ async fn a_killed_calibration_resumes_to_the_same_table() {
     assert_eq!(table(&parts), table(&whole));
     let measured = CalibrationStore::open(&store).unwrap().measurements().unwrap();
     assert_eq!(measured.len(), 18, "every measurement once");
+
+    // The same on a farm: the measurements leased to two worker processes over zenoh.
+    let farmed = dir.path().join("farmed");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let mut farm_args = args(&farmed);
+    farm_args.extend([
+        "--farm".into(),
+        "--workers".into(),
+        "2".into(),
+        "--listen".into(),
+        format!("tcp/127.0.0.1:{port}"),
+    ]);
+    deployment.spawn_alone("farmed", &farm_args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(deployment.wait("farmed", Duration::from_secs(240)).await, "the calibration on the farm failed");
+    assert_eq!(table(&farmed), table(&whole), "a farm measures exactly what threads measure");
+    let workers = std::fs::read_to_string(farmed.join("logs").join("worker-0.log")).unwrap();
+    assert!(workers.contains("measuring"), "the workers did the measuring");
 }

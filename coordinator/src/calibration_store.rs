@@ -79,6 +79,16 @@ impl CalibrationStore {
         Ok(inserted == 1)
     }
 
+    pub fn has(&self, id: &MeasureId) -> Result<bool, StoreError> {
+        let found: Option<i64> = self
+            .connection
+            .query_row("SELECT seq FROM measurements WHERE id = ?1", params![serde_json::to_string(id)?], |row| {
+                row.get(0)
+            })
+            .optional()?;
+        Ok(found.is_some())
+    }
+
     /// Every measurement, in the order it came in.
     pub fn measurements(&self) -> Result<Vec<(MeasureId, Option<ArcMeasurement>)>, StoreError> {
         let mut statement = self.connection.prepare("SELECT id, measurement FROM measurements ORDER BY seq")?;

@@ -4,6 +4,7 @@
 //! resumable state machine, and the [`service`] that puts it on zenoh. [`synthetic`] is a
 //! stand-in evaluation for measuring and testing the coordinator without robots.
 
+pub mod calibration_board;
 pub mod calibration_run;
 pub mod calibration_store;
 pub mod config;

@@ -7,9 +7,9 @@
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
 
 use crate::run::{Run, RunError, Submitted};
-use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::connect::reliable_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
+use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{ClientId, RunId, codec, keys};
 use std::future::Future;
@@ -65,7 +65,7 @@ pub trait Board {
     fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply;
     /// Takes a result; returns the reply for the worker (sent after the commit) and what to
     /// publish about it.
-    fn submit(&mut self, result: &JobResult) -> Result<Published, RunError>;
+    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError>;
     /// A worker's liveliness ended: its jobs go back to the queue; returns them.
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String>;
     /// Leases past their deadline go back to the queue; returns them.
@@ -99,7 +99,7 @@ impl Board for Run {
     fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply {
         Run::lease(self, worker, now)
     }
-    fn submit(&mut self, result: &JobResult) -> Result<Published, RunError> {
+    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError> {
         let Submitted { reply, committed, generation } = Run::submit(self, result)?;
         let mut messages = Vec::new();
         if let Some(evaluation) = &committed {
@@ -107,7 +107,7 @@ impl Board for Run {
         }
         messages.extend(generation.iter().map(|summary| (Stream::Generations, json(summary))));
         if committed.is_some() {
-            messages.push((Stream::Status, json(&self.status(""))));
+            messages.push((Stream::Status, json(&self.status(run))));
         }
         Ok(Published { reply, messages })
     }
@@ -250,7 +250,7 @@ pub async fn serve<B: Board>(
                     let started = Instant::now();
                     match decode::<JobResult>(&query) {
                         Ok(result) => {
-                            let published = run.submit(&result)?;
+                            let published = run.submit(id.as_str(), &result)?;
                             reply_bincode(&query, &published.reply).await;
                             for (stream, message) in published.messages {
                                 put(streams.of(stream), message).await;
