@@ -67,4 +67,11 @@ async fn a_killed_calibration_resumes_to_the_same_table() {
     assert_eq!(table(&farmed), table(&whole), "a farm measures exactly what threads measure");
     let workers = std::fs::read_to_string(farmed.join("logs").join("worker-0.log")).unwrap();
     assert!(workers.contains("measuring"), "the workers did the measuring");
+    // And the calibration on the farm reduced the error of its points.
+    let log = deployment.log("farmed");
+    let error = |round: &str| -> f64 {
+        let line = log.lines().find(|l| l.starts_with(&format!("round {round}: mean speed error "))).unwrap();
+        line.split_whitespace().nth(5).unwrap().parse().unwrap()
+    };
+    assert!(error("1") < 0.8 * error("0"), "round 0 {} -> round 1 {}", error("0"), error("1"));
 }
