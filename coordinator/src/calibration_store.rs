@@ -3,7 +3,7 @@
 //! calibration is deterministic given its measurements) and measures only what is missing.
 
 use crate::calibration_run::MeasureId;
-use crate::store::StoreError;
+use crate::store::{StoreError, create_versioned, open_versioned};
 use gaitfarm_worker::arc_measurement::ArcMeasurement;
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::Path;
@@ -31,35 +31,12 @@ impl CalibrationStore {
     /// A new store holding `setup` (what the calibration needs to start again); refuses to
     /// overwrite an existing one.
     pub fn create(path: &Path, setup: &serde_json::Value) -> Result<Self, StoreError> {
-        if path.exists() {
-            return Err(StoreError::Exists(path.to_owned()));
-        }
-        let mut connection = Connection::open(path)?;
-        connection.pragma_update(None, "journal_mode", "WAL")?;
-        connection.pragma_update(None, "synchronous", "FULL")?;
-        let transaction = connection.transaction()?;
-        transaction.execute_batch(SCHEMA)?;
-        for (key, value) in [("schema_version", CALIBRATION_SCHEMA_VERSION.to_string()), ("setup", setup.to_string())] {
-            transaction.execute("INSERT INTO meta (key, value) VALUES (?1, ?2)", params![key, value])?;
-        }
-        transaction.commit()?;
-        Ok(Self { connection })
+        let meta = [("setup", setup.to_string())];
+        Ok(Self { connection: create_versioned(path, SCHEMA, CALIBRATION_SCHEMA_VERSION, &meta)? })
     }
 
     pub fn open(path: &Path) -> Result<Self, StoreError> {
-        if !path.exists() {
-            return Err(StoreError::Missing(path.to_owned()));
-        }
-        let connection = Connection::open(path)?;
-        let found: Option<String> = connection
-            .query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0))
-            .optional()?;
-        let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
-        if found != CALIBRATION_SCHEMA_VERSION {
-            return Err(StoreError::Version { path: path.to_owned(), found });
-        }
-        connection.pragma_update(None, "synchronous", "FULL")?;
-        Ok(Self { connection })
+        Ok(Self { connection: open_versioned(path, CALIBRATION_SCHEMA_VERSION)? })
     }
 
     pub fn setup(&self) -> Result<serde_json::Value, StoreError> {

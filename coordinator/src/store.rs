@@ -63,8 +63,8 @@ pub enum StoreError {
     Exists(PathBuf),
     #[error("there is no run store at {0}: start the run without --resume first")]
     Missing(PathBuf),
-    #[error("the run store {path} has schema version {found}, this program reads version {SCHEMA_VERSION}")]
-    Version { path: PathBuf, found: i64 },
+    #[error("the store {path} has schema version {found}, this program reads version {expected}")]
+    Version { path: PathBuf, found: i64, expected: i64 },
     #[error("the run store failed: {0}")]
     Sqlite(#[from] rusqlite::Error),
     #[error("a stored value is not valid JSON: {0}")]
@@ -92,38 +92,56 @@ fn configure(connection: &Connection) -> Result<(), StoreError> {
     Ok(())
 }
 
+/// Creates a SQLite file with `schema` (which has a `meta` table), its version and `meta`
+/// rows; refuses to overwrite an existing file.
+pub(crate) fn create_versioned(
+    path: &Path,
+    schema: &str,
+    version: i64,
+    meta: &[(&str, String)],
+) -> Result<Connection, StoreError> {
+    if path.exists() {
+        return Err(StoreError::Exists(path.to_owned()));
+    }
+    let mut connection = Connection::open(path)?;
+    configure(&connection)?;
+    let transaction = connection.transaction()?;
+    transaction.execute_batch(schema)?;
+    set_meta(&transaction, "schema_version", &version.to_string())?;
+    for (key, value) in meta {
+        set_meta(&transaction, key, value)?;
+    }
+    transaction.commit()?;
+    Ok(connection)
+}
+
+/// Opens an existing SQLite file made by [`create_versioned`] with this `version`.
+pub(crate) fn open_versioned(path: &Path, version: i64) -> Result<Connection, StoreError> {
+    if !path.exists() {
+        return Err(StoreError::Missing(path.to_owned()));
+    }
+    let connection = Connection::open(path)?;
+    let found: Option<String> = connection
+        .query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0))
+        .optional()?;
+    let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
+    if found != version {
+        return Err(StoreError::Version { path: path.to_owned(), found, expected: version });
+    }
+    configure(&connection)?;
+    Ok(connection)
+}
+
 impl Store {
     /// Creates a new store; refuses to overwrite an existing one.
     pub fn create(path: &Path, config: &serde_json::Value) -> Result<Self, StoreError> {
-        if path.exists() {
-            return Err(StoreError::Exists(path.to_owned()));
-        }
-        let mut connection = Connection::open(path)?;
-        configure(&connection)?;
-        let transaction = connection.transaction()?;
-        transaction.execute_batch(SCHEMA)?;
-        for (key, value) in [("schema_version", SCHEMA_VERSION.to_string()), ("config", config.to_string())] {
-            transaction.execute("INSERT INTO meta (key, value) VALUES (?1, ?2)", params![key, value])?;
-        }
-        transaction.commit()?;
+        let connection = create_versioned(path, SCHEMA, SCHEMA_VERSION, &[("config", config.to_string())])?;
         Ok(Self { connection })
     }
 
     /// Opens an existing store of this schema version.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
-        if !path.exists() {
-            return Err(StoreError::Missing(path.to_owned()));
-        }
-        let connection = Connection::open(path)?;
-        let found: Option<String> = connection
-            .query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0))
-            .optional()?;
-        let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
-        if found != SCHEMA_VERSION {
-            return Err(StoreError::Version { path: path.to_owned(), found });
-        }
-        configure(&connection)?;
-        Ok(Self { connection })
+        Ok(Self { connection: open_versioned(path, SCHEMA_VERSION)? })
     }
 
     pub fn config(&self) -> Result<serde_json::Value, StoreError> {
