@@ -1,10 +1,7 @@
-//! `gaitfarm calibrate`: the odometry calibration of a parameter set on a surface, its
-//! measurements run in parallel on simulated robots in this process (one thread each), with
-//! live progress; every measurement is stored as it comes in, so that `--resume` continues a
-//! stopped calibration; writes the calibration table as JSON.
-
-/// The store's file name inside a calibration's directory.
-const STORE_FILE: &str = "calibration.sqlite";
+//! `gaitfarm calibrate`: the odometry calibration of a parameter set on a surface, with live
+//! progress. Its measurements run in parallel on simulated robots in this process (one thread
+//! each), or with `--farm` as jobs leased to worker processes; every measurement is stored as
+//! it comes in, so that `--resume` continues a stopped calibration; writes the table as JSON.
 
 use crate::children::{ChildProcess, Log};
 use crate::surface_arg::SurfaceArg;
@@ -273,6 +270,9 @@ impl Setup {
         CalibrationRun::new(self.plan.clone(), self.start.clone(), self.gait, self.surface, self.seed)
     }
 }
+
+/// The store's file name inside a calibration's directory.
+const STORE_FILE: &str = "calibration.sqlite";
 
 fn default_run_dir() -> PathBuf {
     let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());

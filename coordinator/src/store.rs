@@ -121,9 +121,8 @@ pub(crate) fn open_versioned(path: &Path, version: i64) -> Result<Connection, St
         return Err(StoreError::Missing(path.to_owned()));
     }
     let connection = Connection::open(path)?;
-    let found: Option<String> = connection
-        .query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0))
-        .optional()?;
+    let found: Option<String> =
+        connection.query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0)).optional()?;
     let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
     if found != version {
         return Err(StoreError::Version { path: path.to_owned(), found, expected: version });
