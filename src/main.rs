@@ -41,7 +41,7 @@ enum Role {
     Worker(worker::Args),
     /// Follow a run live: every evaluation, each generation, the best so far
     Watch(watch::Args),
-    /// Calibrate a parameter set's odometry over the 127 boundary points, in this process
+    /// Calibrate a parameter set's odometry over the 127 boundary points, here or on a local farm
     Calibrate(calibrate::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
