@@ -274,11 +274,6 @@ impl Setup {
 /// The store's file name inside a calibration's directory.
 const STORE_FILE: &str = "calibration.sqlite";
 
-fn default_run_dir() -> PathBuf {
-    let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    PathBuf::from("runs").join(format!("calibration-{seconds}"))
-}
-
 /// The paper's figure 6a for this table: small, medium and maximum speed in the eight walk
 /// directions without turning.
 fn print_speed_ranges(table: &CalibrationTable) {
@@ -299,7 +294,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&CalibrationPlan::default())?);
         return Ok(());
     }
-    let dir = args.run_dir.clone().unwrap_or_else(default_run_dir);
+    let dir = args.run_dir.clone().unwrap_or_else(|| crate::coordinator::timestamped_run_dir("calibration"));
     let path = dir.join(STORE_FILE);
     let (setup, store, mut calibration) = if args.resume {
         let store = CalibrationStore::open(&path)

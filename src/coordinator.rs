@@ -72,6 +72,12 @@ impl RunArgs {
     }
 }
 
+/// `runs/{kind}-{unix time}`: where a run is kept when no directory is named.
+pub fn timestamped_run_dir(kind: &str) -> PathBuf {
+    let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from("runs").join(format!("{kind}-{seconds}"))
+}
+
 /// Opens the run: a new one in `dir`, or the stored one with `--resume`.
 pub fn open_run(args: &RunArgs, dir: &Path) -> anyhow::Result<Run> {
     let store = dir.join(STORE_FILE);

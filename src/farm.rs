@@ -8,7 +8,7 @@ use crate::coordinator::RunArgs;
 use anyhow::{Context, bail};
 use gaitfarm_protocol::connect::{ConnectArgs, DEFAULT_ROUTER, Mode};
 use gaitfarm_protocol::keys;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::{Duration, Instant};
 use zenoh::Session;
 
@@ -36,11 +36,6 @@ pub struct Args {
 pub enum Simulation {
     RobotSim,
     Worker,
-}
-
-fn default_run_dir() -> PathBuf {
-    let seconds = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
-    PathBuf::from("runs").join(format!("run-{seconds}"))
 }
 
 /// The last lines of a child's log, for an error message.
@@ -141,7 +136,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     if !args.run.resume {
         args.run.load_config()?;
     }
-    let dir = args.run.run_dir.clone().unwrap_or_else(default_run_dir);
+    let dir = args.run.run_dir.clone().unwrap_or_else(|| crate::coordinator::timestamped_run_dir("run"));
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
     let log = |name: &str| logs.join(format!("{name}.log"));

@@ -76,7 +76,7 @@ impl CalibrationBoard {
             run,
             finished: self.calibration.phase() == Phase::Done,
             phase: self.calibration.phase(),
-            phase_done: jobs - self.calibration.open_jobs().len(),
+            phase_done: jobs - self.calibration.remaining(),
             phase_jobs: jobs,
             errors: self.calibration.errors(),
         };
@@ -132,7 +132,9 @@ impl Board for CalibrationBoard {
             return Ok(reply(ResultReply::Refused { reason: "the measurement holds a NaN or infinite number".into() }));
         }
         self.leases.close(&result.job_id);
-        self.store.record(&id, measurement.as_ref())?;
+        let Some(seq) = self.store.record(&id, measurement.as_ref())? else {
+            return Ok(reply(ResultReply::AlreadyRecorded));
+        };
         let phase = self.calibration.phase();
         self.calibration.submit(id, *measurement);
         if self.calibration.phase() != phase {
@@ -141,7 +143,6 @@ impl Board for CalibrationBoard {
         }
         let message =
             serde_json::to_vec(&MeasurementMessage { id: &id, measurement: measurement.as_ref() }).unwrap_or_default();
-        let seq = self.store.measurements()?.len() as u64;
         Ok(Published {
             reply: ResultReply::Committed { seq },
             messages: vec![(Stream::Measurements, message), (Stream::Status, self.status(run))],

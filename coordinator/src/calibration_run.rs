@@ -174,6 +174,11 @@ impl CalibrationRun {
         &self.pending
     }
 
+    /// How many of the current phase's jobs are not measured yet.
+    pub fn remaining(&self) -> usize {
+        self.pending.len() - self.results.len()
+    }
+
     /// The current phase's jobs not measured yet.
     pub fn open_jobs(&self) -> Vec<(MeasureId, ArcJob)> {
         let done = |id: &MeasureId| self.results.iter().any(|(r, _)| r == id);

@@ -11,10 +11,6 @@ use std::path::Path;
 pub const CALIBRATION_SCHEMA_VERSION: i64 = 1;
 
 const SCHEMA: &str = "
-CREATE TABLE meta (
-    key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL
-);
 CREATE TABLE measurements (
     seq         INTEGER PRIMARY KEY,
     id          TEXT NOT NULL UNIQUE,  -- JSON: which sweep step or which point in which round
@@ -45,15 +41,16 @@ impl CalibrationStore {
         Ok(serde_json::from_str(&text)?)
     }
 
-    /// Records a measurement once; a second one for the same id is ignored (`false`).
-    pub fn record(&self, id: &MeasureId, measurement: Option<&ArcMeasurement>) -> Result<bool, StoreError> {
+    /// Records a measurement once and returns its sequence number; a second one for the same
+    /// id is ignored (`None`).
+    pub fn record(&self, id: &MeasureId, measurement: Option<&ArcMeasurement>) -> Result<Option<u64>, StoreError> {
         let measurement = measurement.map(serde_json::to_string).transpose()?;
         let inserted = self.connection.execute(
             "INSERT OR IGNORE INTO measurements (seq, id, measurement)
              VALUES ((SELECT COALESCE(MAX(seq), 0) + 1 FROM measurements), ?1, ?2)",
             params![serde_json::to_string(id)?, measurement],
         )?;
-        Ok(inserted == 1)
+        Ok((inserted == 1).then(|| self.connection.last_insert_rowid() as u64))
     }
 
     pub fn has(&self, id: &MeasureId) -> Result<bool, StoreError> {

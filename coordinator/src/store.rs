@@ -17,10 +17,6 @@ use std::path::{Path, PathBuf};
 pub const SCHEMA_VERSION: i64 = 2;
 
 const SCHEMA: &str = "
-CREATE TABLE meta (
-    key   TEXT PRIMARY KEY,
-    value TEXT NOT NULL
-);
 CREATE TABLE individuals (
     population TEXT    NOT NULL,   -- 'forward', 'backward' or 'single'
     id         INTEGER NOT NULL,
@@ -92,8 +88,11 @@ fn configure(connection: &Connection) -> Result<(), StoreError> {
     Ok(())
 }
 
-/// Creates a SQLite file with `schema` (which has a `meta` table), its version and `meta`
-/// rows; refuses to overwrite an existing file.
+/// Every versioned store's key-value table: the schema version and what the store was made with.
+const META_SCHEMA: &str = "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);";
+
+/// Creates a SQLite file with the `meta` table, `schema`, its version and `meta` rows; refuses
+/// to overwrite an existing file.
 pub(crate) fn create_versioned(
     path: &Path,
     schema: &str,
@@ -106,6 +105,7 @@ pub(crate) fn create_versioned(
     let mut connection = Connection::open(path)?;
     configure(&connection)?;
     let transaction = connection.transaction()?;
+    transaction.execute_batch(META_SCHEMA)?;
     transaction.execute_batch(schema)?;
     set_meta(&transaction, "schema_version", &version.to_string())?;
     for (key, value) in meta {
