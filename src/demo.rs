@@ -68,7 +68,7 @@ async fn run_script(args: Args) -> anyhow::Result<()> {
         bail!("robot {robot} did not appear within 20 s");
     }
     let presence = Presence::declare(&session, ClientId::new(format!("demo-{}", std::process::id()))?).await?;
-    let client = RobotClient::connect(&session, &presence, robot.clone(), Duration::from_secs(20)).await?;
+    let mut client = RobotClient::connect(&session, &presence, robot.clone(), Duration::from_secs(20)).await?;
     client.claim().await?;
     let config = RobotConfig { seed: args.seed, surface: args.surface.into(), ..default_config() };
     client.configure(config).await?;

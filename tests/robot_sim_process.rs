@@ -29,7 +29,7 @@ async fn two_processes_with_the_same_seed_produce_bit_identical_sensor_data() {
     let a = deployment.robot_sim("alpha", 1, &[]).await.remove(0);
     let b = deployment.robot_sim("beta", 1, &[]).await.remove(0);
     let client = deployment.client("twin-tester").await;
-    let (ra, rb) = (client.robot(&a).await, client.robot(&b).await);
+    let (mut ra, mut rb) = (client.robot(&a).await, client.robot(&b).await);
     let config = RobotConfig {
         seed: 99,
         surface: Surface::HardFloor,
@@ -87,7 +87,7 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     assert!(matches!(reply, Reply::Error(RobotError::ClientNotAlive { .. })), "{reply:?}");
 
     let client = deployment.client("tester").await;
-    let rc = client.robot(&robot).await;
+    let mut rc = client.robot(&robot).await;
     let refused = |result: Result<(), ClientError>| match result {
         Err(ClientError::Refused { error, .. }) => error,
         other => panic!("expected a refusal, got {other:?}"),
@@ -161,7 +161,7 @@ async fn one_process_serves_several_robots_each_under_its_own_key() {
     let robots = deployment.robot_sim("multi", 3, &[]).await;
     let client = deployment.client("counter").await;
     for (i, robot) in robots.iter().enumerate() {
-        let rc = client.robot(robot).await;
+        let mut rc = client.robot(robot).await;
         rc.claim().await.unwrap();
         // Step each robot a different number of times; each keeps its own clock.
         for _ in 0..=i {
@@ -180,7 +180,7 @@ async fn a_realtime_robot_publishes_frames_as_wall_time_passes() {
     let mut deployment = Deployment::new().await;
     let robot = deployment.robot_sim("live", 1, &["--realtime"]).await.remove(0);
     let client = deployment.client("driver").await;
-    let rc = client.robot(&robot).await;
+    let mut rc = client.robot(&robot).await;
     let frames = client.session.declare_subscriber(keys::robot_sensors(&robot)).await.unwrap();
     rc.claim().await.unwrap();
     rc.drive(WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND }, HeadRequest::default()).await.unwrap();

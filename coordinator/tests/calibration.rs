@@ -14,7 +14,7 @@ use gaitfarm_worker::link::InProcess;
 fn calibrating_a_few_points_reduces_their_error() {
     let plan = CalibrationPlan {
         first_pass_speeds: Vec::new(),
-        iterations: 2,
+        iterations: 3,
         headings: Some(vec![Heading::Walk { direction: 0, declination: 2 }, Heading::Turn { left: true }]),
         ..CalibrationPlan::default()
     };
@@ -35,10 +35,11 @@ fn calibrating_a_few_points_reduces_their_error() {
         }
         rounds += 1;
     }
-    assert_eq!(rounds, 3);
+    assert_eq!(rounds, 4);
     let errors = run.errors();
     eprintln!("errors per round: {errors:?}");
-    assert_eq!(errors.len(), 3);
-    assert!(errors[2] < 0.5 * errors[0], "two adjustments at least halve the error: {errors:?}");
+    assert_eq!(errors.len(), 4);
+    assert!(errors.windows(2).all(|pair| pair[1] < pair[0]), "every adjustment lowers the error: {errors:?}");
+    assert!(errors[3] < 0.5 * errors[0], "three adjustments at least halve the error: {errors:?}");
     run.table().validate(&known_gait()).unwrap();
 }

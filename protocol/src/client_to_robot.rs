@@ -14,6 +14,22 @@ pub struct Request {
     pub command: Command,
 }
 
+/// A lockstep step, put on `keys::robot_steps` rather than asked as a query: a query per frame
+/// costs a timeout task and a final message besides its reply. The robot answers on
+/// `keys::robot_stepped` with a `robot_to_client::Stepped` of the same number: the sensor data
+/// of the frame in progress (taken with the previous step's targets), and walks the next frame
+/// with these targets. A client that hears nothing puts the same step again; the robot answers
+/// a repeat from memory without walking further, and ignores numbers older than its last.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Step {
+    /// Who steps: only the robot's holder may.
+    pub client: ClientId,
+    /// Counts up by one per step of this client.
+    pub number: u64,
+    pub walk: WalkRequest,
+    pub head: HeadRequest,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Command {
     /// Who holds the robot, its clock and configuration. Anyone may ask.
@@ -30,8 +46,6 @@ pub enum Command {
     SetGait(GaitParams),
     /// Puts the robot back at its configured start pose with fresh noise (simulation only).
     Reset,
-    /// Lockstep clock: walk until the next camera frame and reply with its sensor data.
-    Step { walk: WalkRequest, head: HeadRequest },
     /// Real-time clock: take these targets from now on; frames arrive on `keys::robot_sensors`.
     Drive { walk: WalkRequest, head: HeadRequest },
 }

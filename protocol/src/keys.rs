@@ -4,6 +4,8 @@
 //! | key | kind | what travels |
 //! |---|---|---|
 //! | `gaitfarm/robot/{robot}/rpc` | queryable | `client_to_robot::Request` -> `robot_to_client::Reply` |
+//! | `gaitfarm/robot/{robot}/steps` | publication | `client_to_robot::Step`, in lockstep mode |
+//! | `gaitfarm/robot/{robot}/stepped/{client}` | publication | `robot_to_client::Stepped`, the answer to that client's steps |
 //! | `gaitfarm/robot/{robot}/sensors` | publication | `sensors::SensorFrame`, in `--realtime` mode |
 //! | `gaitfarm/robot/{robot}/alive` | liveliness token | declared once the robot serves |
 //! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence; its claims die with it |
@@ -23,6 +25,16 @@ pub const ROOT: &str = "gaitfarm";
 
 pub fn robot_rpc(robot: &RobotId) -> String {
     format!("{ROOT}/robot/{robot}/rpc")
+}
+
+/// Where a client puts its lockstep steps.
+pub fn robot_steps(robot: &RobotId) -> String {
+    format!("{ROOT}/robot/{robot}/steps")
+}
+
+/// Where the robot answers one client's steps: each client hears only its own answers.
+pub fn robot_stepped(robot: &RobotId, client: &ClientId) -> String {
+    format!("{ROOT}/robot/{robot}/stepped/{client}")
 }
 
 pub fn robot_sensors(robot: &RobotId) -> String {

@@ -1,4 +1,4 @@
-//! What a robot answers on its `rpc` queryable.
+//! What a robot answers: on its `rpc` queryable, and to lockstep steps.
 
 use crate::client_to_robot::RobotConfig;
 use crate::ids::{ClientId, RobotId};
@@ -14,10 +14,19 @@ pub enum Reply {
     Error(RobotError),
 }
 
+/// The answer to a `client_to_robot::Step`: its number and `Reply::Sensors`, or an error.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Stepped {
+    pub number: u64,
+    pub reply: Reply,
+}
+
 /// How a robot's time advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Clock {
-    /// Each `Step` advances one camera frame, as fast as the CPU allows.
+    /// Each step advances one camera frame, as fast as the CPU allows. It answers with the
+    /// frame taken while its targets travelled (with the previous step's targets; the first
+    /// after a start, standing); its own take effect in the next frame, as on a real robot.
     Lockstep,
     /// Frames are published at 30 Hz of wall-clock time; `Drive` sets the targets.
     Realtime,
@@ -48,4 +57,6 @@ pub enum RobotError {
     WrongClock { clock: Clock, hint: String },
     #[error("malformed request: {0}")]
     Malformed(String),
+    #[error("the robot cannot serve this client: {0}")]
+    Unavailable(String),
 }

@@ -1,9 +1,9 @@
 //! Every message type survives the codec, and no input, however broken, makes decoding panic.
 
 use gaitfarm_protocol::calibration::CalibrationTable;
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::gait_params::GENE_BOUNDS;
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo};
+use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::{GroundTruth, Image, JointAngles, Pose2, Pose3, SensorFrame};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest, decode, encode};
@@ -50,7 +50,6 @@ fn requests() -> Vec<Request> {
         Command::Configure(config()),
         Command::SetGait(gait()),
         Command::Reset,
-        Command::Step { walk, head },
         Command::Drive { walk, head },
     ]
     .into_iter()
@@ -83,6 +82,15 @@ fn every_message_round_trips() {
     for reply in replies() {
         assert_eq!(decode::<Reply>(&encode(&reply).unwrap()).unwrap(), reply);
     }
+    let step = Step {
+        client: ClientId::new("worker-1").unwrap(),
+        number: 41,
+        walk: WalkRequest { forward_mm_s: 120.0, left_mm_s: -30.0, turn_rad_s: 0.4 },
+        head: HeadRequest { tilt_rad: -0.3, pan_rad: 0.2 },
+    };
+    assert_eq!(decode::<Step>(&encode(&step).unwrap()).unwrap(), step);
+    let stepped = Stepped { number: 41, reply: Reply::Sensors(Box::new(frame())) };
+    assert_eq!(decode::<Stepped>(&encode(&stepped).unwrap()).unwrap(), stepped);
 }
 
 #[test]
@@ -129,6 +137,8 @@ proptest! {
         bytes.extend_from_slice(&body);
         let _ = decode::<Request>(&bytes);
         let _ = decode::<Reply>(&bytes);
+        let _ = decode::<Step>(&bytes);
+        let _ = decode::<Stepped>(&bytes);
         let _ = decode::<Request>(&body);
     }
 

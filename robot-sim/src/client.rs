@@ -1,17 +1,23 @@
 //! A typed client of one robot over zenoh: what a worker uses to claim and drive a robot,
 //! simulated or real, through the robot protocol.
 
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig};
-use gaitfarm_protocol::connect::{RpcError, call};
-use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo};
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step};
+use gaitfarm_protocol::connect::{RpcError, call, reliable_publisher};
+use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::SensorFrame;
-use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, keys};
+use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
 use std::time::Duration;
+use tokio::time::Instant;
 use zenoh::Session;
+use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::{Publisher, Subscriber};
+use zenoh::sample::Sample;
 
 /// How long a request may take; a step of a simulated robot takes about a millisecond.
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(10);
+/// A step unanswered for this long is put again (the robot answers a repeat from memory).
+const STEP_RESEND_AFTER: Duration = Duration::from_millis(250);
 
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
@@ -50,6 +56,16 @@ pub struct RobotClient {
     robot: RobotId,
     key: String,
     pub timeout: Duration,
+    /// The lockstep stream, opened by the first step.
+    steps: Option<StepStream>,
+}
+
+/// One client's lockstep steps to one robot and the robot's answers.
+struct StepStream {
+    key: String,
+    steps: Publisher<'static>,
+    answers: Subscriber<FifoChannelHandler<Sample>>,
+    last_number: u64,
 }
 
 impl RobotClient {
@@ -75,6 +91,7 @@ impl RobotClient {
             key: keys::robot_rpc(&robot),
             robot,
             timeout: DEFAULT_TIMEOUT,
+            steps: None,
         }
     }
 
@@ -127,8 +144,16 @@ impl RobotClient {
         self.expect_done(Command::Drive { walk, head }, "Drive").await
     }
 
-    pub async fn step(&self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, ClientError> {
-        match self.send(Command::Step { walk, head }).await? {
+    /// One lockstep step: the sensor data of the frame in progress, taken with the previous
+    /// step's targets; these act from the next frame on.
+    pub async fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, ClientError> {
+        let stream = match &mut self.steps {
+            Some(stream) => stream,
+            None => self.steps.insert(StepStream::open(&self.session, &self.robot, &self.client, self.timeout).await?),
+        };
+        stream.last_number += 1;
+        let step = Step { client: self.client.clone(), number: stream.last_number, walk, head };
+        match stream.exchange(&step, self.timeout).await? {
             Reply::Sensors(frame) => Ok(*frame),
             Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
             _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: "Step" }),
@@ -140,6 +165,51 @@ impl RobotClient {
             Reply::Info(info) => Ok(*info),
             Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
             _ => Err(ClientError::Unexpected { robot: self.robot.clone(), command: "Describe" }),
+        }
+    }
+}
+
+impl StepStream {
+    /// Subscribes to this client's answers and waits until the robot's step subscriber is
+    /// known here, so that the first step is not put into the void.
+    async fn open(session: &Session, robot: &RobotId, client: &ClientId, timeout: Duration) -> Result<Self, RpcError> {
+        let key = keys::robot_steps(robot);
+        let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
+        let answers = session.declare_subscriber(keys::robot_stepped(robot, client)).await.map_err(zenoh_error)?;
+        let steps = reliable_publisher(session, key.clone())?;
+        let deadline = Instant::now() + timeout;
+        while !steps.matching_status().await.map_err(zenoh_error)?.matching() {
+            if Instant::now() >= deadline {
+                return Err(RpcError::NoReply { key, timeout });
+            }
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        Ok(Self { key, steps, answers, last_number: 0 })
+    }
+
+    /// Puts the step (again, while unanswered) and returns the robot's answer to it; answers
+    /// to earlier steps (repeats) are skipped.
+    async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
+        let codec_error = |source| RpcError::Codec { key: self.key.clone(), source };
+        let bytes = codec::encode(step).map_err(codec_error)?;
+        let deadline = Instant::now() + timeout;
+        loop {
+            self.steps
+                .put(bytes.clone())
+                .await
+                .map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+            let resend_at = (Instant::now() + STEP_RESEND_AFTER).min(deadline);
+            while let Ok(received) = tokio::time::timeout_at(resend_at, self.answers.recv_async()).await {
+                let sample = received.map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+                let stepped: Stepped = codec::decode(&sample.payload().to_bytes()).map_err(codec_error)?;
+                if stepped.number == step.number {
+                    return Ok(stepped.reply);
+                }
+            }
+            if Instant::now() >= deadline {
+                return Err(RpcError::NoReply { key: self.key.clone(), timeout });
+            }
+            tracing::debug!(key = %self.key, number = step.number, "step unanswered; putting it again");
         }
     }
 }

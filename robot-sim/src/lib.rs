@@ -5,7 +5,8 @@
 //!
 //! Data flows top-down: a walk request enters the [`gait`] engine, which uses [`wheel`],
 //! [`rhomboid`] and [`kinematics`] to make joint targets; [`world`] steps the physics;
-//! [`camera`] renders the [`pattern`]; [`robot`] ties one robot together; [`server`] serves
+//! [`camera`] renders the [`pattern`]; [`robot`] ties one robot together; [`pipeline`] steps it
+//! as a controller across a link does (targets take effect a frame later); [`server`] serves
 //! robots over zenoh.
 
 pub mod camera;
@@ -15,6 +16,7 @@ pub mod gait;
 pub mod kinematics;
 pub mod known_gait;
 pub mod pattern;
+pub mod pipeline;
 pub mod rhomboid;
 pub mod robot;
 pub mod server;

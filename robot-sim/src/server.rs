@@ -2,17 +2,18 @@
 //! thread that owns it, so that robots run in parallel and a robot's requests are handled in
 //! order.
 //!
-//! Per robot: a queryable on `keys::robot_rpc` for requests, in `--realtime` mode a publisher on
+//! Per robot: a queryable on `keys::robot_rpc` for requests, a subscriber on `keys::robot_steps`
+//! for lockstep steps (answered on `keys::robot_stepped`), in `--realtime` mode a publisher on
 //! `keys::robot_sensors`, and a liveliness token on `keys::robot_alive`, declared last so that
 //! whoever sees it can be sure the queryable is there. One liveliness subscriber on every
 //! client's token releases the claims of clients that vanish.
 
 use crate::known_gait::known_gait;
-use crate::robot::SimRobot;
+use crate::pipeline::PipelinedRobot;
 use crate::world::SolverSettings;
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::connect::reliable_publisher;
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo};
+use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
@@ -21,6 +22,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::query::{Query, Queryable};
+use zenoh::bytes::ZBytes;
+use zenoh::qos::CongestionControl;
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
@@ -57,6 +60,7 @@ pub fn default_config() -> RobotConfig {
 
 enum Input {
     Query(Query),
+    Step(ZBytes),
     ClientGone(ClientId),
     Shutdown,
 }
@@ -73,6 +77,7 @@ struct ServedRobot {
     inputs: mpsc::Sender<Input>,
     thread: Option<JoinHandle<()>>,
     _queryable: Queryable<()>,
+    _steps: zenoh::pubsub::Subscriber<()>,
     _token: LivelinessToken,
 }
 
@@ -100,10 +105,12 @@ impl RobotServer {
                 settings: options.settings,
                 session: session.clone(),
                 sensors,
-                robot: SimRobot::new(default_config(), options.settings)
+                robot: PipelinedRobot::new(default_config(), options.settings)
                     .unwrap_or_else(|_| unreachable!("the known gait is valid")),
                 holder: None,
                 drive: (WalkRequest::STAND, HeadRequest::default()),
+                answers: None,
+                last_answer: None,
             };
             let thread = std::thread::Builder::new()
                 .name(format!("robot {id}"))
@@ -118,6 +125,15 @@ impl RobotServer {
                 })
                 .await
                 .map_err(|e| declare_error(&rpc_key, e))?;
+            let steps_key = keys::robot_steps(&id);
+            let to_robot = inputs.clone();
+            let steps = session
+                .declare_subscriber(steps_key.clone())
+                .callback(move |sample| {
+                    let _ = to_robot.send(Input::Step(sample.payload().clone()));
+                })
+                .await
+                .map_err(|e| declare_error(&steps_key, e))?;
             let alive_key = keys::robot_alive(&id);
             let token = session
                 .liveliness()
@@ -125,7 +141,14 @@ impl RobotServer {
                 .await
                 .map_err(|e| declare_error(&alive_key, e))?;
             tracing::info!(robot = %id, clock = ?options.clock, "serving");
-            robots.push(ServedRobot { id, inputs, thread: Some(thread), _queryable: queryable, _token: token });
+            robots.push(ServedRobot {
+                id,
+                inputs,
+                thread: Some(thread),
+                _queryable: queryable,
+                _steps: steps,
+                _token: token,
+            });
         }
         let notify: Vec<mpsc::Sender<Input>> = robots.iter().map(|r| r.inputs.clone()).collect();
         let clients_key = keys::all_clients_alive();
@@ -169,9 +192,13 @@ struct RobotThread {
     settings: SolverSettings,
     session: Session,
     sensors: Option<zenoh::pubsub::Publisher<'static>>,
-    robot: SimRobot,
+    robot: PipelinedRobot,
     holder: Option<ClientId>,
     drive: (WalkRequest, HeadRequest),
+    /// The publisher of the holder's step answers, declared at the claim.
+    answers: Option<zenoh::pubsub::Publisher<'static>>,
+    /// The holder's last step and its encoded answer, for a repeat.
+    last_answer: Option<(u64, ZBytes)>,
 }
 
 impl RobotThread {
@@ -202,6 +229,7 @@ impl RobotThread {
             };
             match input {
                 Input::Query(query) => self.answer(query),
+                Input::Step(payload) => self.step(payload),
                 Input::ClientGone(client) => {
                     if self.holder.as_ref() == Some(&client) {
                         tracing::info!(robot = %self.id, %client, "holder vanished; claim released");
@@ -215,7 +243,7 @@ impl RobotThread {
 
     fn publish_frame(&mut self) {
         let (walk, head) = self.drive;
-        let frame = self.robot.step(walk, head);
+        let frame = self.robot.free_running().step(walk, head);
         if let (Some(publisher), Ok(bytes)) = (&self.sensors, codec::encode(&frame)) {
             if let Err(error) = publisher.put(bytes).wait() {
                 tracing::warn!(robot = %self.id, %error, "cannot publish a sensor frame");
@@ -226,6 +254,82 @@ impl RobotThread {
     fn release(&mut self) {
         self.holder = None;
         self.drive = (WalkRequest::STAND, HeadRequest::default());
+        self.answers = None;
+        self.last_answer = None;
+    }
+
+    /// A lockstep step: answered on the stepping client's own key, from memory if it is a
+    /// repeat; a step older than the last is a late repeat and is dropped.
+    fn step(&mut self, payload: ZBytes) {
+        let step = match codec::decode::<Step>(&payload.to_bytes()) {
+            Ok(step) => step,
+            Err(error) => {
+                // With no readable client id there is nobody to answer.
+                tracing::debug!(robot = %self.id, %error, "unreadable step dropped");
+                return;
+            }
+        };
+        let from_holder = self.holder.as_ref() == Some(&step.client);
+        if from_holder && let Some((number, answer)) = &self.last_answer {
+            if step.number == *number {
+                let answer = answer.clone();
+                self.publish_answer(&step.client, answer);
+                return;
+            }
+            if step.number < *number {
+                tracing::debug!(robot = %self.id, number = step.number, "late repeat of a step dropped");
+                return;
+            }
+        }
+        let reply = self.take_step(&step);
+        let answer = match codec::encode(&Stepped { number: step.number, reply }) {
+            Ok(bytes) => ZBytes::from(bytes),
+            Err(error) => {
+                tracing::error!(robot = %self.id, %error, "cannot encode a step's answer");
+                return;
+            }
+        };
+        if from_holder {
+            self.last_answer = Some((step.number, answer.clone()));
+        }
+        self.publish_answer(&step.client, answer);
+        // The holder is busy with the frame now: simulate the one it will ask for next.
+        if from_holder && self.clock == Clock::Lockstep {
+            self.robot.advance();
+        }
+    }
+
+    fn take_step(&mut self, step: &Step) -> Reply {
+        if self.holder.as_ref() != Some(&step.client) {
+            return Reply::Error(match &self.holder {
+                Some(holder) => RobotError::HeldByOther { holder: holder.clone() },
+                None => RobotError::NotHolder { client: step.client.clone() },
+            });
+        }
+        if let Some(refusal) = self.refuse_targets(
+            Clock::Lockstep,
+            "send Drive and read frames from the sensors key",
+            &step.walk,
+            &step.head,
+        ) {
+            return refusal;
+        }
+        Reply::Sensors(Box::new(self.robot.step(step.walk, step.head)))
+    }
+
+    fn publish_answer(&mut self, client: &ClientId, answer: ZBytes) {
+        let result = match (&self.answers, self.holder.as_ref() == Some(client)) {
+            (Some(publisher), true) => publisher.put(answer).wait(),
+            // A stranger's step is rare: its refusal needs no publisher of its own.
+            _ => self
+                .session
+                .put(keys::robot_stepped(&self.id, client), answer)
+                .congestion_control(CongestionControl::Block)
+                .wait(),
+        };
+        if let Err(error) = result {
+            tracing::warn!(robot = %self.id, %client, %error, "cannot answer a step");
+        }
     }
 
     fn answer(&mut self, query: Query) {
@@ -244,6 +348,10 @@ impl RobotThread {
                 }
             }
             Err(error) => tracing::error!(robot = %self.id, %error, "cannot encode a reply"),
+        }
+        // The first frame after a (re)start can be simulated before it is asked for.
+        if self.clock == Clock::Lockstep && self.holder.is_some() {
+            self.robot.advance();
         }
     }
 
@@ -274,7 +382,7 @@ impl RobotThread {
                 Ok(()) if let Some(Err(error)) = config.calibration.as_ref().map(|t| t.validate(&config.gait)) => {
                     Reply::Error(RobotError::InvalidRequest(format!("bad calibration table: {error}")))
                 }
-                Ok(()) => match SimRobot::new(config, self.settings) {
+                Ok(()) => match PipelinedRobot::new(config, self.settings) {
                     Ok(robot) => {
                         self.robot = robot;
                         Reply::Done
@@ -290,17 +398,6 @@ impl RobotThread {
                 self.robot.reset();
                 Reply::Done
             }
-            Command::Step { walk, head } => {
-                if let Some(refusal) = self.refuse_targets(
-                    Clock::Lockstep,
-                    "send Drive and read frames from the sensors key",
-                    &walk,
-                    &head,
-                ) {
-                    return refusal;
-                }
-                Reply::Sensors(Box::new(self.robot.step(walk, head)))
-            }
             Command::Drive { walk, head } => {
                 if let Some(refusal) =
                     self.refuse_targets(Clock::Realtime, "send Step to advance a frame", &walk, &head)
@@ -313,7 +410,7 @@ impl RobotThread {
         }
     }
 
-    /// The refusal of a `Step` or `Drive` this robot cannot take: the wrong clock (with a hint
+    /// The refusal of a step or a `Drive` this robot cannot take: the wrong clock (with a hint
     /// at what to send instead) or targets out of range.
     fn refuse_targets(&self, wanted: Clock, hint: &str, walk: &WalkRequest, head: &HeadRequest) -> Option<Reply> {
         if self.clock != wanted {
@@ -340,6 +437,12 @@ impl RobotThread {
         if !alive {
             return Reply::Error(RobotError::ClientNotAlive { client });
         }
+        let key = keys::robot_stepped(&self.id, &client);
+        self.answers = match reliable_publisher(&self.session, key) {
+            Ok(publisher) => Some(publisher),
+            Err(error) => return Reply::Error(RobotError::Unavailable(format!("cannot answer its steps: {error}"))),
+        };
+        self.last_answer = None;
         tracing::info!(robot = %self.id, %client, "claimed");
         self.holder = Some(client);
         Reply::Done

@@ -18,6 +18,14 @@ pub struct Args {
     /// Evaluation runs per path
     #[arg(long, default_value_t = 3)]
     pub runs: u64,
+    /// Where the robot-sim child connects to this process's router [default: a free loopback
+    /// TCP port]; e.g. unixsock-stream//tmp/gaitfarm-eval.sock
+    #[arg(long, value_name = "ENDPOINT")]
+    pub endpoint: Option<String>,
+    /// A zenoh setting for both processes' sessions, KEY:VALUE as for `--cfg` of every role
+    /// (repeatable), e.g. transport/link/tx/queue/batching/enabled:false
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
 }
 
 /// CPU seconds (user and system) this process has used, all its threads.
@@ -29,17 +37,45 @@ fn process_cpu_s() -> f64 {
     t(usage.ru_utime) + t(usage.ru_stime)
 }
 
-/// CPU seconds another process has used, from /proc.
-fn child_cpu_s(pid: u32) -> anyhow::Result<f64> {
-    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat"))?;
-    // Fields after the command name (which may hold spaces) start after the last ')'.
-    let rest = stat.rsplit_once(')').map(|(_, r)| r).unwrap_or("");
-    let fields: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
-    // utime and stime are fields 14 and 15 of the whole line: 11 and 12 after the name.
+/// CPU seconds of each thread of another process, by thread name, from /proc.
+fn thread_cpu_s(pid: u32) -> anyhow::Result<Vec<(String, f64)>> {
     // SAFETY: sysconf has no side effects.
     let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    Ok((ticks(11) + ticks(12)) / hz)
+    let mut threads = Vec::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task"))? {
+        let Ok(stat) = std::fs::read_to_string(task?.path().join("stat")) else { continue };
+        // The name sits in parentheses and may hold spaces; utime and stime are the 12th and
+        // 13th fields after it.
+        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
+        let fields: Vec<&str> = stat[close + 1..].split_whitespace().collect();
+        let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
+        threads.push((stat[open + 1..close].to_owned(), (ticks(11) + ticks(12)) / hz));
+    }
+    Ok(threads)
+}
+
+/// A robot-sim child's CPU seconds so far: its robot thread's and all its other threads'.
+fn robot_sim_cpu_s(pid: u32) -> anyhow::Result<(f64, f64)> {
+    let threads = thread_cpu_s(pid)?;
+    let robot: f64 = threads.iter().filter(|(name, _)| name.starts_with("robot ")).map(|(_, s)| s).sum();
+    let all: f64 = threads.iter().map(|(_, s)| s).sum();
+    Ok((robot, all - robot))
+}
+
+/// CPU and wall seconds summed over the runs of one path.
+#[derive(Default)]
+struct Cost {
+    /// This process (worker, and router where it is one).
+    here_s: f64,
+    robot_thread_s: f64,
+    robot_sim_rest_s: f64,
+    wall_s: f64,
+}
+
+impl Cost {
+    fn total_s(&self) -> f64 {
+        self.here_s + self.robot_thread_s + self.robot_sim_rest_s
+    }
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -54,52 +90,67 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         })
         .collect();
 
-    let cpu = process_cpu_s();
-    let wall = Instant::now();
-    for job in &jobs {
-        let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-        evaluate(&mut robot, job, &settings, None).await?;
+    let endpoint = match args.endpoint {
+        Some(endpoint) => endpoint,
+        None => format!("tcp/127.0.0.1:{}", std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port()),
+    };
+    let router = ConnectArgs {
+        mode: Some(Mode::Router),
+        listen: vec![endpoint.clone()],
+        cfg: args.cfg.clone(),
+        ..ConnectArgs::default()
     }
-    let local_cpu = (process_cpu_s() - cpu) / args.runs as f64;
-    let local_wall = wall.elapsed().as_secs_f64() / args.runs as f64;
-
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
-        .open()
-        .await?;
-    let robot_sim = ChildProcess::spawn(
-        "robot-sim",
-        &["robot-sim".into(), "--connect".into(), endpoint, "--name".into(), "cost".into()],
-        Log::Discard,
-    )?;
+    .open()
+    .await?;
+    let mut child_args: Vec<String> =
+        ["robot-sim", "--connect", &endpoint, "--name", "cost"].iter().map(|s| s.to_string()).collect();
+    for entry in &args.cfg {
+        child_args.extend(["--cfg".to_owned(), entry.clone()]);
+    }
+    let robot_sim = ChildProcess::spawn("robot-sim", &child_args, Log::Discard)?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;
     let mut link = Lockstep { client };
     // One run to warm up the child, then the measured ones.
     evaluate(&mut link, &jobs[0], &settings, None).await?;
-    let (cpu, child_cpu) = (process_cpu_s(), child_cpu_s(robot_sim.id())?);
-    let wall = Instant::now();
+
+    // The two paths take turns, run by run, so that the shared machine's slow spells fall on
+    // both alike.
+    let mut local = Cost::default();
+    let mut remote = Cost::default();
     for job in &jobs {
+        let (cpu, wall) = (process_cpu_s(), Instant::now());
+        evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
+        local.here_s += process_cpu_s() - cpu;
+        local.wall_s += wall.elapsed().as_secs_f64();
+
+        let (cpu, (robot, rest), wall) = (process_cpu_s(), robot_sim_cpu_s(robot_sim.id())?, Instant::now());
         evaluate(&mut link, job, &settings, None).await?;
+        remote.wall_s += wall.elapsed().as_secs_f64();
+        remote.here_s += process_cpu_s() - cpu;
+        let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim.id())?;
+        remote.robot_thread_s += robot_after - robot;
+        remote.robot_sim_rest_s += rest_after - rest;
     }
-    let remote_wall = wall.elapsed().as_secs_f64() / args.runs as f64;
-    let here = (process_cpu_s() - cpu) / args.runs as f64;
-    let there = (child_cpu_s(robot_sim.id())? - child_cpu) / args.runs as f64;
-    if there <= 0.0 {
-        bail!("could not read the robot-sim child's CPU time");
+    if remote.robot_thread_s <= 0.0 {
+        bail!("could not read the robot-sim child's CPU time from /proc");
     }
-    let remote_cpu = here + there;
-    println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs", args.runs);
-    println!("in this process:       {local_cpu:.3} CPU s, {local_wall:.3} s wall");
+    let runs = args.runs as f64;
+    println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs of each path, taking turns", args.runs);
+    println!("in this process:    {:.3} CPU s, {:.3} s wall", local.total_s() / runs, local.wall_s / runs);
     println!(
-        "through robot-sim:     {remote_cpu:.3} CPU s ({there:.3} robot-sim + {here:.3} worker and router), {remote_wall:.3} s wall"
+        "through robot-sim:  {:.3} CPU s ({:.3} robot thread + {:.3} robot-sim's zenoh threads + {:.3} worker and router), {:.3} s wall",
+        remote.total_s() / runs,
+        remote.robot_thread_s / runs,
+        remote.robot_sim_rest_s / runs,
+        remote.here_s / runs,
+        remote.wall_s / runs
     );
     println!(
         "the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time",
-        100.0 * (remote_cpu / local_cpu - 1.0),
-        100.0 * (remote_wall / local_wall - 1.0)
+        100.0 * (remote.total_s() / local.total_s() - 1.0),
+        100.0 * (remote.wall_s / local.wall_s - 1.0)
     );
     Ok(())
 }

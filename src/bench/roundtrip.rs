@@ -57,7 +57,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         bail!("robot {robot} did not appear");
     }
     let presence = Presence::declare(&session, ClientId::new("rtt-bench")?).await?;
-    let client = RobotClient::connect(&session, &presence, robot, Duration::from_secs(20)).await?;
+    let mut client = RobotClient::connect(&session, &presence, robot, Duration::from_secs(20)).await?;
     client.claim().await.context("cannot claim the robot")?;
     let walk = WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND };
     let mut overhead_us = Vec::with_capacity(args.steps);

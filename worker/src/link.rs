@@ -6,7 +6,7 @@ use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, RobotId, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::{ClientError, RobotClient};
-use gaitfarm_robot_sim::robot::SimRobot;
+use gaitfarm_robot_sim::pipeline::PipelinedRobot;
 use gaitfarm_robot_sim::world::SolverSettings;
 use std::future::Future;
 use std::time::Duration;
@@ -30,7 +30,8 @@ pub trait RobotLink {
     fn configure(&mut self, config: RobotConfig) -> impl Future<Output = Result<(), LinkError>> + Send;
     /// Switches the gait without moving the robot.
     fn set_gait(&mut self, gait: GaitParams) -> impl Future<Output = Result<(), LinkError>> + Send;
-    /// Sends the targets and returns the next camera frame.
+    /// Sends the targets and returns the next camera frame. That frame was taken while the
+    /// targets travelled: they act from the frame after it on.
     fn step(
         &mut self,
         walk: WalkRequest,
@@ -43,7 +44,7 @@ pub trait RobotLink {
 /// A simulated robot in this process.
 pub struct InProcess {
     settings: SolverSettings,
-    robot: Option<SimRobot>,
+    robot: Option<PipelinedRobot>,
 }
 
 impl InProcess {
@@ -54,7 +55,7 @@ impl InProcess {
 
 impl RobotLink for InProcess {
     async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
-        self.robot = Some(SimRobot::new(config, self.settings)?);
+        self.robot = Some(PipelinedRobot::new(config, self.settings)?);
         Ok(())
     }
     async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {
