@@ -2,9 +2,9 @@
 
 mod harness;
 
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Surface};
+use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::connect::call;
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError};
+use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, Stepped};
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
 use gaitfarm_protocol::{ClientId, HeadRequest, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::ClientError;
@@ -125,6 +125,72 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     assert_eq!(frame.frame, 1);
     let info = rc.describe().await.unwrap();
     assert_eq!(info.config, default_config());
+}
+
+/// Puts raw step bytes as `client` would and returns the robot's answers on that client's key
+/// within `wait`.
+async fn raw_steps(
+    session: &zenoh::Session,
+    robot: &gaitfarm_protocol::RobotId,
+    client: &ClientId,
+    puts: Vec<Vec<u8>>,
+    wait: Duration,
+) -> Vec<Stepped> {
+    let answers = session.declare_subscriber(keys::robot_stepped(robot, client)).await.unwrap();
+    let steps = gaitfarm_protocol::connect::reliable_publisher(session, keys::robot_steps(robot)).unwrap();
+    while !steps.matching_status().await.unwrap().matching() {
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+    // The robot's answers travel through the router: give the subscriber time to be known.
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    for bytes in puts {
+        steps.put(bytes).await.unwrap();
+    }
+    let mut received = Vec::new();
+    while let Ok(Ok(sample)) = tokio::time::timeout(wait, answers.recv_async()).await {
+        received.push(codec::decode::<Stepped>(&sample.payload().to_bytes()).unwrap());
+    }
+    received
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn repeated_late_stray_and_broken_steps_change_nothing() {
+    let mut deployment = Deployment::new().await;
+    let robot = deployment.robot_sim("stepper", 1, &[]).await.remove(0);
+    let client = deployment.client("holder").await;
+    let holder = client.presence.client.clone();
+    client.robot(&robot).await.claim().await.unwrap();
+    let step = |number: u64, forward: f64| {
+        let walk = WalkRequest { forward_mm_s: forward, ..WalkRequest::STAND };
+        codec::encode(&Step { client: holder.clone(), number, walk, head: HeadRequest::default() }).unwrap()
+    };
+    let frame_of = |stepped: &Stepped| match &stepped.reply {
+        Reply::Sensors(frame) => (frame.frame, frame.time_s),
+        other => panic!("step {} refused: {other:?}", stepped.number),
+    };
+    // Garbage, step 1, step 2 twice (a repeat), step 1 again (a late repeat), step 3.
+    let puts =
+        vec![b"not a step".to_vec(), step(1, 100.0), step(2, 100.0), step(2, 100.0), step(1, 100.0), step(3, 0.0)];
+    let answers = raw_steps(&client.session, &robot, &holder, puts, Duration::from_millis(1500)).await;
+    let numbers: Vec<u64> = answers.iter().map(|a| a.number).collect();
+    assert_eq!(numbers, [1, 2, 2, 3], "a repeat is answered, a late repeat and garbage are not");
+    assert_eq!(answers[1], answers[2], "a repeat gets the very same frame");
+    let frames: Vec<u64> = answers.iter().map(|a| frame_of(a).0).collect();
+    assert_eq!(frames, [1, 2, 2, 3], "a repeat does not walk the robot further");
+
+    // Someone else's step is refused on its own key, and the holder's robot does not move.
+    let stranger = deployment.client("stranger").await;
+    let id = stranger.presence.client.clone();
+    let theirs =
+        codec::encode(&Step { client: id.clone(), number: 1, walk: WalkRequest::STAND, head: HeadRequest::default() })
+            .unwrap();
+    let refused = raw_steps(&stranger.session, &robot, &id, vec![theirs], Duration::from_millis(1000)).await;
+    assert!(
+        matches!(&refused[..], [Stepped { number: 1, reply: Reply::Error(RobotError::HeldByOther { .. }) }]),
+        "{refused:?}"
+    );
+    let info = client.robot(&robot).await.describe().await.unwrap();
+    assert_eq!(info.time_s, frame_of(&answers[3]).1, "the robot has delivered three frames");
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -120,7 +120,9 @@ async fn measure(args: Args) -> anyhow::Result<()> {
         let sent = Instant::now();
         let image: Image = if args.pubsub {
             ping.put(gaitfarm_protocol::encode(&1u8)?).await.map_err(|e| anyhow::anyhow!("{e}"))?;
-            let sample = tokio::time::timeout(Duration::from_secs(5), pong.recv_async()).await?.map_err(|e| anyhow::anyhow!("{e}"))?;
+            let sample = tokio::time::timeout(Duration::from_secs(5), pong.recv_async())
+                .await?
+                .map_err(|e| anyhow::anyhow!("{e}"))?;
             gaitfarm_protocol::decode(&sample.payload().to_bytes())?
         } else {
             call(&session, KEY, &1u8, Duration::from_secs(5)).await?

@@ -20,10 +20,10 @@ use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys
 use std::sync::mpsc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
-use zenoh::liveliness::LivelinessToken;
-use zenoh::query::{Query, Queryable};
 use zenoh::bytes::ZBytes;
+use zenoh::liveliness::LivelinessToken;
 use zenoh::qos::CongestionControl;
+use zenoh::query::{Query, Queryable};
 use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
 
