@@ -399,9 +399,12 @@ impl RobotThread {
                 Reply::Done
             }
             Command::Drive { walk, head } => {
-                if let Some(refusal) =
-                    self.refuse_targets(Clock::Realtime, "send Step to advance a frame", &walk, &head)
-                {
+                if let Some(refusal) = self.refuse_targets(
+                    Clock::Realtime,
+                    "put steps on the steps key to advance frame by frame",
+                    &walk,
+                    &head,
+                ) {
                     return refusal;
                 }
                 self.drive = (walk, head);

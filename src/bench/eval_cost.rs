@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Evaluation runs per path
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 6, value_parser = clap::value_parser!(u64).range(1..))]
     pub runs: u64,
     /// Where the robot-sim child connects to this process's router [default: a free loopback
     /// TCP port]; e.g. unixsock-stream//tmp/gaitfarm-eval.sock
@@ -119,7 +119,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     // both alike.
     let mut local = Cost::default();
     let mut remote = Cost::default();
+    let mut pair_ratios = Vec::with_capacity(jobs.len());
     for job in &jobs {
+        let before = (local.total_s(), remote.total_s());
         let (cpu, wall) = (process_cpu_s(), Instant::now());
         evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
         local.here_s += process_cpu_s() - cpu;
@@ -132,7 +134,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim.id())?;
         remote.robot_thread_s += robot_after - robot;
         remote.robot_sim_rest_s += rest_after - rest;
+        pair_ratios.push((remote.total_s() - before.1) / (local.total_s() - before.0));
     }
+    pair_ratios.sort_by(f64::total_cmp);
     if remote.robot_thread_s <= 0.0 {
         bail!("could not read the robot-sim child's CPU time from /proc");
     }
@@ -151,6 +155,13 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         "the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time",
         100.0 * (remote.total_s() / local.total_s() - 1.0),
         100.0 * (remote.wall_s / local.wall_s - 1.0)
+    );
+    let percent = |ratio: f64| 100.0 * (ratio - 1.0);
+    println!(
+        "run by run (each through robot-sim against the in-process run just before it): median {:+.1} %, from {:+.1} to {:+.1} %",
+        percent(pair_ratios[pair_ratios.len() / 2]),
+        percent(pair_ratios[0]),
+        percent(pair_ratios[pair_ratios.len() - 1])
     );
     Ok(())
 }

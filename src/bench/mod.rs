@@ -29,7 +29,7 @@ pub enum Which {
     Eval(eval_cost::Args),
     /// Localization from the pattern while walking, against ground truth, from 0.6 to 2.6 m
     Localization(localization::Args),
-    /// Lockstep step request to sensor reply over zenoh on loopback, less the simulation work
+    /// Lockstep step to sensor frame over zenoh on loopback: with the frame ready, and step after step
     Roundtrip(roundtrip::Args),
     /// The coordinator's cost per job with 1, 10 and 100 worker sessions (synthetic jobs)
     Coordinator(coordinator_cost::Args),

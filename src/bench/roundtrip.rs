@@ -1,7 +1,9 @@
-//! The lockstep round trip over zenoh on loopback: from sending a step request to holding the
-//! sensor reply, less the simulation work the robot reports for that frame. The robot runs in a
-//! robot-sim child process; this process holds the router and, in a session of its own, the
-//! client.
+//! The lockstep round trip over zenoh on loopback: from putting a step to holding its sensor
+//! frame, once with the frame already simulated (the robot simulates the next frame after each
+//! answer, so a step that comes after a pause finds it ready: that is the transport's own
+//! round trip, encoding included), and once step after step, as a worker that thinks no time
+//! sees it. The robot runs in a robot-sim child process; this process holds the router and, in
+//! a session of its own, the client.
 
 use crate::children::{ChildProcess, Log};
 use anyhow::{Context, bail};
@@ -12,7 +14,7 @@ use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Step requests to time
+    /// Steps of each kind (frame ready, right after another) to time
     #[arg(long, default_value_t = 3000)]
     pub steps: usize,
     /// zenoh settings as KEY:VALUE for every session of the benchmark, the robot-sim child's
@@ -60,14 +62,20 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut client = RobotClient::connect(&session, &presence, robot, Duration::from_secs(20)).await?;
     client.claim().await.context("cannot claim the robot")?;
     let walk = WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND };
-    let mut overhead_us = Vec::with_capacity(args.steps);
+    let mut ready_us = Vec::with_capacity(args.steps);
+    let mut back_to_back_us = Vec::with_capacity(args.steps);
     let mut work_us = Vec::with_capacity(args.steps);
-    for i in 0..args.steps + 100 {
+    for i in 0..2 * args.steps + 100 {
+        // Every other step waits for the frame in progress to be simulated first.
+        let ready = i % 2 == 1;
+        if ready {
+            tokio::time::sleep(Duration::from_millis(6)).await;
+        }
         let sent = Instant::now();
         let frame = client.step(walk, HeadRequest::default()).await?;
         let total = sent.elapsed().as_secs_f64() * 1e6;
         if i >= 100 {
-            overhead_us.push(total - frame.work_us as f64);
+            if ready { &mut ready_us } else { &mut back_to_back_us }.push(total);
             work_us.push(frame.work_us as f64);
         }
         if i % 600 == 599 {
@@ -81,19 +89,23 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         client.describe().await?;
         describe_us.push(sent.elapsed().as_secs_f64() * 1e6);
     }
-    describe_us.sort_by(f64::total_cmp);
-    overhead_us.sort_by(f64::total_cmp);
+    for times in [&mut describe_us, &mut ready_us, &mut back_to_back_us] {
+        times.sort_by(f64::total_cmp);
+    }
     let quantile = |sorted: &[f64], q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
-    let at = |q: f64| quantile(&overhead_us, q);
     let mean_work = work_us.iter().sum::<f64>() / work_us.len() as f64;
     let path = if args.direct { "client connected straight to robot-sim" } else { "through a router" };
-    println!("{} steps {path}, client and robot-sim in separate sessions on loopback", overhead_us.len());
+    println!("{} steps of each kind {path}, client and robot-sim in separate sessions on loopback", ready_us.len());
     println!(
-        "round trip less simulation work: median {:.0} us, p99 {:.0} us (goal: median under 100 us)",
-        at(0.5),
-        at(0.99)
+        "step with its frame ready: median {:.0} us, p99 {:.0} us (goal: median under 100 us)",
+        quantile(&ready_us, 0.5),
+        quantile(&ready_us, 0.99)
     );
-    println!("simulation work per frame (mean): {mean_work:.0} us; a sensor reply is about 34 KB");
+    println!(
+        "step right after step: median {:.0} us, p99 {:.0} us; simulation work per frame (mean) {mean_work:.0} us; a sensor frame is about 34 KB",
+        quantile(&back_to_back_us, 0.5),
+        quantile(&back_to_back_us, 0.99)
+    );
     println!(
         "Describe (small reply, no simulation): median {:.0} us, p99 {:.0} us",
         quantile(&describe_us, 0.5),
