@@ -1,10 +1,9 @@
 //! What one evaluation run costs: CPU seconds in this process, and through a robot-sim process
 //! over zenoh (this process's CPU, router and worker, plus the robot-sim child's).
 
-use crate::children::{ChildProcess, Log};
+use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::{ClientId, RobotId};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
 use gaitfarm_robot_sim::known_gait::known_gait;
@@ -92,22 +91,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 
     let endpoint = match args.endpoint {
         Some(endpoint) => endpoint,
-        None => format!("tcp/127.0.0.1:{}", std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port()),
+        None => free_loopback_endpoint()?,
     };
-    let router = ConnectArgs {
-        mode: Some(Mode::Router),
-        listen: vec![endpoint.clone()],
-        cfg: args.cfg.clone(),
-        ..ConnectArgs::default()
-    }
-    .open()
-    .await?;
-    let mut child_args: Vec<String> =
-        ["robot-sim", "--connect", &endpoint, "--name", "cost"].iter().map(|s| s.to_string()).collect();
-    for entry in &args.cfg {
-        child_args.extend(["--cfg".to_owned(), entry.clone()]);
-    }
-    let robot_sim = ChildProcess::spawn("robot-sim", &child_args, Log::Discard)?;
+    let (router, robot_sim) = router_and_robot_sim(&endpoint, &args.cfg, &["--name", "cost"]).await?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;

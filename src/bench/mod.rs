@@ -8,6 +8,7 @@ mod farm_throughput;
 mod fidelity;
 mod localization;
 mod rectangle;
+mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
 

@@ -5,9 +5,9 @@
 //! sees it. The robot runs in a robot-sim child process; this process holds the router and, in
 //! a session of its own, the client.
 
-use crate::children::{ChildProcess, Log};
+use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::{Context, bail};
-use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use gaitfarm_protocol::connect::ConnectArgs;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
 use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
 use std::time::{Duration, Instant};
@@ -28,30 +28,10 @@ pub struct Args {
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let free_port = || -> anyhow::Result<u16> { Ok(std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port()) };
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let robot_endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let router = ConnectArgs {
-        mode: Some(Mode::Router),
-        listen: vec![endpoint.clone()],
-        cfg: args.cfg.clone(),
-        ..ConnectArgs::default()
-    }
-    .open()
-    .await?;
-    let mut child_args: Vec<String> = vec![
-        "robot-sim".into(),
-        "--connect".into(),
-        endpoint.clone(),
-        "--listen".into(),
-        robot_endpoint.clone(),
-        "--name".into(),
-        "rtt".into(),
-    ];
-    for entry in &args.cfg {
-        child_args.extend(["--cfg".into(), entry.clone()]);
-    }
-    let _robot_sim = ChildProcess::spawn("robot-sim", &child_args, Log::Discard)?;
+    let endpoint = free_loopback_endpoint()?;
+    let robot_endpoint = free_loopback_endpoint()?;
+    let (router, _robot_sim) =
+        router_and_robot_sim(&endpoint, &args.cfg, &["--listen", &robot_endpoint, "--name", "rtt"]).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
     let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;
