@@ -160,37 +160,54 @@ async fn repeated_late_stray_and_broken_steps_change_nothing() {
     let client = deployment.client("holder").await;
     let holder = client.presence.client.clone();
     client.robot(&robot).await.claim().await.unwrap();
-    let step = |number: u64, forward: f64| {
+    let step = |stream: u64, number: u64, forward: f64| {
         let walk = WalkRequest { forward_mm_s: forward, ..WalkRequest::STAND };
-        codec::encode(&Step { client: holder.clone(), number, walk, head: HeadRequest::default() }).unwrap()
+        codec::encode(&Step { client: holder.clone(), stream, number, walk, head: HeadRequest::default() }).unwrap()
     };
     let frame_of = |stepped: &Stepped| match &stepped.reply {
         Reply::Sensors(frame) => (frame.frame, frame.time_s),
         other => panic!("step {} refused: {other:?}", stepped.number),
     };
-    // Garbage, step 1, step 2 twice (a repeat), step 1 again (a late repeat), step 3.
-    let puts =
-        vec![b"not a step".to_vec(), step(1, 100.0), step(2, 100.0), step(2, 100.0), step(1, 100.0), step(3, 0.0)];
+    // Garbage, step 1, step 2 twice (a repeat), step 1 again (a late repeat), step 3; then a
+    // new stream of the same client (a restarted worker) that counts from 1 again.
+    let puts = vec![
+        b"not a step".to_vec(),
+        step(7, 1, 100.0),
+        step(7, 2, 100.0),
+        step(7, 2, 100.0),
+        step(7, 1, 100.0),
+        step(7, 3, 0.0),
+        step(8, 1, 0.0),
+    ];
     let answers = raw_steps(&client.session, &robot, &holder, puts, Duration::from_millis(1500)).await;
-    let numbers: Vec<u64> = answers.iter().map(|a| a.number).collect();
-    assert_eq!(numbers, [1, 2, 2, 3], "a repeat is answered, a late repeat and garbage are not");
+    let numbers: Vec<(u64, u64)> = answers.iter().map(|a| (a.stream, a.number)).collect();
+    assert_eq!(
+        numbers,
+        [(7, 1), (7, 2), (7, 2), (7, 3), (8, 1)],
+        "a repeat is answered, a late repeat and garbage are not"
+    );
     assert_eq!(answers[1], answers[2], "a repeat gets the very same frame");
     let frames: Vec<u64> = answers.iter().map(|a| frame_of(a).0).collect();
-    assert_eq!(frames, [1, 2, 2, 3], "a repeat does not walk the robot further");
+    assert_eq!(frames, [1, 2, 2, 3, 4], "a repeat does not walk the robot further");
 
     // Someone else's step is refused on its own key, and the holder's robot does not move.
     let stranger = deployment.client("stranger").await;
     let id = stranger.presence.client.clone();
-    let theirs =
-        codec::encode(&Step { client: id.clone(), number: 1, walk: WalkRequest::STAND, head: HeadRequest::default() })
-            .unwrap();
+    let theirs = codec::encode(&Step {
+        client: id.clone(),
+        stream: 9,
+        number: 1,
+        walk: WalkRequest::STAND,
+        head: HeadRequest::default(),
+    })
+    .unwrap();
     let refused = raw_steps(&stranger.session, &robot, &id, vec![theirs], Duration::from_millis(1000)).await;
     assert!(
-        matches!(&refused[..], [Stepped { number: 1, reply: Reply::Error(RobotError::HeldByOther { .. }) }]),
+        matches!(&refused[..], [Stepped { number: 1, reply: Reply::Error(RobotError::HeldByOther { .. }), .. }]),
         "{refused:?}"
     );
     let info = client.robot(&robot).await.describe().await.unwrap();
-    assert_eq!(info.time_s, frame_of(&answers[3]).1, "the robot has delivered three frames");
+    assert_eq!(info.time_s, frame_of(&answers[4]).1, "the robot has delivered four frames");
 }
 
 #[tokio::test(flavor = "multi_thread")]

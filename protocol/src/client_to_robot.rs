@@ -19,12 +19,16 @@ pub struct Request {
 /// `keys::robot_stepped` with a `robot_to_client::Stepped` of the same number: the sensor data
 /// of the frame in progress (taken with the previous step's targets), and walks the next frame
 /// with these targets. A client that hears nothing puts the same step again; the robot answers
-/// a repeat from memory without walking further, and ignores numbers older than its last.
+/// a repeat from memory without walking further, and ignores numbers older than the last of
+/// the same stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Step {
     /// Who steps: only the robot's holder may.
     pub client: ClientId,
-    /// Counts up by one per step of this client.
+    /// Chosen at random by each stream of steps, so that a client that starts counting again
+    /// (restarted, or a second stream of the same client) is not taken for a late repeat.
+    pub stream: u64,
+    /// Counts up by one per step of the stream, from 1.
     pub number: u64,
     pub walk: WalkRequest,
     pub head: HeadRequest,

@@ -14,9 +14,11 @@ pub enum Reply {
     Error(RobotError),
 }
 
-/// The answer to a `client_to_robot::Step`: its number and `Reply::Sensors`, or an error.
+/// The answer to a `client_to_robot::Step`: its stream and number, and `Reply::Sensors` or an
+/// error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Stepped {
+    pub stream: u64,
     pub number: u64,
     pub reply: Reply,
 }

@@ -84,12 +84,13 @@ fn every_message_round_trips() {
     }
     let step = Step {
         client: ClientId::new("worker-1").unwrap(),
+        stream: 0x5eed,
         number: 41,
         walk: WalkRequest { forward_mm_s: 120.0, left_mm_s: -30.0, turn_rad_s: 0.4 },
         head: HeadRequest { tilt_rad: -0.3, pan_rad: 0.2 },
     };
     assert_eq!(decode::<Step>(&encode(&step).unwrap()).unwrap(), step);
-    let stepped = Stepped { number: 41, reply: Reply::Sensors(Box::new(frame())) };
+    let stepped = Stepped { stream: 0x5eed, number: 41, reply: Reply::Sensors(Box::new(frame())) };
     assert_eq!(decode::<Stepped>(&encode(&stepped).unwrap()).unwrap(), stepped);
 }
 

@@ -65,6 +65,7 @@ struct StepStream {
     key: String,
     steps: Publisher<'static>,
     answers: Subscriber<FifoChannelHandler<Sample>>,
+    stream: u64,
     last_number: u64,
 }
 
@@ -152,7 +153,7 @@ impl RobotClient {
             None => self.steps.insert(StepStream::open(&self.session, &self.robot, &self.client, self.timeout).await?),
         };
         stream.last_number += 1;
-        let step = Step { client: self.client.clone(), number: stream.last_number, walk, head };
+        let step = Step { client: self.client.clone(), stream: stream.stream, number: stream.last_number, walk, head };
         match stream.exchange(&step, self.timeout).await? {
             Reply::Sensors(frame) => Ok(*frame),
             Reply::Error(error) => Err(ClientError::Refused { robot: self.robot.clone(), error }),
@@ -184,11 +185,13 @@ impl StepStream {
             }
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
-        Ok(Self { key, steps, answers, last_number: 0 })
+        // A fresh random number from the standard library's per-process random keys.
+        let stream = std::hash::BuildHasher::hash_one(&std::hash::RandomState::new(), Instant::now());
+        Ok(Self { key, steps, answers, stream, last_number: 0 })
     }
 
     /// Puts the step (again, while unanswered) and returns the robot's answer to it; answers
-    /// to earlier steps (repeats) are skipped.
+    /// to earlier steps (repeats) and to other streams of this client are skipped.
     async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
         let codec_error = |source| RpcError::Codec { key: self.key.clone(), source };
         let bytes = codec::encode(step).map_err(codec_error)?;
@@ -202,7 +205,7 @@ impl StepStream {
             while let Ok(received) = tokio::time::timeout_at(resend_at, self.answers.recv_async()).await {
                 let sample = received.map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
                 let stepped: Stepped = codec::decode(&sample.payload().to_bytes()).map_err(codec_error)?;
-                if stepped.number == step.number {
+                if stepped.stream == step.stream && stepped.number == step.number {
                     return Ok(stepped.reply);
                 }
             }

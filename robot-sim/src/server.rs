@@ -197,8 +197,8 @@ struct RobotThread {
     drive: (WalkRequest, HeadRequest),
     /// The publisher of the holder's step answers, declared at the claim.
     answers: Option<zenoh::pubsub::Publisher<'static>>,
-    /// The holder's last step and its encoded answer, for a repeat.
-    last_answer: Option<(u64, ZBytes)>,
+    /// The holder's last step (stream, number) and its encoded answer, for a repeat.
+    last_answer: Option<(u64, u64, ZBytes)>,
 }
 
 impl RobotThread {
@@ -259,7 +259,7 @@ impl RobotThread {
     }
 
     /// A lockstep step: answered on the stepping client's own key, from memory if it is a
-    /// repeat; a step older than the last is a late repeat and is dropped.
+    /// repeat; a step older than the last of its stream is a late repeat and is dropped.
     fn step(&mut self, payload: ZBytes) {
         let step = match codec::decode::<Step>(&payload.to_bytes()) {
             Ok(step) => step,
@@ -270,7 +270,10 @@ impl RobotThread {
             }
         };
         let from_holder = self.holder.as_ref() == Some(&step.client);
-        if from_holder && let Some((number, answer)) = &self.last_answer {
+        if from_holder
+            && let Some((stream, number, answer)) = &self.last_answer
+            && step.stream == *stream
+        {
             if step.number == *number {
                 let answer = answer.clone();
                 self.publish_answer(&step.client, answer);
@@ -281,8 +284,11 @@ impl RobotThread {
                 return;
             }
         }
-        let reply = self.take_step(&step);
-        let answer = match codec::encode(&Stepped { number: step.number, reply }) {
+        let reply = match from_holder {
+            true => self.take_step(&step),
+            false => Reply::Error(self.stranger_refusal(step.client.clone())),
+        };
+        let answer = match codec::encode(&Stepped { stream: step.stream, number: step.number, reply }) {
             Ok(bytes) => ZBytes::from(bytes),
             Err(error) => {
                 tracing::error!(robot = %self.id, %error, "cannot encode a step's answer");
@@ -290,7 +296,7 @@ impl RobotThread {
             }
         };
         if from_holder {
-            self.last_answer = Some((step.number, answer.clone()));
+            self.last_answer = Some((step.stream, step.number, answer.clone()));
         }
         self.publish_answer(&step.client, answer);
         // The holder is busy with the frame now: simulate the one it will ask for next.
@@ -299,13 +305,8 @@ impl RobotThread {
         }
     }
 
+    /// The holder's step, or why its targets cannot be taken.
     fn take_step(&mut self, step: &Step) -> Reply {
-        if self.holder.as_ref() != Some(&step.client) {
-            return Reply::Error(match &self.holder {
-                Some(holder) => RobotError::HeldByOther { holder: holder.clone() },
-                None => RobotError::NotHolder { client: step.client.clone() },
-            });
-        }
         if let Some(refusal) = self.refuse_targets(
             Clock::Lockstep,
             "send Drive and read frames from the sensors key",
@@ -362,10 +363,7 @@ impl RobotThread {
             _ => {}
         }
         if self.holder.as_ref() != Some(&client) {
-            return Reply::Error(match &self.holder {
-                Some(holder) => RobotError::HeldByOther { holder: holder.clone() },
-                None => RobotError::NotHolder { client },
-            });
+            return Reply::Error(self.stranger_refusal(client));
         }
         match command {
             Command::Describe | Command::Claim => unreachable!("answered above"),
@@ -410,6 +408,14 @@ impl RobotThread {
                 self.drive = (walk, head);
                 Reply::Done
             }
+        }
+    }
+
+    /// Why a client that does not hold the robot is refused.
+    fn stranger_refusal(&self, client: ClientId) -> RobotError {
+        match &self.holder {
+            Some(holder) => RobotError::HeldByOther { holder: holder.clone() },
+            None => RobotError::NotHolder { client },
         }
     }
 

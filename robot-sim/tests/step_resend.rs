@@ -39,10 +39,16 @@ async fn an_unanswered_step_is_put_again() {
             let mut puts = puts.lock().unwrap();
             puts.push(step.number);
             if puts.iter().filter(|&&n| n == step.number).count() == 2 {
-                // An answer to an older step first: the client must skip it.
-                let stale = Stepped { number: step.number - 1, reply: Reply::Done };
+                // Answers to an older step and to another stream first: the client must skip them.
+                let stale = Stepped { stream: step.stream, number: step.number - 1, reply: Reply::Done };
                 answers.put(answer_key.clone(), codec::encode(&stale).unwrap()).wait().unwrap();
-                let answer = Stepped { number: step.number, reply: Reply::Sensors(Box::new(frame.clone())) };
+                let other_stream = Stepped { stream: step.stream ^ 1, number: step.number, reply: Reply::Done };
+                answers.put(answer_key.clone(), codec::encode(&other_stream).unwrap()).wait().unwrap();
+                let answer = Stepped {
+                    stream: step.stream,
+                    number: step.number,
+                    reply: Reply::Sensors(Box::new(frame.clone())),
+                };
                 answers.put(answer_key.clone(), codec::encode(&answer).unwrap()).wait().unwrap();
             }
         })
