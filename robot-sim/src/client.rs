@@ -193,26 +193,25 @@ impl StepStream {
     /// Puts the step (again, while unanswered) and returns the robot's answer to it; answers
     /// to earlier steps (repeats) and to other streams of this client are skipped.
     async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
-        let codec_error = |source| RpcError::Codec { key: self.key.clone(), source };
+        let key = &self.key;
+        let codec_error = |source| RpcError::Codec { key: key.clone(), source };
+        let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
         let bytes = codec::encode(step).map_err(codec_error)?;
         let deadline = Instant::now() + timeout;
         loop {
-            self.steps
-                .put(bytes.clone())
-                .await
-                .map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+            self.steps.put(bytes.clone()).await.map_err(zenoh_error)?;
             let resend_at = (Instant::now() + STEP_RESEND_AFTER).min(deadline);
             while let Ok(received) = tokio::time::timeout_at(resend_at, self.answers.recv_async()).await {
-                let sample = received.map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+                let sample = received.map_err(zenoh_error)?;
                 let stepped: Stepped = codec::decode(&sample.payload().to_bytes()).map_err(codec_error)?;
                 if stepped.stream == step.stream && stepped.number == step.number {
                     return Ok(stepped.reply);
                 }
             }
             if Instant::now() >= deadline {
-                return Err(RpcError::NoReply { key: self.key.clone(), timeout });
+                return Err(RpcError::NoReply { key: key.clone(), timeout });
             }
-            tracing::debug!(key = %self.key, number = step.number, "step unanswered; putting it again");
+            tracing::debug!(key = %key, number = step.number, "step unanswered; putting it again");
         }
     }
 }

@@ -58,7 +58,6 @@ impl PipelinedRobot {
     /// Changes the gait from the frame after the one in progress: that frame was taken with
     /// the old gait, however far it has been simulated.
     pub fn set_gait(&mut self, gait: GaitParams) -> Result<(), ParamError> {
-        gait.validate()?;
         self.advance();
         self.robot.set_gait(gait)
     }

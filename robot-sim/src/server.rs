@@ -318,7 +318,7 @@ impl RobotThread {
         Reply::Sensors(Box::new(self.robot.step(step.walk, step.head)))
     }
 
-    fn publish_answer(&mut self, client: &ClientId, answer: ZBytes) {
+    fn publish_answer(&self, client: &ClientId, answer: ZBytes) {
         let result = match (&self.answers, self.holder.as_ref() == Some(client)) {
             (Some(publisher), true) => publisher.put(answer).wait(),
             // A stranger's step is rare: its refusal needs no publisher of its own.
