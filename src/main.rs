@@ -14,6 +14,7 @@ mod snapshot;
 mod surface_arg;
 mod watch;
 mod worker;
+mod zenoh_runtime;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -52,6 +53,7 @@ enum Role {
 }
 
 fn main() -> ExitCode {
+    zenoh_runtime::one_thread_unless_configured();
     logging::init();
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {

@@ -1,4 +1,5 @@
-//! The shipped zenoh configurations load, and the command-line overrides apply on top of them.
+//! The shipped zenoh configurations load, the command-line overrides apply on top of them, and the
+//! robot link asks for the low-latency transport.
 
 use gaitfarm_protocol::connect::ConnectArgs;
 use std::path::PathBuf;
@@ -35,4 +36,22 @@ fn overrides_and_bad_input_are_reported() {
     assert!(bad_cfg.to_config().unwrap_err().to_string().contains("KEY:VALUE"));
     let bad_key = ConnectArgs { cfg: vec!["not/a/setting:1".into()], ..ConnectArgs::default() };
     assert!(bad_key.to_config().is_err());
+}
+
+#[test]
+fn the_robot_link_asks_for_the_low_latency_transport_unless_told_not_to() {
+    let plain = ConnectArgs::default().to_config().unwrap();
+    assert_eq!(plain.get_json("transport/unicast/lowlatency").unwrap(), "false");
+
+    let shipped = ConnectArgs { zenoh_config: Some(deploy("robot-sim.json5")), ..ConnectArgs::default() };
+    let robot_link = shipped.clone().for_robot_link().to_config().unwrap();
+    assert_eq!(robot_link.get_json("transport/unicast/lowlatency").unwrap(), "true");
+    // zenoh refuses the low-latency transport together with QoS.
+    assert_eq!(robot_link.get_json("transport/unicast/qos/enabled").unwrap(), "false");
+    let strategy = robot_link.get_json("scouting/gossip/autoconnect_strategy").unwrap();
+    assert!(strategy.contains("greater-zid"), "{strategy}");
+
+    let told_not_to = ConnectArgs { cfg: vec!["transport/unicast/lowlatency:false".into()], ..shipped };
+    let config = told_not_to.for_robot_link().to_config().unwrap();
+    assert_eq!(config.get_json("transport/unicast/lowlatency").unwrap(), "false");
 }

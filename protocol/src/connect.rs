@@ -11,6 +11,10 @@ use zenoh::{Config, Session, Wait};
 
 use crate::codec::{self, CodecError};
 
+/// The largest message a low-latency link carries: zenoh's batch (64 KiB) less room for its own
+/// headers. A larger one would make the receiving end drop the link.
+pub const LOW_LATENCY_MESSAGE_LIMIT: usize = 60 * 1024;
+
 /// The router a local farm listens on, and where a role connects when told nothing.
 pub const DEFAULT_ROUTER: &str = "tcp/127.0.0.1:7447";
 
@@ -40,6 +44,10 @@ pub struct ConnectArgs {
     /// transport/link/tx/lease:3000
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
     pub cfg: Vec<String>,
+    /// Set by the roles at the two ends of a robot link (robot-sim and worker), not on the
+    /// command line: see [`ConnectArgs::for_robot_link`].
+    #[arg(skip)]
+    pub robot_link: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -58,6 +66,18 @@ impl ConnectArgs {
     /// Arguments that connect to one endpoint, as tests and the farm's children use them.
     pub fn connecting_to(endpoint: impl Into<String>) -> Self {
         Self { connect: vec![endpoint.into()], ..Self::default() }
+    }
+
+    /// Asks for zenoh's low-latency transport, in which the sending thread writes to the socket
+    /// itself instead of waking zenoh's tx thread: a lockstep frame then wakes two threads
+    /// fewer on each side. A link uses it only when both of its ends ask (zenoh falls back to
+    /// the ordinary transport otherwise), so it is taken on the direct peer link of a worker
+    /// and a robot-sim, while links to routers and coordinators stay as they are. It cannot
+    /// fragment: every message on such a link must fit one batch ([`LOW_LATENCY_MESSAGE_LIMIT`]),
+    /// which the robot protocol's messages do. `--cfg transport/unicast/lowlatency:false`
+    /// turns it off.
+    pub fn for_robot_link(self) -> Self {
+        Self { robot_link: true, ..self }
     }
 
     pub fn to_config(&self) -> Result<Config, ConnectError> {
@@ -83,6 +103,19 @@ impl ConnectArgs {
         }
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        }
+        if self.robot_link {
+            // The low-latency transport keeps no priority queues, and zenoh refuses it with QoS.
+            set(&mut config, "transport/unicast/lowlatency", "true")?;
+            set(&mut config, "transport/unicast/qos/enabled", "false")?;
+            // A low-latency transport holds one link: when two peers that found each other
+            // through gossip open links to each other at once, both can be refused and the
+            // pair is left without one. Only the peer with the greater id opens.
+            set(
+                &mut config,
+                "scouting/gossip/autoconnect_strategy",
+                r#"{peer: {to_router: "always", to_peer: "greater-zid"}}"#,
+            )?;
         }
         for entry in &self.cfg {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
@@ -162,6 +195,17 @@ pub fn reliable_publisher(session: &Session, key: String) -> Result<zenoh::pubsu
     session
         .declare_publisher(key.clone())
         .congestion_control(CongestionControl::Block)
+        .wait()
+        .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
+}
+
+/// A reliable publisher for messages that someone waits on, one at a time (lockstep steps and
+/// their answers): each is sent at once instead of being held for batching.
+pub fn express_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
+    session
+        .declare_publisher(key.clone())
+        .congestion_control(CongestionControl::Block)
+        .express(true)
         .wait()
         .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
 }

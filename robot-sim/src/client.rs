@@ -2,7 +2,7 @@
 //! simulated or real, through the robot protocol.
 
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step};
-use gaitfarm_protocol::connect::{RpcError, call, reliable_publisher};
+use gaitfarm_protocol::connect::{RpcError, call, express_publisher};
 use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
@@ -177,7 +177,7 @@ impl StepStream {
         let key = keys::robot_steps(robot);
         let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
         let answers = session.declare_subscriber(keys::robot_stepped(robot, client)).await.map_err(zenoh_error)?;
-        let steps = reliable_publisher(session, key.clone())?;
+        let steps = express_publisher(session, key.clone())?;
         let deadline = Instant::now() + timeout;
         while !steps.matching_status().await.map_err(zenoh_error)?.matching() {
             if Instant::now() >= deadline {

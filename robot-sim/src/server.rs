@@ -12,7 +12,7 @@ use crate::known_gait::known_gait;
 use crate::pipeline::PipelinedRobot;
 use crate::world::SolverSettings;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
-use gaitfarm_protocol::connect::reliable_publisher;
+use gaitfarm_protocol::connect::{express_publisher, reliable_publisher};
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;
@@ -447,7 +447,7 @@ impl RobotThread {
             return Reply::Error(RobotError::ClientNotAlive { client });
         }
         let key = keys::robot_stepped(&self.id, &client);
-        self.answers = match reliable_publisher(&self.session, key) {
+        self.answers = match express_publisher(&self.session, key) {
             Ok(publisher) => Some(publisher),
             Err(error) => return Reply::Error(RobotError::Unavailable(format!("cannot answer its steps: {error}"))),
         };

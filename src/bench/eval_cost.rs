@@ -1,6 +1,8 @@
 //! What one evaluation run costs: CPU seconds in this process, and through a robot-sim process
 //! over zenoh (this process's CPU, router and worker, plus the robot-sim child's).
 
+use super::cpu_time::thread_cpu_time;
+use super::proc_counters::{context_switches, process_cpu_s, robot_sim_cpu_s, wakeup_interrupts};
 use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::Surface;
@@ -27,48 +29,22 @@ pub struct Args {
     pub cfg: Vec<String>,
 }
 
-/// CPU seconds (user and system) this process has used, all its threads.
-fn process_cpu_s() -> f64 {
-    // SAFETY: getrusage writes only into the struct we pass.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
-    let t = |tv: libc::timeval| tv.tv_sec as f64 + tv.tv_usec as f64 * 1e-6;
-    t(usage.ru_utime) + t(usage.ru_stime)
-}
-
-/// CPU seconds of each thread of another process, by thread name, from /proc.
-fn thread_cpu_s(pid: u32) -> anyhow::Result<Vec<(String, f64)>> {
-    // SAFETY: sysconf has no side effects.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) } as f64;
-    let mut threads = Vec::new();
-    for task in std::fs::read_dir(format!("/proc/{pid}/task"))? {
-        let Ok(stat) = std::fs::read_to_string(task?.path().join("stat")) else { continue };
-        // The name sits in parentheses and may hold spaces; utime and stime are the 12th and
-        // 13th fields after it.
-        let (Some(open), Some(close)) = (stat.find('('), stat.rfind(')')) else { continue };
-        let fields: Vec<&str> = stat[close + 1..].split_whitespace().collect();
-        let ticks = |i: usize| fields.get(i).and_then(|f| f.parse::<f64>().ok()).unwrap_or(0.0);
-        threads.push((stat[open + 1..close].to_owned(), (ticks(11) + ticks(12)) / hz));
-    }
-    Ok(threads)
-}
-
-/// A robot-sim child's CPU seconds so far: its robot thread's and all its other threads'.
-fn robot_sim_cpu_s(pid: u32) -> anyhow::Result<(f64, f64)> {
-    let threads = thread_cpu_s(pid)?;
-    let robot: f64 = threads.iter().filter(|(name, _)| name.starts_with("robot ")).map(|(_, s)| s).sum();
-    let all: f64 = threads.iter().map(|(_, s)| s).sum();
-    Ok((robot, all - robot))
-}
-
 /// CPU and wall seconds summed over the runs of one path.
 #[derive(Default)]
 struct Cost {
     /// This process (worker, and router where it is one).
     here_s: f64,
+    /// Of which the evaluation's own thread: the worker's work, and on the zenoh path its
+    /// puts and decoding.
+    worker_thread_s: f64,
     robot_thread_s: f64,
     robot_sim_rest_s: f64,
     wall_s: f64,
+    frames: u64,
+    switches_here: u64,
+    switches_robot_sim: u64,
+    /// Over the whole machine while the path ran.
+    wakeup_interrupts: u64,
 }
 
 impl Cost {
@@ -108,18 +84,31 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut pair_ratios = Vec::with_capacity(jobs.len());
     for job in &jobs {
         let before = (local.total_s(), remote.total_s());
-        let (cpu, wall) = (process_cpu_s(), Instant::now());
-        evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
+        let (cpu, switches, interrupts, wall) =
+            (process_cpu_s(), context_switches("self")?, wakeup_interrupts()?, Instant::now());
+        let outcome = evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
+        local.wakeup_interrupts += wakeup_interrupts()? - interrupts;
         local.here_s += process_cpu_s() - cpu;
         local.wall_s += wall.elapsed().as_secs_f64();
+        local.switches_here += context_switches("self")? - switches;
+        local.frames += outcome.frames;
 
-        let (cpu, (robot, rest), wall) = (process_cpu_s(), robot_sim_cpu_s(robot_sim.id())?, Instant::now());
-        evaluate(&mut link, job, &settings, None).await?;
+        let child = robot_sim.id().to_string();
+        let (switches, child_switches) = (context_switches("self")?, context_switches(&child)?);
+        let (cpu, (robot, rest), interrupts, wall) =
+            (process_cpu_s(), robot_sim_cpu_s(robot_sim.id())?, wakeup_interrupts()?, Instant::now());
+        let thread = thread_cpu_time();
+        let outcome = evaluate(&mut link, job, &settings, None).await?;
+        remote.worker_thread_s += (thread_cpu_time() - thread).as_secs_f64();
+        remote.wakeup_interrupts += wakeup_interrupts()? - interrupts;
         remote.wall_s += wall.elapsed().as_secs_f64();
         remote.here_s += process_cpu_s() - cpu;
         let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim.id())?;
         remote.robot_thread_s += robot_after - robot;
         remote.robot_sim_rest_s += rest_after - rest;
+        remote.switches_here += context_switches("self")? - switches;
+        remote.switches_robot_sim += context_switches(&child)? - child_switches;
+        remote.frames += outcome.frames;
         pair_ratios.push((remote.total_s() - before.1) / (local.total_s() - before.0));
     }
     pair_ratios.sort_by(f64::total_cmp);
@@ -130,17 +119,32 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs of each path, taking turns", args.runs);
     println!("in this process:    {:.3} CPU s, {:.3} s wall", local.total_s() / runs, local.wall_s / runs);
     println!(
-        "through robot-sim:  {:.3} CPU s ({:.3} robot thread + {:.3} robot-sim's zenoh threads + {:.3} worker and router), {:.3} s wall",
+        "through robot-sim:  {:.3} CPU s ({:.3} robot thread + {:.3} robot-sim's zenoh threads + {:.3} here: {:.3} evaluation thread, {:.3} zenoh), {:.3} s wall",
         remote.total_s() / runs,
         remote.robot_thread_s / runs,
         remote.robot_sim_rest_s / runs,
         remote.here_s / runs,
+        remote.worker_thread_s / runs,
+        (remote.here_s - remote.worker_thread_s) / runs,
         remote.wall_s / runs
     );
     println!(
         "the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time",
         100.0 * (remote.total_s() / local.total_s() - 1.0),
         100.0 * (remote.wall_s / local.wall_s - 1.0)
+    );
+    let per_frame = |switches: u64, cost: &Cost| switches as f64 / cost.frames.max(1) as f64;
+    println!(
+        "context switches per frame: {:.1} in this process; {:.1} through robot-sim ({:.1} here + {:.1} in robot-sim)",
+        per_frame(local.switches_here, &local),
+        per_frame(remote.switches_here + remote.switches_robot_sim, &remote),
+        per_frame(remote.switches_here, &remote),
+        per_frame(remote.switches_robot_sim, &remote)
+    );
+    println!(
+        "wake-up interrupts between the CPUs per frame: {:.2} in this process, {:.2} through robot-sim",
+        local.wakeup_interrupts as f64 / local.frames.max(1) as f64,
+        remote.wakeup_interrupts as f64 / remote.frames.max(1) as f64
     );
     let percent = |ratio: f64| 100.0 * (ratio - 1.0);
     println!(

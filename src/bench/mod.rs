@@ -7,6 +7,7 @@ mod eval_cost;
 mod farm_throughput;
 mod fidelity;
 mod localization;
+mod proc_counters;
 mod rectangle;
 mod robot_sim_child;
 mod roundtrip;

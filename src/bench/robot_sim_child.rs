@@ -24,6 +24,8 @@ pub async fn router_and_robot_sim(
         cfg: cfg.to_vec(),
         ..ConnectArgs::default()
     }
+    // This session is the worker's end of the robot link.
+    .for_robot_link()
     .open()
     .await?;
     let mut args: Vec<String> = ["robot-sim", "--connect", endpoint].iter().map(|s| s.to_string()).collect();

@@ -33,7 +33,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let (router, _robot_sim) =
         router_and_robot_sim(&endpoint, &args.cfg, &["--listen", &robot_endpoint, "--name", "rtt"]).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
-    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
+    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }
+        .for_robot_link()
+        .open()
+        .await?;
     let robot = RobotId::new("rtt-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear");
