@@ -48,14 +48,16 @@ fn options() -> impl Options {
 
 /// Encodes a message with the header. Fails only for a message larger than the limit.
 pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, CodecError> {
-    let body = options().serialize(message).map_err(|error| match *error {
+    let encode_error = |error: bincode::Error| match *error {
         bincode::ErrorKind::SizeLimit => CodecError::TooLarge { len: usize::MAX, limit: MAX_MESSAGE_BYTES },
         other => CodecError::Malformed(other.to_string()),
-    })?;
-    let mut bytes = Vec::with_capacity(HEADER_LEN + body.len());
+    };
+    // Sized first, so that a sensor frame is written once, into its final buffer.
+    let body_len = options().serialized_size(message).map_err(encode_error)?;
+    let mut bytes = Vec::with_capacity(HEADER_LEN + body_len as usize);
     bytes.extend_from_slice(&MAGIC);
     bytes.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
-    bytes.extend_from_slice(&body);
+    options().serialize_into(&mut bytes, message).map_err(encode_error)?;
     Ok(bytes)
 }
 

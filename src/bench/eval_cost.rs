@@ -84,25 +84,25 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut pair_ratios = Vec::with_capacity(jobs.len());
     for job in &jobs {
         let before = (local.total_s(), remote.total_s());
-        let (cpu, switches, interrupts, wall) =
-            (process_cpu_s(), context_switches("self")?, wakeup_interrupts()?, Instant::now());
+        // The counters are read outside the CPU-timed span, which holds the evaluation alone.
+        let (switches, interrupts) = (context_switches("self")?, wakeup_interrupts()?);
+        let (cpu, wall) = (process_cpu_s(), Instant::now());
         let outcome = evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
-        local.wakeup_interrupts += wakeup_interrupts()? - interrupts;
         local.here_s += process_cpu_s() - cpu;
         local.wall_s += wall.elapsed().as_secs_f64();
+        local.wakeup_interrupts += wakeup_interrupts()? - interrupts;
         local.switches_here += context_switches("self")? - switches;
         local.frames += outcome.frames;
 
         let child = robot_sim.id().to_string();
         let (switches, child_switches) = (context_switches("self")?, context_switches(&child)?);
-        let (cpu, (robot, rest), interrupts, wall) =
-            (process_cpu_s(), robot_sim_cpu_s(robot_sim.id())?, wakeup_interrupts()?, Instant::now());
-        let thread = thread_cpu_time();
+        let ((robot, rest), interrupts) = (robot_sim_cpu_s(robot_sim.id())?, wakeup_interrupts()?);
+        let (cpu, thread, wall) = (process_cpu_s(), thread_cpu_time(), Instant::now());
         let outcome = evaluate(&mut link, job, &settings, None).await?;
         remote.worker_thread_s += (thread_cpu_time() - thread).as_secs_f64();
-        remote.wakeup_interrupts += wakeup_interrupts()? - interrupts;
-        remote.wall_s += wall.elapsed().as_secs_f64();
         remote.here_s += process_cpu_s() - cpu;
+        remote.wall_s += wall.elapsed().as_secs_f64();
+        remote.wakeup_interrupts += wakeup_interrupts()? - interrupts;
         let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim.id())?;
         remote.robot_thread_s += robot_after - robot;
         remote.robot_sim_rest_s += rest_after - rest;
