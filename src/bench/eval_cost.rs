@@ -3,7 +3,7 @@
 
 use super::cpu_time::thread_cpu_time;
 use super::proc_counters::{context_switches, process_cpu_s, robot_sim_cpu_s, wakeup_interrupts};
-use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
+use super::robot_sim_child::{RouterRole, free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::{ClientId, RobotId};
@@ -69,7 +69,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(endpoint) => endpoint,
         None => free_loopback_endpoint()?,
     };
-    let (router, robot_sim) = router_and_robot_sim(&endpoint, &args.cfg, &["--name", "cost"]).await?;
+    let (router, robot_sim) =
+        router_and_robot_sim(&endpoint, RouterRole::WorkerEnd, &args.cfg, &["--name", "cost"]).await?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;
