@@ -2,10 +2,13 @@
 
 mod harness;
 
+use gaitfarm_protocol::calibration::{Boundary, CalibrationTable};
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
-use gaitfarm_protocol::connect::call;
+use gaitfarm_protocol::codec::CodecError;
+use gaitfarm_protocol::connect::{LOW_LATENCY_MESSAGE_LIMIT, RpcError, call};
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, Stepped};
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
+use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::ClientError;
 use gaitfarm_robot_sim::server::default_config;
@@ -107,6 +110,16 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     ));
     let far = RobotConfig { start: Pose2 { x_mm: 1e9, y_mm: 0.0, theta_rad: 0.0 }, ..default_config() };
     assert!(matches!(refused(rc.configure(far).await), RobotError::InvalidRequest(_)));
+    // A configuration too large for the robot link is refused by the client before it is sent.
+    let mut table = CalibrationTable::uncalibrated(Normalisation::default());
+    table.headings = vec![[Boundary { r: 1.0, correction: [0.0; 3], gait: Some(default_config().gait) }; 3]; 500];
+    let huge = RobotConfig { calibration: Some(Box::new(table)), ..default_config() };
+    match rc.configure(huge).await {
+        Err(ClientError::Rpc(RpcError::Codec { source: CodecError::TooLarge { len, .. }, .. })) => {
+            assert!(len > LOW_LATENCY_MESSAGE_LIMIT)
+        }
+        other => panic!("expected the client to refuse the message, got {other:?}"),
+    }
     let bad_walk = WalkRequest { forward_mm_s: f64::INFINITY, ..WalkRequest::STAND };
     match rc.step(bad_walk, HeadRequest::default()).await {
         Err(ClientError::Refused { error: RobotError::InvalidRequest(m), .. }) => assert!(m.contains("forward_mm_s")),

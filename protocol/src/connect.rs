@@ -167,8 +167,28 @@ where
     Req: serde::Serialize,
     Rep: serde::de::DeserializeOwned,
 {
+    call_within(session, key, request, timeout, codec::MAX_MESSAGE_BYTES as usize).await
+}
+
+/// [`call`] for a link that carries no request over `max_bytes` (a robot link carries one
+/// batch, [`LOW_LATENCY_MESSAGE_LIMIT`]): a larger request is refused here, before anything
+/// is sent, rather than making the other end drop the link.
+pub async fn call_within<Req, Rep>(
+    session: &Session,
+    key: &str,
+    request: &Req,
+    timeout: Duration,
+    max_bytes: usize,
+) -> Result<Rep, RpcError>
+where
+    Req: serde::Serialize,
+    Rep: serde::de::DeserializeOwned,
+{
     let codec_error = |source| RpcError::Codec { key: key.to_owned(), source };
     let payload = codec::encode(request).map_err(codec_error)?;
+    if payload.len() > max_bytes {
+        return Err(codec_error(CodecError::TooLarge { len: payload.len(), limit: max_bytes as u64 }));
+    }
     let replies = session
         .get(key)
         .payload(payload)

@@ -2,7 +2,7 @@
 //! simulated or real, through the robot protocol.
 
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step};
-use gaitfarm_protocol::connect::{RpcError, call, express_publisher};
+use gaitfarm_protocol::connect::{LOW_LATENCY_MESSAGE_LIMIT, RpcError, call_within, express_publisher};
 use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
@@ -100,10 +100,11 @@ impl RobotClient {
         &self.robot
     }
 
-    /// Sends one command and returns the raw reply, errors included.
+    /// Sends one command and returns the raw reply, errors included. A command too large for
+    /// the robot link (a configuration no robot would take) is refused before it is sent.
     pub async fn send(&self, command: Command) -> Result<Reply, RpcError> {
         let request = Request { client: self.client.clone(), command };
-        call(&self.session, &self.key, &request, self.timeout).await
+        call_within(&self.session, &self.key, &request, self.timeout, LOW_LATENCY_MESSAGE_LIMIT).await
     }
 
     async fn expect_done(&self, command: Command, name: &'static str) -> Result<(), ClientError> {
