@@ -212,20 +212,24 @@ where
 /// A publisher for data that must not be lost: it blocks under congestion rather than dropping
 /// (zenoh's default for `put` is to drop).
 pub fn reliable_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
-    session
-        .declare_publisher(key.clone())
-        .congestion_control(CongestionControl::Block)
-        .wait()
-        .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
+    blocking_publisher(session, key, false)
 }
 
 /// A reliable publisher for messages that someone waits on, one at a time (lockstep steps and
 /// their answers): each is sent at once instead of being held for batching.
 pub fn express_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
+    blocking_publisher(session, key, true)
+}
+
+fn blocking_publisher(
+    session: &Session,
+    key: String,
+    express: bool,
+) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
     session
         .declare_publisher(key.clone())
         .congestion_control(CongestionControl::Block)
-        .express(true)
+        .express(express)
         .wait()
         .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
 }
