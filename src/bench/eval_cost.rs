@@ -1,17 +1,20 @@
 //! What one evaluation run costs: CPU seconds in this process, and through a robot-sim process
-//! over zenoh (this process's CPU, router and worker, plus the robot-sim child's).
+//! over zenoh (this process's CPU, router and worker, plus the robot-sim child's), with both
+//! processes on the one CPU a run in one process uses, and spread over the machine's CPUs.
 
 use super::cpu_time::thread_cpu_time;
+use super::placement::{allowed_cpus, cpus_of, only, place_process};
 use super::proc_counters::{context_switches, process_cpu_s, robot_sim_cpu_s, wakeup_interrupts};
 use super::robot_sim_child::{RouterRole, free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
-use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_protocol::{ClientId, RobotId};
+use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::sensors::SensorFrame;
+use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
 use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
-use gaitfarm_worker::link::{InProcess, Lockstep};
+use gaitfarm_worker::link::{InProcess, LinkError, Lockstep, RobotLink};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -45,12 +48,119 @@ struct Cost {
     switches_robot_sim: u64,
     /// Over the whole machine while the path ran.
     wakeup_interrupts: u64,
+    /// Each run's CPU against the in-process run of its round.
+    ratios: Vec<f64>,
+    /// In this process: the robot's steps, the simulation's share of `here_s`.
+    simulation_s: f64,
 }
 
 impl Cost {
     fn total_s(&self) -> f64 {
         self.here_s + self.robot_thread_s + self.robot_sim_rest_s
     }
+
+    fn per_frame(&self, count: u64) -> f64 {
+        count as f64 / self.frames.max(1) as f64
+    }
+
+    /// The ratio of the sums against `local`, and each run's ratio: median and range.
+    fn against(&mut self, local: &Cost) -> String {
+        let percent = |ratio: f64| 100.0 * (ratio - 1.0);
+        self.ratios.sort_by(f64::total_cmp);
+        let median = self.ratios.get(self.ratios.len() / 2).copied().unwrap_or(f64::NAN);
+        let (lowest, highest) = (self.ratios.first().copied(), self.ratios.last().copied());
+        format!(
+            "{:+.1} % CPU and {:+.1} % wall time; run by run median {:+.1} %, from {:+.1} to {:+.1} %",
+            percent(self.total_s() / local.total_s()),
+            percent(self.wall_s / local.wall_s),
+            percent(median),
+            percent(lowest.unwrap_or(f64::NAN)),
+            percent(highest.unwrap_or(f64::NAN))
+        )
+    }
+}
+
+/// A robot in this process whose work is timed: the simulation's share of a run in one
+/// process, to set against the robot thread of robot-sim.
+struct TimedInProcess {
+    robot: InProcess,
+    simulation: Duration,
+}
+
+impl TimedInProcess {
+    /// Counts the CPU time since `started` as the robot's and passes `result` on.
+    fn charged<T>(&mut self, started: Duration, result: T) -> T {
+        self.simulation += thread_cpu_time() - started;
+        result
+    }
+}
+
+// InProcess's methods never wait, so each `.await` below ends without yielding and the span
+// between the two clock readings holds the robot's work alone, on this thread.
+impl RobotLink for TimedInProcess {
+    async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
+        let (started, result) = (thread_cpu_time(), self.robot.configure(config).await);
+        self.charged(started, result)
+    }
+    async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {
+        let (started, result) = (thread_cpu_time(), self.robot.set_gait(gait).await);
+        self.charged(started, result)
+    }
+    async fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, LinkError> {
+        let (started, result) = (thread_cpu_time(), self.robot.step(walk, head).await);
+        self.charged(started, result)
+    }
+    async fn reset(&mut self) -> Result<(), LinkError> {
+        let (started, result) = (thread_cpu_time(), self.robot.reset().await);
+        self.charged(started, result)
+    }
+}
+
+/// One run in this process.
+async fn in_this_process(job: &Job, settings: &Settings, cost: &mut Cost) -> anyhow::Result<f64> {
+    let mut robot = TimedInProcess { robot: InProcess::new(SolverSettings::PRODUCTION), simulation: Duration::ZERO };
+    // The counters are read outside the CPU-timed span, which holds the evaluation alone.
+    let (switches, interrupts) = (context_switches("self")?, wakeup_interrupts()?);
+    let (cpu, wall) = (process_cpu_s(), Instant::now());
+    let outcome = evaluate(&mut robot, job, settings, None).await?;
+    let cpu_s = process_cpu_s() - cpu;
+    cost.here_s += cpu_s;
+    cost.simulation_s += robot.simulation.as_secs_f64();
+    cost.wall_s += wall.elapsed().as_secs_f64();
+    cost.wakeup_interrupts += wakeup_interrupts()? - interrupts;
+    cost.switches_here += context_switches("self")? - switches;
+    cost.frames += outcome.frames;
+    Ok(cpu_s)
+}
+
+/// One run through the robot-sim child, its CPU set against `local_cpu_s`.
+async fn through_robot_sim(
+    link: &mut Lockstep,
+    robot_sim: u32,
+    job: &Job,
+    settings: &Settings,
+    local_cpu_s: f64,
+    cost: &mut Cost,
+) -> anyhow::Result<()> {
+    let child = robot_sim.to_string();
+    let (switches, child_switches) = (context_switches("self")?, context_switches(&child)?);
+    let ((robot, rest), interrupts) = (robot_sim_cpu_s(robot_sim)?, wakeup_interrupts()?);
+    let (cpu, thread, wall) = (process_cpu_s(), thread_cpu_time(), Instant::now());
+    let outcome = evaluate(link, job, settings, None).await?;
+    let worker_thread_s = (thread_cpu_time() - thread).as_secs_f64();
+    let here_s = process_cpu_s() - cpu;
+    cost.wall_s += wall.elapsed().as_secs_f64();
+    cost.wakeup_interrupts += wakeup_interrupts()? - interrupts;
+    let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim)?;
+    cost.worker_thread_s += worker_thread_s;
+    cost.here_s += here_s;
+    cost.robot_thread_s += robot_after - robot;
+    cost.robot_sim_rest_s += rest_after - rest;
+    cost.switches_here += context_switches("self")? - switches;
+    cost.switches_robot_sim += context_switches(&child)? - child_switches;
+    cost.frames += outcome.frames;
+    cost.ratios.push((here_s + robot_after - robot + rest_after - rest) / local_cpu_s);
+    Ok(())
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -64,6 +174,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             always_run_backward: false,
         })
         .collect();
+    let allowed = allowed_cpus()?;
+    let cpus = cpus_of(&allowed);
+    let Some(&one_cpu) = cpus.last() else { bail!("this process may run on no CPU") };
+    let spread = cpus.len() > 1;
 
     let endpoint = match args.endpoint {
         Some(endpoint) => endpoint,
@@ -78,81 +192,66 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     // One run to warm up the child, then the measured ones.
     evaluate(&mut link, &jobs[0], &settings, None).await?;
 
-    // The two paths take turns, run by run, so that the shared machine's slow spells fall on
-    // both alike.
-    let mut local = Cost::default();
-    let mut remote = Cost::default();
-    let mut pair_ratios = Vec::with_capacity(jobs.len());
+    // The paths take turns, run by run, so that the shared machine's slow spells fall on all
+    // alike: in this process and through robot-sim with both processes on one CPU, then
+    // through robot-sim with both free to use every CPU this process may.
+    let (here, child) = (std::process::id(), robot_sim.id());
+    let one = only(one_cpu)?;
+    let (mut local, mut on_one_cpu, mut spread_out) = (Cost::default(), Cost::default(), Cost::default());
     for job in &jobs {
-        let before = (local.total_s(), remote.total_s());
-        // The counters are read outside the CPU-timed span, which holds the evaluation alone.
-        let (switches, interrupts) = (context_switches("self")?, wakeup_interrupts()?);
-        let (cpu, wall) = (process_cpu_s(), Instant::now());
-        let outcome = evaluate(&mut InProcess::new(SolverSettings::PRODUCTION), job, &settings, None).await?;
-        local.here_s += process_cpu_s() - cpu;
-        local.wall_s += wall.elapsed().as_secs_f64();
-        local.wakeup_interrupts += wakeup_interrupts()? - interrupts;
-        local.switches_here += context_switches("self")? - switches;
-        local.frames += outcome.frames;
-
-        let child = robot_sim.id().to_string();
-        let (switches, child_switches) = (context_switches("self")?, context_switches(&child)?);
-        let ((robot, rest), interrupts) = (robot_sim_cpu_s(robot_sim.id())?, wakeup_interrupts()?);
-        let (cpu, thread, wall) = (process_cpu_s(), thread_cpu_time(), Instant::now());
-        let outcome = evaluate(&mut link, job, &settings, None).await?;
-        remote.worker_thread_s += (thread_cpu_time() - thread).as_secs_f64();
-        remote.here_s += process_cpu_s() - cpu;
-        remote.wall_s += wall.elapsed().as_secs_f64();
-        remote.wakeup_interrupts += wakeup_interrupts()? - interrupts;
-        let (robot_after, rest_after) = robot_sim_cpu_s(robot_sim.id())?;
-        remote.robot_thread_s += robot_after - robot;
-        remote.robot_sim_rest_s += rest_after - rest;
-        remote.switches_here += context_switches("self")? - switches;
-        remote.switches_robot_sim += context_switches(&child)? - child_switches;
-        remote.frames += outcome.frames;
-        pair_ratios.push((remote.total_s() - before.1) / (local.total_s() - before.0));
+        place_process(here, &one)?;
+        place_process(child, &one)?;
+        let local_cpu_s = in_this_process(job, &settings, &mut local).await?;
+        through_robot_sim(&mut link, child, job, &settings, local_cpu_s, &mut on_one_cpu).await?;
+        if spread {
+            place_process(here, &allowed)?;
+            place_process(child, &allowed)?;
+            through_robot_sim(&mut link, child, job, &settings, local_cpu_s, &mut spread_out).await?;
+        }
     }
-    pair_ratios.sort_by(f64::total_cmp);
-    if remote.robot_thread_s <= 0.0 {
+    place_process(here, &allowed)?;
+    if on_one_cpu.robot_thread_s <= 0.0 {
         bail!("could not read the robot-sim child's CPU time from /proc");
     }
     let runs = args.runs as f64;
     println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs of each path, taking turns", args.runs);
-    println!("in this process:    {:.3} CPU s, {:.3} s wall", local.total_s() / runs, local.wall_s / runs);
     println!(
-        "through robot-sim:  {:.3} CPU s ({:.3} robot thread + {:.3} robot-sim's zenoh threads + {:.3} here: {:.3} evaluation thread, {:.3} zenoh), {:.3} s wall",
-        remote.total_s() / runs,
-        remote.robot_thread_s / runs,
-        remote.robot_sim_rest_s / runs,
-        remote.here_s / runs,
-        remote.worker_thread_s / runs,
-        (remote.here_s - remote.worker_thread_s) / runs,
-        remote.wall_s / runs
+        "in this process, on CPU {one_cpu}: {:.3} CPU s ({:.3} the robot's simulation + {:.3} the worker's), {:.3} s wall",
+        local.total_s() / runs,
+        local.simulation_s / runs,
+        (local.here_s - local.simulation_s) / runs,
+        local.wall_s / runs
     );
-    println!(
-        "the zenoh path adds {:+.1} % CPU (goal at most 10 %) and {:+.1} % wall time",
-        100.0 * (remote.total_s() / local.total_s() - 1.0),
-        100.0 * (remote.wall_s / local.wall_s - 1.0)
-    );
-    let per_frame = |switches: u64, cost: &Cost| switches as f64 / cost.frames.max(1) as f64;
-    println!(
-        "context switches per frame: {:.1} in this process; {:.1} through robot-sim ({:.1} here + {:.1} in robot-sim)",
-        per_frame(local.switches_here, &local),
-        per_frame(remote.switches_here + remote.switches_robot_sim, &remote),
-        per_frame(remote.switches_here, &remote),
-        per_frame(remote.switches_robot_sim, &remote)
-    );
-    println!(
-        "wake-up interrupts between the CPUs per frame: {:.2} in this process, {:.2} through robot-sim",
-        local.wakeup_interrupts as f64 / local.frames.max(1) as f64,
-        remote.wakeup_interrupts as f64 / remote.frames.max(1) as f64
-    );
-    let percent = |ratio: f64| 100.0 * (ratio - 1.0);
-    println!(
-        "run by run (each through robot-sim against the in-process run just before it): median {:+.1} %, from {:+.1} to {:+.1} %",
-        percent(pair_ratios[pair_ratios.len() / 2]),
-        percent(pair_ratios[0]),
-        percent(pair_ratios[pair_ratios.len() - 1])
-    );
+    let mut remote = vec![(format!("both processes on CPU {one_cpu}"), on_one_cpu)];
+    if spread {
+        remote.push((format!("spread over CPUs {cpus:?}"), spread_out));
+    }
+    for (placement, cost) in &remote {
+        println!(
+            "through robot-sim, {placement}: {:.3} CPU s ({:.3} robot thread + {:.3} robot-sim's zenoh threads + {:.3} here: {:.3} evaluation thread, {:.3} zenoh), {:.3} s wall",
+            cost.total_s() / runs,
+            cost.robot_thread_s / runs,
+            cost.robot_sim_rest_s / runs,
+            cost.here_s / runs,
+            cost.worker_thread_s / runs,
+            (cost.here_s - cost.worker_thread_s) / runs,
+            cost.wall_s / runs
+        );
+        println!(
+            "    context switches per frame {:.1} ({:.1} here + {:.1} in robot-sim); wake-up interrupts between the CPUs per frame {:.2} ({:.2} in one process)",
+            cost.per_frame(cost.switches_here + cost.switches_robot_sim),
+            cost.per_frame(cost.switches_here),
+            cost.per_frame(cost.switches_robot_sim),
+            cost.per_frame(cost.wakeup_interrupts),
+            local.per_frame(local.wakeup_interrupts)
+        );
+    }
+    println!("the zenoh path adds (goal at most 10 %, against the run in one process on one CPU):");
+    for (placement, cost) in &mut remote {
+        println!("    {placement}: {}", cost.against(&local));
+    }
+    if !spread {
+        println!("(this process may use one CPU only, so the spread placement was not measured)");
+    }
     Ok(())
 }

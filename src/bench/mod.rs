@@ -7,6 +7,7 @@ mod eval_cost;
 mod farm_throughput;
 mod fidelity;
 mod localization;
+mod placement;
 mod proc_counters;
 mod rectangle;
 mod robot_sim_child;
@@ -27,7 +28,8 @@ pub enum Which {
     Sim(sim_speed::Args),
     /// The production solver settings against a fine reference: forward speeds and their ranks
     Fidelity(fidelity::Args),
-    /// CPU cost of one evaluation run, in this process and through a robot-sim process
+    /// CPU cost of one evaluation run, in this process and through a robot-sim process, with
+    /// both processes on one CPU and spread over all
     Eval(eval_cost::Args),
     /// Localization from the pattern while walking, against ground truth, from 0.6 to 2.6 m
     Localization(localization::Args),
