@@ -35,7 +35,8 @@ pub struct Args {
     /// Print the default settings as JSON and exit
     #[arg(long)]
     pub print_settings: bool,
-    /// Write the trajectory (course target, estimate, ground truth per frame) as CSV
+    /// Write the trajectory (the controller's target, the path at the robot's progress, the
+    /// estimate and ground truth per frame) as CSV
     #[arg(long, value_name = "FILE", default_value = "trajectory.csv")]
     pub trajectory: PathBuf,
 }
@@ -123,7 +124,7 @@ fn write_trajectory(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
     let mut out = std::io::BufWriter::new(file);
     writeln!(
         out,
-        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad"
+        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,path_x_mm,path_y_mm,path_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad"
     )?;
     for r in rows {
         let e = r
@@ -132,12 +133,15 @@ fn write_trajectory(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
             .unwrap_or_else(|| ",,".into());
         writeln!(
             out,
-            "{:?},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4}",
+            "{:?},{:.4},{:.1},{:.1},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4}",
             r.part,
             r.t_s,
             r.target.x_mm,
             r.target.y_mm,
             r.target.theta_rad,
+            r.on_path.x_mm,
+            r.on_path.y_mm,
+            r.on_path.theta_rad,
             r.truth.x_mm,
             r.truth.y_mm,
             r.truth.theta_rad

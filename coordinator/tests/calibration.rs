@@ -4,7 +4,7 @@
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, Phase};
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_protocol::walk_polar::Heading;
+use gaitfarm_protocol::walk_polar::{Heading, Normalisation};
 use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{MeasureSettings, measure_arc};
@@ -16,6 +16,8 @@ fn calibrating_a_few_points_reduces_their_error() {
         first_pass_speeds: Vec::new(),
         iterations: 3,
         headings: Some(vec![Heading::Walk { direction: 0, declination: 2 }, Heading::Turn { left: true }]),
+        // Levels the known gait can walk: its top speed straight forward is about 150 mm/s.
+        normalisation: Normalisation { linear_mm_s: 120.0, turn_rad_s: 0.9 },
         ..CalibrationPlan::default()
     };
     let start = CalibrationTable::uncalibrated(plan.normalisation);

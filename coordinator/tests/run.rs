@@ -130,8 +130,13 @@ fn survivors_are_evaluated_again_and_averaged_when_asked() {
         let mean = scores.iter().sum::<f64>() / scores.len() as f64;
         assert!((individual.fitness.unwrap() - mean).abs() < 1e-9);
     }
-    // The known set survived every generation here, so it was evaluated four times.
-    assert!(run.populations()[0].individuals.iter().any(|i| i.evaluations == 4));
+    // A survivor is evaluated again in every generation it lives through: the six of the first
+    // generation have ids 0 to 5, and each later generation adds three.
+    let born = |id: u64| if id < 6 { 0 } else { (id - 6) / 3 + 1 };
+    for individual in &run.populations()[0].individuals {
+        assert_eq!(individual.evaluations as u64, 4 - born(individual.id), "individual {}", individual.id);
+    }
+    assert!(run.populations()[0].individuals.iter().any(|i| i.evaluations > 1), "some survived to be evaluated again");
 }
 
 #[test]

@@ -9,8 +9,8 @@ use bincode::Options;
 use serde::{Serialize, de::DeserializeOwned};
 
 /// Bumped whenever any message's encoding or meaning changes (3: a lockstep `Step` answers with
-/// the frame its targets did not yet act on).
-pub const PROTOCOL_VERSION: u16 = 3;
+/// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps).
+pub const PROTOCOL_VERSION: u16 = 4;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

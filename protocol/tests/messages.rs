@@ -34,6 +34,7 @@ fn frame() -> SensorFrame {
         paw_contact: [true, false, false, true],
         odometry: Pose2 { x_mm: 1.0, y_mm: 2.0, theta_rad: 0.5 },
         ik_clamps: 3,
+        speed_clamps: 5,
         work_us: 1234,
         ground_truth: GroundTruth { body: pose, camera: pose, planar: Pose2::default(), fallen: false },
     }

@@ -44,10 +44,42 @@ pub const J1_LIMITS: (f64, f64) = (deg(-115.0), deg(130.0));
 pub const J2_LIMITS: (f64, f64) = (deg(-10.0), deg(88.0));
 pub const J3_LIMITS: (f64, f64) = (deg(-25.0), deg(122.0));
 
+/// How fast each joint can turn (rad/s): Sony's figures for the ERS-7, as Tekkotsu's ERS7Info.h
+/// gives them (ers7.md). The servos' references never move faster (see `actuators`).
+pub const J1_MAX_SPEED: f64 = 4.865;
+pub const J2_MAX_SPEED: f64 = 5.280;
+pub const J3_MAX_SPEED: f64 = 5.280;
+pub const NECK_TILT_MAX_SPEED: f64 = 3.185;
+pub const HEAD_PAN_MAX_SPEED: f64 = 10.057;
+
+/// The servo-driven joints in the order every per-joint array uses: J1, J2, J3 of each leg (in
+/// [`Leg::ALL`]'s order), then neck tilt and head pan.
+pub const JOINTS: usize = 14;
+pub const NECK_TILT: usize = 12;
+pub const HEAD_PAN: usize = 13;
+
+/// Each joint's speed limit, in the order of [`JOINTS`].
+pub const MAX_JOINT_SPEED: [f64; JOINTS] = {
+    let mut speeds = [0.0; JOINTS];
+    let mut leg = 0;
+    while leg < 4 {
+        speeds[3 * leg] = J1_MAX_SPEED;
+        speeds[3 * leg + 1] = J2_MAX_SPEED;
+        speeds[3 * leg + 2] = J3_MAX_SPEED;
+        leg += 1;
+    }
+    speeds[NECK_TILT] = NECK_TILT_MAX_SPEED;
+    speeds[HEAD_PAN] = HEAD_PAN_MAX_SPEED;
+    speeds
+};
+
 /// Position servos: stiffness (N m / rad), damping (N m s / rad) and the torque limit (N m).
-/// The ERS-7's leg servos hold the 1.6 kg robot in a deep crouch and swing a leg in well under
-/// 0.1 s; these reproduce that without the tiny links ringing.
-pub const LEG_SERVO: Servo = Servo { stiffness: 30.0, damping: 0.3, max_torque: 3.0 };
+/// The stiffness holds the 1.6 kg robot in its crouch within a degree or two without the tiny
+/// links ringing. No torque figure for the ERS-7's leg motors is published; the limit is
+/// bounded from what the robot does (docs/architecture.md, "The actuators"): standing in the
+/// walking crouch takes 0.4 to 0.6 N m at J1 and J3, rising from a deep crouch 0.7 N m, and
+/// the battery could not feed twelve servos much stronger than 1.5 N m at their top speed.
+pub const LEG_SERVO: Servo = Servo { stiffness: 30.0, damping: 0.3, max_torque: 1.5 };
 pub const HEAD_SERVO: Servo = Servo { stiffness: 6.0, damping: 0.08, max_torque: 0.8 };
 
 #[derive(Debug, Clone, Copy)]

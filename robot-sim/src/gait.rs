@@ -5,9 +5,10 @@
 //! is first turned into the step sizes that really walk it (and, where the table has sets of
 //! its own, into an interpolated parameter set); the odometry then believes the request.
 
-use crate::ers7::Leg;
+use crate::ers7::{Leg, MAX_JOINT_SPEED};
 use crate::kinematics::{self, IkOutcome, LegAngles};
 use crate::rhomboid::Rhomboid;
+use crate::step_limits;
 use crate::wheel;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::sensors::Pose2;
@@ -15,8 +16,6 @@ use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
 use gaitfarm_protocol::{GaitParams, WalkRequest};
 use nalgebra::{Vector2, Vector3};
 
-/// The longest ground stroke (mm) the legs can make; requests beyond it are scaled down.
-pub const MAX_STROKE_MM: f64 = 110.0;
 /// Blending limits: how fast the executed request may change, per second.
 const MAX_LINEAR_ACCEL_MM_S2: f64 = 1500.0;
 const MAX_TURN_ACCEL_RAD_S2: f64 = 8.0;
@@ -101,8 +100,8 @@ impl GaitEngine {
         self.target = self.limited(self.target);
     }
 
-    /// Takes a new request, calibrated if there is a table; it is limited to the longest
-    /// stroke this gait can make.
+    /// Takes a new request, calibrated if there is a table; it is limited to what this gait can
+    /// step (`step_limits`).
     pub fn set_request(&mut self, request: WalkRequest) {
         let Some(table) = &self.calibration else {
             self.target = self.limited(request);
@@ -128,36 +127,8 @@ impl GaitEngine {
         self.ik_clamps
     }
 
-    fn stance_seconds(&self, leg: Leg) -> f64 {
-        let gp = if leg.is_front() { self.params.gp_f } else { self.params.gp_h };
-        gp * self.params.step_seconds()
-    }
-
-    /// Neutral paw position of a leg: in the body frame (for the wheel model) and relative to
-    /// its J1 pivot (for the kinematics).
-    fn neutral(&self, leg: Leg) -> (Vector2<f64>, Vector3<f64>) {
-        let p = &self.params;
-        let (x, y, z) = if leg.is_front() { (p.x_f, p.y_f, p.z_f) } else { (p.x_h, p.y_h, p.z_h) };
-        let shoulder = leg.shoulder();
-        let body = Vector2::new(shoulder[0] + x, leg.side() * y);
-        let relative = Vector3::new(x, leg.side() * y - shoulder[1], z);
-        (body, relative)
-    }
-
     fn limited(&self, request: WalkRequest) -> WalkRequest {
-        let longest = Leg::ALL
-            .iter()
-            .map(|&leg| wheel::ground_stroke(&request, self.neutral(leg).0, self.stance_seconds(leg)).norm())
-            .fold(0.0, f64::max);
-        if longest <= MAX_STROKE_MM {
-            return request;
-        }
-        let scale = MAX_STROKE_MM / longest;
-        WalkRequest {
-            forward_mm_s: request.forward_mm_s * scale,
-            left_mm_s: request.left_mm_s * scale,
-            turn_rad_s: request.turn_rad_s * scale,
-        }
+        step_limits::steppable(&self.params, request)
     }
 
     /// Advances one 8 ms motor frame and returns its joint targets.
@@ -173,17 +144,8 @@ impl GaitEngine {
 
         let mut frame = MotorFrame { legs: [LegAngles { j1: 0.0, j2: 0.0, j3: 0.0 }; 4], stance: [true; 4] };
         for leg in Leg::ALL {
-            let (body_position, relative) = self.neutral(leg);
-            let front = leg.is_front();
-            let p = &self.params;
-            let rhomboid = Rhomboid {
-                neutral: relative,
-                stroke: wheel::ground_stroke(&self.current, body_position, self.stance_seconds(leg)),
-                height: self.lift * if front { p.h_f } else { p.h_h },
-                tilt: if front { p.tilt_f } else { p.tilt_h },
-                ground_fraction: if front { p.gp_f } else { p.gp_h },
-            };
-            let (paw, on_ground) = rhomboid.at(phase - p.lift_phase[leg.index()]);
+            let rhomboid = foot_path(&self.params, leg, &self.current, self.lift);
+            let (paw, on_ground) = rhomboid.at(phase - self.params.lift_phase[leg.index()]);
             let (angles, outcome) = kinematics::inverse(leg, paw);
             if outcome != IkOutcome::Exact {
                 self.ik_clamps += 1;
@@ -206,6 +168,63 @@ impl GaitEngine {
         self.odometry.y_mm += (s * v.forward_mm_s + c * v.left_mm_s) * dt;
         self.odometry.theta_rad += v.turn_rad_s * dt;
     }
+}
+
+/// Neutral paw position of a leg: in the body frame (for the wheel model) and relative to its
+/// J1 pivot (for the kinematics).
+pub(crate) fn neutral(params: &GaitParams, leg: Leg) -> (Vector2<f64>, Vector3<f64>) {
+    let p = params;
+    let (x, y, z) = if leg.is_front() { (p.x_f, p.y_f, p.z_f) } else { (p.x_h, p.y_h, p.z_h) };
+    let shoulder = leg.shoulder();
+    let body = Vector2::new(shoulder[0] + x, leg.side() * y);
+    let relative = Vector3::new(x, leg.side() * y - shoulder[1], z);
+    (body, relative)
+}
+
+/// A leg's foot path for a request: the rhomboid whose ground stroke is the wheel model's, at
+/// `lift` (0 to 1) of the step height, its swing's time shared by what each edge needs.
+pub(crate) fn foot_path(params: &GaitParams, leg: Leg, request: &WalkRequest, lift: f64) -> Rhomboid {
+    let (body_position, relative) = neutral(params, leg);
+    let p = params;
+    let front = leg.is_front();
+    let ground_fraction = if front { p.gp_f } else { p.gp_h };
+    let mut path = Rhomboid {
+        neutral: relative,
+        stroke: wheel::ground_stroke(request, body_position, ground_fraction * p.step_seconds()),
+        height: lift * if front { p.h_f } else { p.h_h },
+        tilt: if front { p.tilt_f } else { p.tilt_h },
+        ground_fraction,
+        shares: [0.25, 0.5, 0.25],
+    };
+    let needs = edge_needs(leg, &path);
+    let total: f64 = needs.iter().sum();
+    if total > 1e-12 {
+        path.shares = needs.map(|need| need / total);
+    }
+    path
+}
+
+/// The time (s) each edge of the swing (lift, top, lowering) needs with every joint at its top
+/// speed: the slowest joint's angle change over its speed. The top edge is measured through its
+/// midpoint, since a straight paw path is not a straight path in joint angles.
+pub(crate) fn edge_needs(leg: Leg, path: &Rhomboid) -> [f64; 3] {
+    let [lift_off, top_start, top_end, touch_down] = path.corners();
+    let angles = |paw| {
+        let (a, _) = kinematics::inverse(leg, paw);
+        [a.j1, a.j2, a.j3]
+    };
+    let leg_speeds = &MAX_JOINT_SPEED[3 * leg.index()..3 * leg.index() + 3];
+    let time = |points: &[Vector3<f64>]| {
+        let joints: Vec<[f64; 3]> = points.iter().map(|&p| angles(p)).collect();
+        (0..3)
+            .map(|j| joints.windows(2).map(|w| (w[1][j] - w[0][j]).abs()).sum::<f64>() / leg_speeds[j])
+            .fold(0.0, f64::max)
+    };
+    [
+        time(&[lift_off, top_start]),
+        time(&[top_start, (top_start + top_end) * 0.5, top_end]),
+        time(&[top_end, touch_down]),
+    ]
 }
 
 fn blend(current: WalkRequest, target: WalkRequest, dt: f64) -> WalkRequest {
@@ -263,16 +282,15 @@ mod tests {
     }
 
     #[test]
-    fn requests_blend_in_and_are_limited_to_the_stroke() {
+    fn requests_blend_in_and_are_limited_to_what_the_gait_can_step() {
         let mut engine = GaitEngine::new(known_gait(), Pose2::default());
         engine.set_request(WalkRequest { forward_mm_s: 300.0, ..WalkRequest::STAND });
         engine.next_frame();
         let first = engine.executed().forward_mm_s;
         assert!(first > 0.0 && first <= MAX_LINEAR_ACCEL_MM_S2 * MOTOR_FRAME_SECONDS + 1e-9);
-        let engine = walking_engine(WalkRequest { forward_mm_s: 2000.0, ..WalkRequest::STAND });
-        let top = engine.executed().forward_mm_s;
-        let stance = known_gait().gp_f * known_gait().step_seconds();
-        assert!((top - MAX_STROKE_MM / stance).abs() < 1e-6, "limited to {top}");
+        let fast = WalkRequest { forward_mm_s: 2000.0, ..WalkRequest::STAND };
+        let engine = walking_engine(fast);
+        assert_eq!(engine.executed(), step_limits::steppable(&known_gait(), fast));
     }
 
     #[test]

@@ -3,24 +3,28 @@
 //! the head camera looking at the localization pattern, and a zenoh server that lets workers
 //! drive many such robots.
 //!
-//! Data flows top-down: a walk request enters the [`gait`] engine, which uses [`wheel`],
-//! [`rhomboid`] and [`kinematics`] to make joint targets; [`world`] steps the physics;
-//! [`camera`] renders the [`pattern`]; [`robot`] ties one robot together; [`pipeline`] steps it
-//! as a controller across a link does (targets take effect a frame later); [`server`] serves
-//! robots over zenoh.
+//! Data flows top-down: a walk request enters the [`gait`] engine, which limits it to what the
+//! legs can step ([`step_limits`]) and uses [`wheel`], [`rhomboid`] and [`kinematics`] to make
+//! joint targets; [`actuators`] move the servos toward them no faster than the ERS-7's joints
+//! turn; [`world`] steps the physics; [`camera`] renders the [`pattern`] through the ERS-7's
+//! optics ([`lens`]); [`robot`] ties one robot together; [`pipeline`] steps it as a controller
+//! across a link does (targets take effect a frame later); [`server`] serves robots over zenoh.
 
+pub mod actuators;
 pub mod camera;
 pub mod client;
 pub mod ers7;
 pub mod gait;
 pub mod kinematics;
 pub mod known_gait;
+pub mod lens;
 pub mod pattern;
 pub mod pipeline;
 pub mod rhomboid;
 pub mod robot;
 pub mod server;
 pub mod special_gaits;
+pub mod step_limits;
 pub mod surface;
 pub mod wheel;
 pub mod world;

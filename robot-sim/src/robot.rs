@@ -1,7 +1,9 @@
 //! One simulated robot: the walking engine driving the physics, the camera and the body
 //! sensors, advanced one camera frame at a time.
 
-use crate::camera::{Camera, CameraPose, SHUTTER_S};
+use crate::actuators::Actuators;
+use crate::camera::{Camera, CameraPose, PoseHistory};
+use crate::lens::CameraModel;
 use crate::ers7;
 use crate::gait::GaitEngine;
 use crate::surface;
@@ -13,7 +15,6 @@ use gaitfarm_protocol::{HeadRequest, ParamError, WalkRequest};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::collections::VecDeque;
 use std::time::Instant;
 
 /// Simulated time the robot stands before frame 0, to settle from its drop into the crouch.
@@ -28,6 +29,7 @@ pub struct SimRobot {
     settings: SolverSettings,
     world: World,
     gait: GaitEngine,
+    actuators: Actuators,
     camera: Camera,
     noise: ChaCha8Rng,
     head: HeadRequest,
@@ -35,26 +37,30 @@ pub struct SimRobot {
     motor_frames: u64,
     frame: u64,
     previous_velocity: Vector3<f64>,
-    /// Camera poses at each physics step of the last shutter interval, oldest first, and how
-    /// many steps that interval holds.
-    camera_history: VecDeque<CameraPose>,
-    shutter_steps: usize,
+    /// Camera poses at each physics step through the last exposure.
+    camera_history: PoseHistory,
 }
 
 impl SimRobot {
+    /// A robot with the ERS-7's camera.
     pub fn new(config: RobotConfig, settings: SolverSettings) -> Result<Self, ParamError> {
+        Self::with_camera(config, settings, CameraModel::ERS7)
+    }
+
+    /// A robot whose camera forms its images as `camera` says (for comparing camera models).
+    pub fn with_camera(config: RobotConfig, settings: SolverSettings, camera: CameraModel) -> Result<Self, ParamError> {
         config.gait.validate()?;
         let world = World::build(config.surface, config.start, settings);
         let mut robot = Self {
             gait: GaitEngine::new(config.gait, config.start).with_calibration(config.calibration.clone()),
-            camera: Camera::new(surface::gray_level(config.surface)),
+            actuators: Actuators::new(world.joint_positions()),
+            camera: Camera::new(camera, surface::gray_level(config.surface)),
             noise: ChaCha8Rng::seed_from_u64(config.seed),
             head: HeadRequest::default(),
             motor_frames: 0,
             frame: 0,
             previous_velocity: Vector3::zeros(),
-            camera_history: VecDeque::new(),
-            shutter_steps: (SHUTTER_S / settings.dt() as f64).round() as usize + 1,
+            camera_history: PoseHistory::new(camera.exposure_span_s() + 0.01),
             world,
             config,
             settings,
@@ -70,7 +76,8 @@ impl SimRobot {
     /// Back to the start pose with the noise generator reseeded: the same as a new robot.
     pub fn reset(&mut self) {
         let config = self.config.clone();
-        *self = Self::new(config, self.settings).unwrap_or_else(|_| unreachable!("validated before"));
+        let camera = *self.camera.model();
+        *self = Self::with_camera(config, self.settings, camera).unwrap_or_else(|_| unreachable!("validated before"));
     }
 
     /// Changes the gait on the fly (not the configuration: a reset goes back to that).
@@ -90,6 +97,8 @@ impl SimRobot {
             self.motor_frame(&mut Vec::new());
         }
         self.motor_frames = 0;
+        self.camera_history.clear();
+        self.actuators = Actuators::new(self.actuators.references());
         self.gait =
             GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
         self.previous_velocity = to_na(self.world.torso_velocity());
@@ -107,9 +116,8 @@ impl SimRobot {
             self.motor_frame(&mut accel);
             self.motor_frames += 1;
         }
-        let open = self.camera_history.front().copied().unwrap_or_else(|| self.camera_pose());
         let close = self.camera_pose();
-        let image = self.camera.render(&open, &close, &mut self.noise);
+        let image = self.camera.render(&self.camera_history, &mut self.noise);
         let (legs, head_tilt, head_pan) = self.world.joint_angles();
         SensorFrame {
             frame: self.frame,
@@ -120,6 +128,7 @@ impl SimRobot {
             paw_contact: self.world.paw_contacts(),
             odometry: self.gait.odometry(),
             ik_clamps: self.gait.ik_clamps(),
+            speed_clamps: self.actuators.speed_clamps(),
             work_us: started.elapsed().as_micros().min(u32::MAX as u128) as u32,
             ground_truth: self.ground_truth(close),
         }
@@ -128,14 +137,19 @@ impl SimRobot {
     /// One 8 ms motor frame: new joint targets, the physics steps, an accelerometer sample.
     fn motor_frame(&mut self, accel: &mut Vec<[f32; 3]>) {
         let targets = self.gait.next_frame();
-        self.world.set_leg_targets(&targets.legs);
-        self.world.set_head_targets(self.head.tilt_rad, self.head.pan_rad);
-        for _ in 0..self.settings.substeps {
+        let mut joints = [0.0; ers7::JOINTS];
+        for (leg, angles) in targets.legs.iter().enumerate() {
+            joints[3 * leg..3 * leg + 3].copy_from_slice(&[angles.j1, angles.j2, angles.j3]);
+        }
+        joints[ers7::NECK_TILT] = self.head.tilt_rad;
+        joints[ers7::HEAD_PAN] = self.head.pan_rad;
+        let ramp = self.actuators.frame(&joints, MOTOR_FRAME_SECONDS);
+        let substeps = self.settings.substeps;
+        for substep in 1..=substeps {
+            self.world.set_servo_commands(&ramp.commands(substep as f64 / substeps as f64));
             self.world.step();
-            self.camera_history.push_back(self.camera_pose());
-            while self.camera_history.len() > self.shutter_steps {
-                self.camera_history.pop_front();
-            }
+            let time_s = (self.motor_frames as f64 + substep as f64 / substeps as f64) * MOTOR_FRAME_SECONDS;
+            self.camera_history.push(time_s, self.camera_pose());
         }
         let velocity = to_na(self.world.torso_velocity());
         let gravity = to_na(self.world.gravity());
@@ -158,6 +172,16 @@ impl SimRobot {
             let p = to_na(self.world.paw_position(leg)) * 1000.0;
             body.inverse_transform_point(&p.into()).coords
         })
+    }
+
+    /// Every joint's measured angular velocity (rad/s), in the order of `ers7::JOINTS`.
+    pub fn joint_velocities(&self) -> [f64; ers7::JOINTS] {
+        self.world.joint_velocities()
+    }
+
+    /// Every joint's measured angle (rad), in the order of `ers7::JOINTS`.
+    pub fn joint_positions(&self) -> [f64; ers7::JOINTS] {
+        self.world.joint_positions()
     }
 
     fn torso_isometry(&self) -> Isometry3<f64> {

@@ -5,7 +5,7 @@
 //! Units here are rapier's: metres, kilograms, seconds; the world frame has z up.
 
 use crate::ers7::{self, Leg, Servo};
-use crate::kinematics::LegAngles;
+use crate::actuators::ServoCommand;
 use crate::surface;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
@@ -224,15 +224,28 @@ impl World {
         self.physics.step();
     }
 
-    fn set_target(&mut self, joint: MultibodyJointHandle, angle: f64, servo: Servo) {
-        if let Some((multibody, link)) = self.physics.multibody_joints.get_mut(joint) {
-            if let Some(link) = multibody.link_mut(link) {
-                link.joint.data.set_motor_position(
-                    JointAxis::AngX,
-                    angle as f32,
-                    servo.stiffness as f32,
-                    servo.damping as f32,
-                );
+    /// The servo-driven joints in the order of `ers7::JOINTS`, with their servo settings.
+    fn joints(&self) -> [(MultibodyJointHandle, Servo); ers7::JOINTS] {
+        std::array::from_fn(|j| match j {
+            ers7::NECK_TILT => (self.neck_tilt, ers7::HEAD_SERVO),
+            ers7::HEAD_PAN => (self.head_pan, ers7::HEAD_SERVO),
+            _ => (self.legs[j / 3].0[j % 3], ers7::LEG_SERVO),
+        })
+    }
+
+    /// Tells every servo where its reference is and how fast it moves.
+    pub fn set_servo_commands(&mut self, commands: &[ServoCommand; ers7::JOINTS]) {
+        for ((joint, servo), command) in self.joints().into_iter().zip(commands) {
+            if let Some((multibody, link)) = self.physics.multibody_joints.get_mut(joint) {
+                if let Some(link) = multibody.link_mut(link) {
+                    link.joint.data.set_motor(
+                        JointAxis::AngX,
+                        command.position as f32,
+                        command.velocity as f32,
+                        servo.stiffness as f32,
+                        servo.damping as f32,
+                    );
+                }
             }
         }
     }
@@ -246,25 +259,29 @@ impl World {
             .unwrap_or(f32::NAN)
     }
 
-    pub fn set_leg_targets(&mut self, targets: &[LegAngles; 4]) {
-        for leg in Leg::ALL {
-            let joints = self.legs[leg.index()].0;
-            let t = targets[leg.index()];
-            for (joint, angle) in joints.into_iter().zip([t.j1, t.j2, t.j3]) {
-                self.set_target(joint, angle, ers7::LEG_SERVO);
-            }
-        }
-    }
-
-    pub fn set_head_targets(&mut self, tilt: f64, pan: f64) {
-        self.set_target(self.neck_tilt, tilt, ers7::HEAD_SERVO);
-        self.set_target(self.head_pan, pan, ers7::HEAD_SERVO);
+    fn velocity(&self, joint: MultibodyJointHandle) -> f32 {
+        self.physics
+            .multibody_joints
+            .get(joint)
+            .and_then(|(multibody, id)| Some(multibody.joint_velocity(multibody.link(id)?)))
+            .and_then(|velocity| velocity.get(0).copied())
+            .unwrap_or(f32::NAN)
     }
 
     /// Measured joint angles: per leg J1..J3, then neck tilt and head pan.
     pub fn joint_angles(&self) -> ([[f32; 3]; 4], f32, f32) {
         let legs = self.legs.map(|joints| joints.0.map(|joint| self.angle(joint)));
         (legs, self.angle(self.neck_tilt), self.angle(self.head_pan))
+    }
+
+    /// Every joint's angle (rad) in the order of `ers7::JOINTS`.
+    pub fn joint_positions(&self) -> [f64; ers7::JOINTS] {
+        self.joints().map(|(joint, _)| self.angle(joint) as f64)
+    }
+
+    /// Every joint's angular velocity (rad/s) in the order of `ers7::JOINTS`.
+    pub fn joint_velocities(&self) -> [f64; ers7::JOINTS] {
+        self.joints().map(|(joint, _)| self.velocity(joint) as f64)
     }
 
     pub fn paw_contacts(&self) -> [bool; 4] {

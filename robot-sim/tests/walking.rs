@@ -25,15 +25,17 @@ fn displacement(frames: &[SensorFrame], from_s: f64) -> (Pose2, f64) {
 }
 
 #[test]
-fn the_known_gait_walks_forward_for_20_s_at_over_220_mm_s() {
-    let frames = walk_for(WalkRequest { forward_mm_s: 250.0, ..WalkRequest::STAND }, 20.0);
+fn the_known_gait_walks_forward_for_20_s_at_over_120_mm_s() {
+    let frames = walk_for(WalkRequest { forward_mm_s: 140.0, ..WalkRequest::STAND }, 20.0);
     assert!(frames.iter().all(|f| !f.ground_truth.fallen), "the robot fell");
     let (moved, seconds) = displacement(&frames, 1.0);
     // Forward is +x at the start; the robot drifts a little sideways, so measure the distance.
     let speed = moved.x_mm.hypot(moved.y_mm) / seconds;
     assert!(moved.x_mm > 0.0);
-    assert!(speed > 220.0, "walked at {speed:.0} mm/s for 250 requested");
-    assert_eq!(frames.last().unwrap().ik_clamps, 0, "the known gait stays within reach and limits");
+    assert!(speed > 120.0, "walked at {speed:.0} mm/s for 140 requested");
+    let last = frames.last().unwrap();
+    assert_eq!(last.ik_clamps, 0, "the known gait stays within reach and limits");
+    assert_eq!(last.speed_clamps, 0, "the known gait's steps are within the joints' speed");
 }
 
 #[test]

@@ -214,7 +214,11 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         bail!("could not read the robot-sim child's CPU time from /proc");
     }
     let runs = args.runs as f64;
-    println!("one evaluation run (20 simulated s, 600 frames), mean of {} runs of each path, taking turns", args.runs);
+    println!(
+        "one evaluation run of the known gait ({} frames), mean of {} runs of each path, taking turns",
+        local.frames / args.runs.max(1) as u64,
+        args.runs
+    );
     println!(
         "in this process, on CPU {one_cpu}: {:.3} CPU s ({:.3} the robot's simulation + {:.3} the worker's), {:.3} s wall",
         local.total_s() / runs,

@@ -1,11 +1,10 @@
 //! Do the production solver settings walk like a fine reference? The known gait's forward speed
 //! under both, and over perturbed parameter sets the rank correlation of their speeds: the
 //! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
+//! Each set is asked for more than it can step, so each walks at its own top speed.
 
-use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest, gait_params::GENE_NAMES};
+use gaitfarm_protocol::{GaitParams, WalkRequest, gait_params::GENE_NAMES};
 use gaitfarm_robot_sim::known_gait::known_gait;
-use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 use rand::{Rng, SeedableRng};
 
@@ -23,8 +22,9 @@ pub struct Args {
     /// Simulated seconds per walk; the speed is measured over all but the first two
     #[arg(long, default_value_t = 8.0)]
     pub seconds: f64,
-    /// Forward speed requested (mm/s); the gait engine limits it to what each set can step
-    #[arg(long, default_value_t = 300.0)]
+    /// Forward speed requested (mm/s); the gait engine limits it to what each set can step, so
+    /// the default measures each set's top speed
+    #[arg(long, default_value_t = gaitfarm_protocol::walk::MAX_LINEAR_SPEED_MM_S)]
     pub request: f64,
     /// Physics steps per motor frame of the settings under test
     #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps)]
@@ -34,30 +34,14 @@ pub struct Args {
     pub iterations: usize,
 }
 
-/// Forward speed (mm/s, ground truth) under a constant forward request, after a 2 s run-up.
+/// Forward speed (mm/s, ground truth) under a constant forward request, after a 2 s run-up;
+/// 0 for a set that falls, NaN for one out of bounds.
 pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64, request: f64) -> f64 {
-    let config = gaitfarm_protocol::client_to_robot::RobotConfig { gait, ..default_config() };
-    let Ok(mut robot) = SimRobot::new(config, settings) else { return f64::NAN };
     let walk = WalkRequest { forward_mm_s: request, ..WalkRequest::STAND };
-    let run_up = 60;
-    let frames = (seconds * 30.0).round() as usize;
-    let mut start = None;
-    let mut end = None;
-    for i in 0..frames {
-        let frame = robot.step(walk, HeadRequest::default());
-        if frame.ground_truth.fallen {
-            return 0.0;
-        }
-        if i + 1 == run_up {
-            start = Some((frame.time_s, frame.ground_truth.planar));
-        }
-        end = Some((frame.time_s, frame.ground_truth.planar));
-    }
-    match (start, end) {
-        (Some((t0, p0)), Some((t1, p1))) => {
-            ((p1.x_mm - p0.x_mm) * p0.theta_rad.cos() + (p1.y_mm - p0.y_mm) * p0.theta_rad.sin()) / (t1 - t0)
-        }
-        _ => f64::NAN,
+    match super::top_speeds::measure_motion(gait, settings, walk, 2.0, seconds - 2.0) {
+        Ok(motion) if motion.fell => 0.0,
+        Ok(motion) => motion.forward_mm_s,
+        Err(_) => f64::NAN,
     }
 }
 

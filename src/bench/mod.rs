@@ -13,6 +13,7 @@ mod rectangle;
 mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
+mod top_speeds;
 
 pub use cpu_time::thread_cpu_time;
 
@@ -41,6 +42,8 @@ pub enum Which {
     Farm(farm_throughput::Args),
     /// Walking a rectangle on odometry alone, uncalibrated and with a calibration table
     Rectangle(rectangle::Args),
+    /// A parameter set's top speeds in the 8 walk directions and turning, beside a real ERS-7's
+    Speeds(top_speeds::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -53,5 +56,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Coordinator(args) => coordinator_cost::run(args).await,
         Which::Farm(args) => farm_throughput::run(args).await,
         Which::Rectangle(args) => rectangle::run(args),
+        Which::Speeds(args) => top_speeds::run(args),
     }
 }

@@ -8,8 +8,8 @@
 //! body pitches and rolls.
 
 use crate::pattern_detector::Detection;
-use gaitfarm_robot_sim::camera::ray;
 use gaitfarm_robot_sim::kinematics::camera_in_body;
+use gaitfarm_robot_sim::lens::Lens;
 use nalgebra::{Unit, Vector2, Vector3};
 
 /// Bearings of A, M and B (radians, counter-clockwise from the body's level heading), and the
@@ -20,9 +20,10 @@ pub struct Bearings {
     pub camera_offset: Vector2<f64>,
 }
 
-/// `up_body`: the measured specific force (the accelerometer's mean over the frame), which at
-/// rest points up. `tilt`, `pan`: the head's measured joint angles.
-pub fn bearings(detection: &Detection, tilt: f64, pan: f64, up_body: Vector3<f64>) -> Option<Bearings> {
+/// `pinhole`: the distortion-free camera of the image the detection came from. `up_body`: the
+/// measured specific force (the accelerometer's mean over the frame), which at rest points up.
+/// `tilt`, `pan`: the head's measured joint angles.
+pub fn bearings(detection: &Detection, pinhole: &Lens, tilt: f64, pan: f64, up_body: Vector3<f64>) -> Option<Bearings> {
     let up_body = Unit::try_new(up_body, 1e-6)?;
     let camera = camera_in_body(tilt, pan);
     let to_body = camera.rotation;
@@ -34,8 +35,8 @@ pub fn bearings(detection: &Detection, tilt: f64, pan: f64, up_body: Vector3<f64
     let mut landmarks = [0.0; 3];
     for (bearing, line) in landmarks.iter_mut().zip(&detection.landmarks) {
         let (r0, r1) = if bottom - top > 2.0 { (top, bottom) } else { (top - 5.0, top + 5.0) };
-        let d0 = ray(line.column_at(r0), r0);
-        let d1 = ray(line.column_at(r1), r1);
+        let d0 = pinhole.ray(line.column_at(r0), r0);
+        let d1 = pinhole.ray(line.column_at(r1), r1);
         let normal = d0.cross(&d1);
         let mut horizontal = up_camera.cross(&normal);
         if horizontal.dot(&(d0 + d1)) < 0.0 {

@@ -1,8 +1,9 @@
-//! One evaluation run (the paper's section 2.3): the robot follows the course's forward part
-//! with the forward gait and its backward part with the backward gait, steered toward the
-//! target 0.85 s ahead, localizing itself from the pattern; each part is scored by the paper's
-//! fitness. A run whose running score falls below the threshold, or whose robot falls, is
-//! aborted with what was measured, and the robot goes back to the start.
+//! One evaluation run (the paper's section 2.3): the robot races the course's forward part
+//! with the forward gait and its backward part with the backward gait, steered toward a target
+//! that runs ahead of it, localizing itself from the pattern; each part ends at the path's end
+//! or its time limit and is scored by the paper's fitness. A run whose running score falls
+//! below the threshold, or whose robot falls, is aborted with what was measured, and the robot
+//! goes back to the start.
 
 use crate::controller::{Controller, gaze};
 use crate::course::{Course, Part};
@@ -73,6 +74,7 @@ impl Settings {
         check("abort_after_s", self.abort_after_s, self.abort_after_s >= 0.0, "finite and not negative")?;
         let c = &self.controller;
         check("controller.lookahead_s", c.lookahead_s, c.lookahead_s > 0.0, "positive")?;
+        check("controller.race_pace_mm_s", c.race_pace_mm_s, c.race_pace_mm_s > 0.0, "positive")?;
         for (name, value) in [
             ("controller.max_forward_mm_s", c.max_forward_mm_s),
             ("controller.max_sideways_mm_s", c.max_sideways_mm_s),
@@ -89,7 +91,10 @@ impl Settings {
 pub struct TrajectoryRow {
     pub part: PartName,
     pub t_s: f64,
+    /// Where the controller steered the robot.
     pub target: Pose2,
+    /// The path's point at the robot's progress, facing the way the course asks there.
+    pub on_path: Pose2,
     pub estimate: Option<Pose2>,
     pub truth: Pose2,
 }
@@ -135,13 +140,17 @@ pub async fn evaluate(
             if aborted.is_some() {
                 // Two populations: the backward individual still gets its run, from the
                 // backward part's start, as if the forward part had ended there.
-                let start = part.at(0.0);
+                let start = part.start();
                 let config = RobotConfig { gait, surface: job.surface, seed: job.seed, start, calibration: None };
                 robot.configure(config).await?;
                 smoother = Smoother::new(Gains::default());
                 smoother.update(0.0, Some(start));
                 time_s = 0.0;
             } else {
+                // The forward part ends with the robot racing toward the wall; the backward
+                // part races the other way. The robot first stops, unscored, so that the
+                // track knows it stands rather than guessing from a stale velocity.
+                stop(robot, &mut smoother, &mut time_s, &mut frames).await?;
                 robot.set_gait(gait).await?;
             }
         }
@@ -174,6 +183,29 @@ pub async fn evaluate(
     })
 }
 
+/// How long the robot stands between the parts (s).
+pub const STOP_BETWEEN_PARTS_S: f64 = 0.5;
+
+/// Stands for [`STOP_BETWEEN_PARTS_S`], still localizing, and tells the track it stands.
+async fn stop(
+    robot: &mut impl RobotLink,
+    smoother: &mut Smoother,
+    time_s: &mut f64,
+    frames: &mut u64,
+) -> Result<(), LinkError> {
+    let mut localizer = Localizer::new();
+    for _ in 0..(STOP_BETWEEN_PARTS_S * CAMERA_FPS).round() as u64 {
+        let believed = smoother.predict(*time_s);
+        let head = believed.map(gaze).unwrap_or_default();
+        let frame = robot.step(gaitfarm_protocol::WalkRequest::STAND, head).await?;
+        *frames += 1;
+        *time_s = frame.time_s;
+        smoother.update(*time_s, localizer.localize(&frame));
+    }
+    smoother.halt();
+    Ok(())
+}
+
 #[allow(clippy::too_many_arguments)]
 async fn run_part(
     robot: &mut impl RobotLink,
@@ -188,12 +220,12 @@ async fn run_part(
     let mut localizer = Localizer::new();
     let mut scorer = Scorer::new(part.clone(), settings.weights);
     let part_start = *time_s;
-    let count = (part.duration_s() * CAMERA_FPS).round() as u64;
+    let count = (part.time_limit_s * CAMERA_FPS).round() as u64;
     let mut tipped_frames = 0;
     for _ in 0..count {
-        let t = *time_s - part_start;
-        let believed = smoother.predict(*time_s).unwrap_or(part.at(t));
-        let target = part.at(t + settings.controller.lookahead_s);
+        let believed = smoother.predict(*time_s).unwrap_or(part.start());
+        let pace = smoother.speed_mm_s();
+        let target = settings.controller.target(part, believed, pace);
         let frame = robot.step(settings.controller.walk(believed, target), gaze(believed)).await?;
         *frames += 1;
         *time_s = frame.time_s;
@@ -206,7 +238,8 @@ async fn run_part(
             rows.push(TrajectoryRow {
                 part: name,
                 t_s: t,
-                target: part.at(t),
+                target,
+                on_path: part.point_at(scorer.progress_mm()),
                 estimate,
                 truth: frame.ground_truth.planar,
             });
@@ -221,6 +254,9 @@ async fn run_part(
         };
         if let Some(reason) = reason {
             return Ok((scorer.terms(), Some(Abort { part: name, at_s: t, reason })));
+        }
+        if scorer.finished() {
+            break;
         }
     }
     Ok((scorer.terms(), None))

@@ -6,9 +6,9 @@
 //!
 //! | term | meaning | unit |
 //! |---|---|---|
-//! | xdot | average speed along the course: progress along the part's path over its duration | mm/s |
+//! | xdot | average speed along the course: progress along the part's path per second of the part | mm/s |
 //! | dy | mean distance of the robot from the path | mm |
-//! | dphi | mean absolute difference between the robot's heading and the course's at that time | rad |
+//! | dphi | mean absolute difference between the robot's heading and the course's where it is | rad |
 //! | zddot | mean square vertical vibration: variance of the accelerometer's z, averaged over each camera frame | (mm/s^2)^2 |
 //! | p_blind | fraction of camera frames in which the pattern was not recognised | 1 |
 //!
@@ -103,9 +103,19 @@ impl Scorer {
             self.first_along.get_or_insert(along);
             self.last_along = along;
             self.lateral_sum += off;
-            self.heading_sum += wrap_angle(pose.theta_rad - self.part.at(t_s).theta_rad).abs();
+            self.heading_sum += wrap_angle(pose.theta_rad - self.part.point_at(along).theta_rad).abs();
             self.poses += 1;
         }
+    }
+
+    /// How far along the path the robot is, by its latest estimate (mm).
+    pub fn progress_mm(&self) -> f64 {
+        self.last_along
+    }
+
+    /// Whether the robot has reached the path's end.
+    pub fn finished(&self) -> bool {
+        self.first_along.is_some() && self.last_along >= self.part.length_mm() - crate::course::FINISH_TOLERANCE_MM
     }
 
     pub fn terms(&self) -> Terms {
@@ -147,13 +157,14 @@ mod tests {
     use super::*;
     use crate::course::Keyframe;
 
-    /// A straight part along +x, 1000 mm in 10 s, heading 0.
+    /// A straight part along +x, 1000 mm long, heading 0.
     fn straight() -> Part {
         Part {
             keyframes: vec![
-                Keyframe { t_s: 0.0, x_mm: -2000.0, y_mm: 0.0, theta_rad: 0.0 },
-                Keyframe { t_s: 10.0, x_mm: -1000.0, y_mm: 0.0, theta_rad: 0.0 },
+                Keyframe { x_mm: -2000.0, y_mm: 0.0, theta_rad: 0.0 },
+                Keyframe { x_mm: -1000.0, y_mm: 0.0, theta_rad: 0.0 },
             ],
+            time_limit_s: 10.0,
         }
     }
 
@@ -192,6 +203,20 @@ mod tests {
         let shaky = run(0.0, 0.0, 1, 1.0);
         assert!((shaky.zddot_mm2_s4 - 1e6).abs() < 1e6 / 300.0, "{}", shaky.zddot_mm2_s4);
         assert!((shaky.fitness - 95.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn the_heading_is_compared_with_the_courses_where_the_robot_is() {
+        // The course turns from 0 to 1 rad along its 1000 mm; a robot halfway facing 0.5 is on it.
+        let mut part = straight();
+        part.keyframes[1].theta_rad = 1.0;
+        let mut scorer = Scorer::new(part, Weights::default());
+        scorer.frame(3.0, true, Some(Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.5 }), []);
+        assert!(scorer.terms().dphi_rad < 1e-12);
+        assert!(!scorer.finished());
+        scorer.frame(4.0, true, Some(Pose2 { x_mm: -998.0, y_mm: 0.0, theta_rad: 1.0 }), []);
+        assert!(scorer.finished());
+        assert!((scorer.terms().xdot_mm_s - 500.0 / 4.0).abs() < 1e-9);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The worker's side of an evaluation: what a robot can know from its own sensors. First,
-//! localization from the bar-code pattern (the paper's section 2.2): [`pattern_detector`] finds
-//! the landmark edges in the pixels, [`bearings`] turns them into horizontal directions with
+//! localization from the bar-code pattern (the paper's section 2.2): [`undistort`] undoes the
+//! lens's distortion and the vignetting, [`pattern_detector`] finds the landmark edges in the
+//! pixels, [`bearings`] turns them into horizontal directions with
 //! the head's joint angles and the accelerometer's gravity, [`resection`] applies the sine
 //! theorem, and [`smoothing`] steadies the estimates; [`localizer`] ties them together. The
 //! [`course`], the [`controller`] and the [`fitness`] make one [`evaluation`] run through a
@@ -18,3 +19,4 @@ pub mod localizer;
 pub mod pattern_detector;
 pub mod resection;
 pub mod smoothing;
+pub mod undistort;

@@ -1,14 +1,18 @@
-//! The robot's pose from one sensor frame: the pattern's landmarks in the image, their
-//! bearings, the resection, and the heading from the bearing of the centre landmark. Uses only
-//! what a real robot has: the image, the head's joint angles and the accelerometer.
+//! The robot's pose from one sensor frame: the image undistorted, the pattern's landmarks in
+//! it, their bearings, the resection, and the heading from the bearing of the centre landmark.
+//! Uses only what a real robot has: the image, its camera's calibration, the head's joint
+//! angles and the accelerometer.
 
 use crate::bearings::bearings;
 use crate::pattern_detector::detect;
 use crate::resection::resect;
+use crate::undistort::Undistorter;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
+use gaitfarm_robot_sim::lens::CameraModel;
 use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
 use nalgebra::Vector3;
+use std::sync::{Arc, OnceLock};
 
 /// Time constant of the low-pass filter on the accelerometer that gives "up": a trotting body
 /// is shaken by several m/s^2 at each paw impact, while its attitude changes slowly. A tilted
@@ -16,14 +20,29 @@ use nalgebra::Vector3;
 pub const GRAVITY_TIME_CONSTANT_S: f64 = 0.4;
 
 /// Localizes frame after frame, keeping the filtered direction of gravity between frames.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Localizer {
     gravity: Option<Vector3<f64>>,
+    undistorter: Arc<Undistorter>,
+}
+
+impl Default for Localizer {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl Localizer {
+    /// A localizer for the ERS-7's camera.
     pub fn new() -> Self {
-        Self::default()
+        static ERS7: OnceLock<Arc<Undistorter>> = OnceLock::new();
+        let undistorter = ERS7.get_or_init(|| Arc::new(Undistorter::new(&CameraModel::ERS7)));
+        Self { gravity: None, undistorter: undistorter.clone() }
+    }
+
+    /// A localizer for another camera (for comparing camera models).
+    pub fn for_camera(model: &CameraModel) -> Self {
+        Self { gravity: None, undistorter: Arc::new(Undistorter::new(model)) }
     }
 
     /// Takes the frame's accelerometer samples into the gravity estimate, then localizes.
@@ -39,15 +58,17 @@ impl Localizer {
                 None => sample,
             });
         }
-        localize_with_up(frame, self.gravity?)
+        localize_with_up(frame, &self.undistorter, self.gravity?)
     }
 }
 
 /// The pose (world frame, body centre) seen in this frame with "up" given in the body frame,
 /// or `None` if the pattern was not recognised.
-pub fn localize_with_up(frame: &SensorFrame, up: Vector3<f64>) -> Option<Pose2> {
-    let detection = detect(&frame.image)?;
-    let seen = bearings(&detection, frame.joints.head_tilt as f64, frame.joints.head_pan as f64, up)?;
+pub fn localize_with_up(frame: &SensorFrame, undistorter: &Undistorter, up: Vector3<f64>) -> Option<Pose2> {
+    let image = undistorter.apply(&frame.image);
+    let detection = detect(&image)?;
+    let (tilt, pan) = (frame.joints.head_tilt as f64, frame.joints.head_pan as f64);
+    let seen = bearings(&detection, undistorter.pinhole(), tilt, pan, up)?;
     let [a, m, b] = seen.landmarks;
     let camera = resect(m - a, b - m, A_MM, B_MM).ok()?;
     // The world bearing from the camera to M, less M's bearing relative to the body, is the

@@ -180,12 +180,21 @@ pub fn detect(image: &Image) -> Option<Detection> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gaitfarm_robot_sim::camera::{Camera, CameraPose, project};
+    use crate::undistort::Undistorter;
+    use gaitfarm_robot_sim::camera::{Camera, CameraPose, PoseHistory, project};
+    use gaitfarm_robot_sim::lens::CameraModel;
     use nalgebra::{Point3, Translation3, UnitQuaternion};
     use rand::SeedableRng;
 
-    fn render(pose: &CameraPose) -> Image {
-        Camera::new(100.0).render(pose, pose, &mut rand_chacha::ChaCha8Rng::seed_from_u64(3))
+    /// A still frame of the ERS-7's camera, undistorted as the robot does.
+    fn still_frame(pose: &CameraPose, seed: u64) -> Image {
+        let raw = Camera::new(CameraModel::ERS7, 100.0)
+            .render(&PoseHistory::still(*pose, 1.0), &mut rand_chacha::ChaCha8Rng::seed_from_u64(seed));
+        undistorter().apply(&raw).into_owned()
+    }
+
+    fn undistorter() -> Undistorter {
+        Undistorter::new(&CameraModel::ERS7)
     }
 
     #[test]
@@ -200,13 +209,15 @@ mod tests {
                 Translation3::new(x, y, 260.0),
                 UnitQuaternion::from_euler_angles(roll, 0.02, yaw),
             );
-            let detection = detect(&render(&pose)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
+            let detection =
+                detect(&still_frame(&pose, 3)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
             let row = 0.5 * (detection.rows.0 + detection.rows.1);
+            let pinhole = undistorter().pinhole().to_owned();
             for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
                 // Where the landmark's vertical edge crosses this image row: intersect the
                 // projected edge (two points) with the row.
-                let (c0, r0) = project(&pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
-                let (c1, r1) = project(&pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
+                let (c0, r0) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
+                let (c1, r1) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
                 let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
                 let found = detection.landmarks[k].column_at(row);
                 assert!(
@@ -218,12 +229,35 @@ mod tests {
     }
 
     #[test]
+    fn finds_the_pattern_in_still_frames_from_0_6_to_2_6_m() {
+        // The camera 0.6 to 2.6 m from the wall, straight in front of the pattern and off to
+        // either side, facing the pattern's centre; every distance, every side, three seeds.
+        for step in 0..=10 {
+            let distance = 600.0 + 200.0 * step as f64;
+            for side in [-0.25, 0.0, 0.25] {
+                let (x, y) = (-distance, side * distance);
+                let yaw = (-y).atan2(-x);
+                for seed in 0..3 {
+                    let pose = CameraPose::from_parts(
+                        Translation3::new(x, y, 230.0),
+                        UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+                    );
+                    assert!(
+                        detect(&still_frame(&pose, seed)).is_some(),
+                        "the pattern was not found from {distance} mm, side {side}, seed {seed}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
     fn an_image_without_the_pattern_gives_nothing() {
         let away = CameraPose::from_parts(
             Translation3::new(-1000.0, 0.0, 260.0),
             UnitQuaternion::from_euler_angles(0.0, 0.0, 2.5),
         );
-        assert!(detect(&render(&away)).is_none());
+        assert!(detect(&still_frame(&away, 3)).is_none());
         let broken = Image { width: 208, height: 160, pixels: vec![0; 10] };
         assert!(detect(&broken).is_none());
     }

@@ -50,6 +50,17 @@ impl Smoother {
         })
     }
 
+    /// Tells the track the robot stands: its velocity is zero from now on, until measurements
+    /// say otherwise.
+    pub fn halt(&mut self) {
+        self.velocity = [0.0; 3];
+    }
+
+    /// The track's speed over the floor (mm/s).
+    pub fn speed_mm_s(&self) -> f64 {
+        self.velocity[0].hypot(self.velocity[1])
+    }
+
     /// Takes a measurement (or none, for a frame without the pattern) and returns whether it
     /// was used.
     pub fn update(&mut self, time_s: f64, measured: Option<Pose2>) -> bool {

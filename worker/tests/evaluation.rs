@@ -1,5 +1,5 @@
-//! Evaluation runs in this process: the known gait follows the course, a bad gait is aborted,
-//! and the same seed gives the same outcome.
+//! Evaluation runs in this process: the known gait follows the course, a faster gait races it
+//! faster, a bad gait is aborted, and the same seed gives the same outcome.
 
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
@@ -31,9 +31,10 @@ fn the_known_gait_follows_the_course() {
     let outcome = run(&known(1));
     assert!(outcome.aborted.is_none(), "{:?}", outcome.aborted);
     let (forward, backward) = (outcome.forward, outcome.backward.unwrap());
-    // Bounds stated here: within 25 mm of the path forward, 40 mm backward (the known gait walks
-    // backward worse), the pattern seen in at least 95 % of frames, on course most of the way.
-    assert!(forward.dy_mm < 25.0 && backward.dy_mm < 40.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
+    // Bounds stated here: within 35 mm of the path forward (a racing target half a metre ahead
+    // cuts the course's curves a little), 40 mm backward, the pattern seen in at least 95 % of
+    // frames, on course most of the way.
+    assert!(forward.dy_mm < 35.0 && backward.dy_mm < 40.0, "dy {} / {}", forward.dy_mm, backward.dy_mm);
     assert!(forward.p_blind < 0.05 && backward.p_blind < 0.05);
     assert!(
         forward.xdot_mm_s > 120.0 && backward.xdot_mm_s > 100.0,
@@ -42,16 +43,41 @@ fn the_known_gait_follows_the_course() {
         backward.xdot_mm_s
     );
     assert!(forward.dphi_rad < 0.15);
-    assert_eq!(outcome.frames, 600);
+    // Two parts of 10 s and the half second the robot stands between them.
+    assert_eq!(outcome.frames, 615);
+}
+
+#[test]
+fn a_gait_that_walks_faster_on_the_straight_races_the_course_faster() {
+    // The known gait with less ground time per step: the same strokes in a longer swing, so
+    // the joints allow longer strokes (see robot-sim's step_limits), and it walks faster.
+    let known_gait = known_gait();
+    let quicker = GaitParams { gp_f: 0.42, gp_h: 0.42, ..known_gait };
+    let straight = |gait: GaitParams| {
+        let request = gaitfarm_protocol::WalkRequest { forward_mm_s: 800.0, ..gaitfarm_protocol::WalkRequest::STAND };
+        gaitfarm_robot_sim::step_limits::steppable(&gait, request).forward_mm_s
+    };
+    assert!(straight(quicker) > 1.2 * straight(known_gait), "{} vs {}", straight(quicker), straight(known_gait));
+    let slow = run(&known(1));
+    let fast = run(&Job { forward_gait: quicker, backward_gait: quicker, ..known(1) });
+    for (part, slow, fast) in [
+        ("forward", slow.forward, fast.forward),
+        ("backward", slow.backward.unwrap(), fast.backward.unwrap()),
+    ] {
+        assert!(
+            fast.xdot_mm_s > slow.xdot_mm_s + 20.0,
+            "{part}: xdot {:.1} for the quicker gait against {:.1}",
+            fast.xdot_mm_s,
+            slow.xdot_mm_s
+        );
+    }
 }
 
 #[test]
 fn a_bad_gait_is_aborted_with_what_was_measured() {
-    let bad: GaitParams = serde_json::from_str(
-        r#"{"x_f": 60.0, "y_f": 50.0, "z_f": -65.0, "x_h": -65.0, "y_h": 50.0, "z_h": -138.0, "h_f": 50.0, "h_h": 50.0,
-            "tilt_f": -1.0, "tilt_h": 1.0, "gp_f": 0.3, "gp_h": 0.9, "lift_phase": [0.0, 0.0, 0.5, 0.5], "step_frames": 10.0}"#,
-    )
-    .unwrap();
+    // A bound (both front legs lift together, then both hind legs) with little ground time and
+    // high steps: it cannot keep up, shakes and strays, and is aborted after 3 s.
+    let bad = GaitParams { lift_phase: [0.0, 0.0, 0.5, 0.5], gp_f: 0.3, gp_h: 0.3, h_f: 40.0, h_h: 40.0, step_frames: 60.0, ..known_gait() };
     let outcome = run(&Job { forward_gait: bad, ..known(1) });
     let abort = outcome.aborted.expect("the run was aborted");
     assert_eq!(abort.part, PartName::Forward);
@@ -63,7 +89,7 @@ fn a_bad_gait_is_aborted_with_what_was_measured() {
     assert_eq!(both.aborted.as_ref().map(|a| a.part), Some(PartName::Forward));
     assert_eq!(both.forward, outcome.forward);
     let backward = both.backward.expect("the backward part ran");
-    assert!(backward.frames >= 290 && backward.fitness > 20.0, "{backward:?}");
+    assert!(backward.frames >= 290 && backward.fitness > Settings::default().abort_below, "{backward:?}");
 }
 
 #[test]
