@@ -445,7 +445,13 @@ mod tests {
         for k in 0..=20 {
             let t = 1.0 - 0.04 + 0.002 * k as f64;
             let yaw = rate * (t - 1.0);
-            history.push(t, CameraPose::from_parts(Translation3::new(-1500.0, 0.0, 250.0), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw)));
+            history.push(
+                t,
+                CameraPose::from_parts(
+                    Translation3::new(-1500.0, 0.0, 250.0),
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+                ),
+            );
         }
         history
     }
@@ -466,7 +472,10 @@ mod tests {
         };
         let widening = ramp_pixels(&panned, 80) as f64 - ramp_pixels(&still, 80) as f64;
         let sweep = rate * model.shutter_s * model.lens.fx;
-        assert!(widening > 0.5 * sweep * 6.0, "ramps widened by {widening} px over the six edges in view, sweep {sweep:.1}");
+        assert!(
+            widening > 0.5 * sweep * 6.0,
+            "ramps widened by {widening} px over the six edges in view, sweep {sweep:.1}"
+        );
         // Skew: row by row, M sits where the head pointed in the middle of that row's own
         // exposure. The camera turns left, so the world moves right in the image, and later
         // rows see M further right.
@@ -481,7 +490,10 @@ mod tests {
         };
         let (top, top_expected) = m_column(&panned, &pan_history, 70);
         let (bottom, bottom_expected) = m_column(&panned, &pan_history, 90);
-        assert!((top - top_expected).abs() < 1.0 && (bottom - bottom_expected).abs() < 1.0, "{top} {top_expected} {bottom} {bottom_expected}");
+        assert!(
+            (top - top_expected).abs() < 1.0 && (bottom - bottom_expected).abs() < 1.0,
+            "{top} {top_expected} {bottom} {bottom_expected}"
+        );
         let skew = bottom - top;
         let expected = rate * model.readout_s * 20.0 / 160.0 * model.lens.fx;
         assert!(skew > 0.6 * expected && skew < 1.4 * expected, "skew {skew:.2} px, expected {expected:.2}");

@@ -64,7 +64,9 @@ impl Rhomboid {
         }
         // Through the swing's three edges, each in its share of the time.
         let mut s = u / swing;
-        for (share, (from, to)) in self.shares.iter().zip([(lift_off, top_start), (top_start, top_end), (top_end, touch_down)]) {
+        for (share, (from, to)) in
+            self.shares.iter().zip([(lift_off, top_start), (top_start, top_end), (top_end, touch_down)])
+        {
             if s < *share {
                 return (from + (to - from) * (s / share), false);
             }

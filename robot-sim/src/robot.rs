@@ -3,9 +3,9 @@
 
 use crate::actuators::Actuators;
 use crate::camera::{Camera, CameraPose, PoseHistory};
-use crate::lens::CameraModel;
 use crate::ers7;
 use crate::gait::GaitEngine;
+use crate::lens::CameraModel;
 use crate::surface;
 use crate::world::{SolverSettings, World};
 use gaitfarm_protocol::client_to_robot::RobotConfig;

@@ -69,8 +69,9 @@ fn leg_fits(params: &GaitParams, leg: Leg, request: &WalkRequest) -> bool {
         let (a, _) = kinematics::inverse(leg, paw);
         [a.j1, a.j2, a.j3]
     };
-    let joints: Vec<[f64; 3]> =
-        (0..=PATH_POINTS).map(|k| angles(touch_down + (lift_off - touch_down) * (k as f64 / PATH_POINTS as f64))).collect();
+    let joints: Vec<[f64; 3]> = (0..=PATH_POINTS)
+        .map(|k| angles(touch_down + (lift_off - touch_down) * (k as f64 / PATH_POINTS as f64)))
+        .collect();
     let seconds = path.ground_fraction * step_s / PATH_POINTS as f64;
     let speeds = &MAX_JOINT_SPEED[3 * leg.index()..3 * leg.index() + 3];
     joints.windows(2).all(|w| (0..3).all(|j| (w[1][j] - w[0][j]).abs() <= SPEED_SHARE * speeds[j] * seconds))
@@ -96,7 +97,8 @@ mod tests {
         assert_eq!(limited.turn_rad_s, 0.3);
         assert!(fits(&known_gait(), &limited));
         // A little more would not fit.
-        let more = WalkRequest { forward_mm_s: limited.forward_mm_s * 1.01, left_mm_s: limited.left_mm_s * 1.01, ..limited };
+        let more =
+            WalkRequest { forward_mm_s: limited.forward_mm_s * 1.01, left_mm_s: limited.left_mm_s * 1.01, ..limited };
         assert!(!fits(&known_gait(), &more));
     }
 

@@ -4,8 +4,8 @@
 //!
 //! Units here are rapier's: metres, kilograms, seconds; the world frame has z up.
 
-use crate::ers7::{self, Leg, Servo};
 use crate::actuators::ServoCommand;
+use crate::ers7::{self, Leg, Servo};
 use crate::surface;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;

@@ -216,7 +216,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let runs = args.runs as f64;
     println!(
         "one evaluation run of the known gait ({} frames), mean of {} runs of each path, taking turns",
-        local.frames / args.runs.max(1) as u64,
+        local.frames / args.runs.max(1),
         args.runs
     );
     println!(

@@ -120,6 +120,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sets.len(),
         spearman(&production, &reference)
     );
+    // A standing robot should stay where it is; a solver that does not converge lets it creep.
+    for (name, settings) in [("tested", tested), ("reference", SolverSettings::REFERENCE)] {
+        let motion = super::top_speeds::measure_motion(known_gait(), settings, WalkRequest::STAND, 1.0, 3.0)?;
+        println!(
+            "the known gait standing, {name} settings: drifts {:.1} mm/s forward, {:.1} mm/s left, {:.3} rad/s",
+            motion.forward_mm_s, motion.left_mm_s, motion.turn_rad_s
+        );
+    }
     Ok(())
 }
 

@@ -68,7 +68,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.seconds
     );
     let mut overall = Vec::new();
-    for (name, camera) in [("ERS-7 camera", CameraModel::ERS7), ("data-sheet pinhole (the camera before)", CameraModel::data_sheet_pinhole())] {
+    for (name, camera) in [
+        ("ERS-7 camera", CameraModel::ERS7),
+        ("data-sheet pinhole (the camera before)", CameraModel::data_sheet_pinhole()),
+    ] {
         println!("{name}:");
         overall.push((name, walk_past_the_pattern(camera, args.seconds)?));
     }

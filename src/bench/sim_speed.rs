@@ -46,7 +46,13 @@ fn render_cost(camera: CameraModel, renders: usize) -> f64 {
     for k in 0..=20 {
         let t = 1.0 - 0.04 + 0.002 * k as f64;
         let yaw = 0.5 * (t - 1.0);
-        history.push(t, CameraPose::from_parts(Translation3::new(-1200.0, 0.0, 250.0), UnitQuaternion::from_euler_angles(0.0, 0.0, yaw)));
+        history.push(
+            t,
+            CameraPose::from_parts(
+                Translation3::new(-1200.0, 0.0, 250.0),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+            ),
+        );
     }
     let mut noise = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let start = thread_cpu_time();
@@ -65,7 +71,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         settings.iterations
     );
     let simulated = (args.seconds * 30.0).round() / 30.0;
-    for (name, camera) in [("ERS-7 camera", CameraModel::ERS7), ("data-sheet pinhole", CameraModel::data_sheet_pinhole())] {
+    for (name, camera) in
+        [("ERS-7 camera", CameraModel::ERS7), ("data-sheet pinhole", CameraModel::data_sheet_pinhole())]
+    {
         let (cpu, walked, frames) = walk(settings, camera, args.seconds)?;
         let per_render = render_cost(camera, 300);
         println!("{name}: walked {walked:.0} mm forward in {simulated:.1} simulated s, {frames} camera frames");

@@ -109,8 +109,11 @@ pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> an
     let mut speeds = Vec::new();
     for degrees in DIRECTIONS {
         let (s, c) = degrees.to_radians().sin_cos();
-        let request =
-            WalkRequest { forward_mm_s: c * MAX_LINEAR_SPEED_MM_S, left_mm_s: s * MAX_LINEAR_SPEED_MM_S, turn_rad_s: 0.0 };
+        let request = WalkRequest {
+            forward_mm_s: c * MAX_LINEAR_SPEED_MM_S,
+            left_mm_s: s * MAX_LINEAR_SPEED_MM_S,
+            turn_rad_s: 0.0,
+        };
         let measured = measure_motion(gait, SolverSettings::PRODUCTION, request, run_up_s, timed_s)?;
         let planned = steppable(&gait, request);
         speeds.push(TopSpeed {

@@ -197,7 +197,8 @@ mod tests {
         assert!((1500.0..2000.0).contains(&course.forward.length_mm()), "{}", course.forward.length_mm());
         // The forward part turns; the backward part does not.
         let length = course.forward.length_mm();
-        let headings: Vec<f64> = (0..100).map(|i| course.forward.point_at(length * i as f64 / 100.0).theta_rad).collect();
+        let headings: Vec<f64> =
+            (0..100).map(|i| course.forward.point_at(length * i as f64 / 100.0).theta_rad).collect();
         assert!(headings.iter().cloned().fold(f64::MIN, f64::max) > 0.4);
         assert!(headings.iter().cloned().fold(f64::MAX, f64::min) < -0.4);
         assert!((0..100).all(|i| course.backward.point_at(i as f64 * 15.0).theta_rad == 0.0));

@@ -209,8 +209,7 @@ mod tests {
                 Translation3::new(x, y, 260.0),
                 UnitQuaternion::from_euler_angles(roll, 0.02, yaw),
             );
-            let detection =
-                detect(&still_frame(&pose, 3)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
+            let detection = detect(&still_frame(&pose, 3)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
             let row = 0.5 * (detection.rows.0 + detection.rows.1);
             let pinhole = undistorter().pinhole().to_owned();
             for (k, landmark) in LANDMARKS_MM.iter().enumerate() {

@@ -60,10 +60,9 @@ fn a_gait_that_walks_faster_on_the_straight_races_the_course_faster() {
     assert!(straight(quicker) > 1.2 * straight(known_gait), "{} vs {}", straight(quicker), straight(known_gait));
     let slow = run(&known(1));
     let fast = run(&Job { forward_gait: quicker, backward_gait: quicker, ..known(1) });
-    for (part, slow, fast) in [
-        ("forward", slow.forward, fast.forward),
-        ("backward", slow.backward.unwrap(), fast.backward.unwrap()),
-    ] {
+    for (part, slow, fast) in
+        [("forward", slow.forward, fast.forward), ("backward", slow.backward.unwrap(), fast.backward.unwrap())]
+    {
         assert!(
             fast.xdot_mm_s > slow.xdot_mm_s + 20.0,
             "{part}: xdot {:.1} for the quicker gait against {:.1}",
@@ -77,7 +76,15 @@ fn a_gait_that_walks_faster_on_the_straight_races_the_course_faster() {
 fn a_bad_gait_is_aborted_with_what_was_measured() {
     // A bound (both front legs lift together, then both hind legs) with little ground time and
     // high steps: it cannot keep up, shakes and strays, and is aborted after 3 s.
-    let bad = GaitParams { lift_phase: [0.0, 0.0, 0.5, 0.5], gp_f: 0.3, gp_h: 0.3, h_f: 40.0, h_h: 40.0, step_frames: 60.0, ..known_gait() };
+    let bad = GaitParams {
+        lift_phase: [0.0, 0.0, 0.5, 0.5],
+        gp_f: 0.3,
+        gp_h: 0.3,
+        h_f: 40.0,
+        h_h: 40.0,
+        step_frames: 60.0,
+        ..known_gait()
+    };
     let outcome = run(&Job { forward_gait: bad, ..known(1) });
     let abort = outcome.aborted.expect("the run was aborted");
     assert_eq!(abort.part, PartName::Forward);
