@@ -184,6 +184,16 @@ pub(crate) fn neutral(params: &GaitParams, leg: Leg) -> (Vector2<f64>, Vector3<f
 /// A leg's foot path for a request: the rhomboid whose ground stroke is the wheel model's, at
 /// `lift` (0 to 1) of the step height, its swing's time shared by what each edge needs.
 pub(crate) fn foot_path(params: &GaitParams, leg: Leg, request: &WalkRequest, lift: f64) -> Rhomboid {
+    foot_path_and_swing_need(params, leg, request, lift).0
+}
+
+/// [`foot_path`], and the time (s) its swing needs with every joint at its top speed.
+pub(crate) fn foot_path_and_swing_need(
+    params: &GaitParams,
+    leg: Leg,
+    request: &WalkRequest,
+    lift: f64,
+) -> (Rhomboid, f64) {
     let (body_position, relative) = neutral(params, leg);
     let p = params;
     let front = leg.is_front();
@@ -201,13 +211,13 @@ pub(crate) fn foot_path(params: &GaitParams, leg: Leg, request: &WalkRequest, li
     if total > 1e-12 {
         path.shares = needs.map(|need| need / total);
     }
-    path
+    (path, total)
 }
 
 /// The time (s) each edge of the swing (lift, top, lowering) needs with every joint at its top
 /// speed: the slowest joint's angle change over its speed. The top edge is measured through its
 /// midpoint, since a straight paw path is not a straight path in joint angles.
-pub(crate) fn edge_needs(leg: Leg, path: &Rhomboid) -> [f64; 3] {
+fn edge_needs(leg: Leg, path: &Rhomboid) -> [f64; 3] {
     let [lift_off, top_start, top_end, touch_down] = path.corners();
     let angles = |paw| {
         let (a, _) = kinematics::inverse(leg, paw);

@@ -10,7 +10,7 @@
 //! rest.
 
 use crate::ers7::{Leg, MAX_JOINT_SPEED};
-use crate::gait::{edge_needs, foot_path};
+use crate::gait::foot_path_and_swing_need;
 use crate::kinematics;
 use gaitfarm_protocol::{GaitParams, WalkRequest};
 
@@ -53,13 +53,12 @@ pub fn fits(params: &GaitParams, request: &WalkRequest) -> bool {
 }
 
 fn leg_fits(params: &GaitParams, leg: Leg, request: &WalkRequest) -> bool {
-    let path = foot_path(params, leg, request, 1.0);
+    let (path, swing_need) = foot_path_and_swing_need(params, leg, request, 1.0);
     if path.stroke.norm() > MAX_STROKE_MM {
         return false;
     }
     let step_s = params.step_seconds();
     // The swing, its edges each in the share of the time it needs.
-    let swing_need: f64 = edge_needs(leg, &path).iter().sum();
     if swing_need > SPEED_SHARE * (1.0 - path.ground_fraction) * step_s {
         return false;
     }

@@ -125,11 +125,7 @@ pub async fn evaluate(
     let start = settings.course.start();
     let config = RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start, calibration: None };
     robot.configure(config).await?;
-    // The run starts where the course does: that is the prior of the track.
-    let mut smoother = Smoother::new(Gains::default());
-    smoother.update(0.0, Some(start));
-    let mut frames = 0u64;
-    let mut time_s = 0.0;
+    let mut state = RunState::starting_at(start, 0);
     let mut aborted = None;
     let mut scores: Vec<Terms> = Vec::new();
     for (name, part, gait) in [
@@ -143,20 +139,16 @@ pub async fn evaluate(
                 let start = part.start();
                 let config = RobotConfig { gait, surface: job.surface, seed: job.seed, start, calibration: None };
                 robot.configure(config).await?;
-                smoother = Smoother::new(Gains::default());
-                smoother.update(0.0, Some(start));
-                time_s = 0.0;
+                state = RunState::starting_at(start, state.frames);
             } else {
                 // The forward part ends with the robot racing toward the wall; the backward
                 // part races the other way. The robot first stops, unscored, so that the
                 // track knows it stands rather than guessing from a stale velocity.
-                stop(robot, &mut smoother, &mut time_s, &mut frames).await?;
+                stop(robot, &mut state).await?;
                 robot.set_gait(gait).await?;
             }
         }
-        let (terms, abort) =
-            run_part(robot, name, part, settings, &mut smoother, &mut time_s, &mut frames, trajectory.as_deref_mut())
-                .await?;
+        let (terms, abort) = run_part(robot, name, part, settings, &mut state, trajectory.as_deref_mut()).await?;
         scores.push(terms);
         if abort.is_some() && aborted.is_none() {
             aborted = abort;
@@ -177,62 +169,74 @@ pub async fn evaluate(
         backward,
         combined,
         aborted,
-        frames,
-        simulated_s: time_s,
+        frames: state.frames,
+        simulated_s: state.time_s,
         wall_s: started.elapsed().as_secs_f64(),
     })
+}
+
+/// What the robot knows of itself so far in a run, and the run's clock.
+struct RunState {
+    /// One localizer for the whole run: its filtered "up" carries over between the parts, where
+    /// a fresh one would start from a single accelerometer sample taken mid-stride.
+    localizer: Localizer,
+    smoother: Smoother,
+    time_s: f64,
+    frames: u64,
+}
+
+impl RunState {
+    /// A run (re)started at `start`, which is the prior of the track.
+    fn starting_at(start: Pose2, frames: u64) -> Self {
+        let mut smoother = Smoother::new(Gains::default());
+        smoother.update(0.0, Some(start));
+        Self { localizer: Localizer::new(), smoother, time_s: 0.0, frames }
+    }
+
+    /// Takes a frame into the localization and the track; returns the single-frame pose.
+    fn observe(&mut self, frame: &SensorFrame) -> Option<Pose2> {
+        self.frames += 1;
+        self.time_s = frame.time_s;
+        let seen = self.localizer.localize(frame);
+        self.smoother.update(self.time_s, seen);
+        seen
+    }
 }
 
 /// How long the robot stands between the parts (s).
 pub const STOP_BETWEEN_PARTS_S: f64 = 0.5;
 
 /// Stands for [`STOP_BETWEEN_PARTS_S`], still localizing, and tells the track it stands.
-async fn stop(
-    robot: &mut impl RobotLink,
-    smoother: &mut Smoother,
-    time_s: &mut f64,
-    frames: &mut u64,
-) -> Result<(), LinkError> {
-    let mut localizer = Localizer::new();
+async fn stop(robot: &mut impl RobotLink, state: &mut RunState) -> Result<(), LinkError> {
     for _ in 0..(STOP_BETWEEN_PARTS_S * CAMERA_FPS).round() as u64 {
-        let believed = smoother.predict(*time_s);
-        let head = believed.map(gaze).unwrap_or_default();
+        let head = state.smoother.predict(state.time_s).map(gaze).unwrap_or_default();
         let frame = robot.step(gaitfarm_protocol::WalkRequest::STAND, head).await?;
-        *frames += 1;
-        *time_s = frame.time_s;
-        smoother.update(*time_s, localizer.localize(&frame));
+        state.observe(&frame);
     }
-    smoother.halt();
+    state.smoother.halt();
     Ok(())
 }
 
-#[allow(clippy::too_many_arguments)]
 async fn run_part(
     robot: &mut impl RobotLink,
     name: PartName,
     part: &Part,
     settings: &Settings,
-    smoother: &mut Smoother,
-    time_s: &mut f64,
-    frames: &mut u64,
+    state: &mut RunState,
     mut trajectory: Option<&mut Vec<TrajectoryRow>>,
 ) -> Result<(Terms, Option<Abort>), LinkError> {
-    let mut localizer = Localizer::new();
     let mut scorer = Scorer::new(part.clone(), settings.weights);
-    let part_start = *time_s;
+    let part_start = state.time_s;
     let count = (part.time_limit_s * CAMERA_FPS).round() as u64;
     let mut tipped_frames = 0;
     for _ in 0..count {
-        let believed = smoother.predict(*time_s).unwrap_or(part.start());
-        let pace = smoother.speed_mm_s();
+        let believed = state.smoother.predict(state.time_s).unwrap_or(part.start());
+        let pace = state.smoother.speed_mm_s();
         let target = settings.controller.target(part, believed, pace);
         let frame = robot.step(settings.controller.walk(believed, target), gaze(believed)).await?;
-        *frames += 1;
-        *time_s = frame.time_s;
-        let t = *time_s - part_start;
-        let seen = localizer.localize(&frame);
-        smoother.update(*time_s, seen);
-        let estimate = smoother.predict(*time_s);
+        let seen = state.observe(&frame);
+        let t = state.time_s - part_start;
+        let estimate = state.smoother.predict(state.time_s);
         scorer.frame(t, seen.is_some(), estimate, frame.accel.iter().map(|a| a[2] as f64));
         if let Some(rows) = trajectory.as_deref_mut() {
             rows.push(TrajectoryRow {
