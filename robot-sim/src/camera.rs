@@ -18,6 +18,7 @@ use gaitfarm_protocol::sensors::{IMAGE_HEIGHT, IMAGE_WIDTH, Image};
 use nalgebra::{Isometry3, Matrix3, Point3, Vector3};
 use rand::RngCore;
 use std::collections::VecDeque;
+use std::sync::{Arc, OnceLock};
 
 /// Camera pose in the world, millimetres; the camera looks along its +x, +y to its left, +z up.
 pub type CameraPose = Isometry3<f64>;
@@ -82,29 +83,18 @@ struct EdgeHit {
     integral: f64,
 }
 
-pub struct Camera {
-    model: CameraModel,
-    profile: Profile,
-    floor_level: f32,
+/// What a camera model does to each pixel, computed once per model: the rays of the pixel
+/// edges through the lens, and the vignetting.
+struct Optics {
     /// Per row, per column edge (0..=208): the undistorted normalised coordinates (right, down)
     /// of the point of the pixel edge at the row's centre.
     edge_directions: Vec<[f64; 2]>,
     /// Per pixel: the share of the light vignetting leaves.
     vignette: Vec<f32>,
-    /// Per column edge of the current row: where the edge's ray meets the wall at the closing and
-    /// at the opening pose, and the profile's integral there. Each pixel's footprint is bounded
-    /// by four of these, so its mean level needs no search.
-    edges_close: Vec<Option<EdgeHit>>,
-    edges_open: Vec<Option<EdgeHit>>,
-    /// Gaussian noise at the 256 quantiles (k + 0.5) / 256: a uniform random byte indexes it.
-    noise_quantiles: [f32; 256],
-    noise_bytes: Vec<u8>,
 }
 
-const EDGES: usize = IMAGE_WIDTH as usize + 1;
-
-impl Camera {
-    pub fn new(model: CameraModel, floor_level: f32) -> Self {
+impl Optics {
+    fn of(model: &CameraModel) -> Self {
         let (width, height) = (IMAGE_WIDTH as usize, IMAGE_HEIGHT as usize);
         let edge_directions = (0..height)
             .flat_map(|row| {
@@ -122,12 +112,46 @@ impl Camera {
                 })
             })
             .collect();
+        Self { edge_directions, vignette }
+    }
+
+    /// The optics of `model`; the ERS-7's are computed once per process (a few milliseconds,
+    /// which every robot configured would otherwise pay again).
+    fn shared(model: &CameraModel) -> Arc<Self> {
+        static ERS7: OnceLock<Arc<Optics>> = OnceLock::new();
+        if *model == CameraModel::ERS7 {
+            ERS7.get_or_init(|| Arc::new(Optics::of(&CameraModel::ERS7))).clone()
+        } else {
+            Arc::new(Optics::of(model))
+        }
+    }
+}
+
+pub struct Camera {
+    model: CameraModel,
+    profile: Profile,
+    floor_level: f32,
+    optics: Arc<Optics>,
+    /// Per column edge of the current row: where the edge's ray meets the wall at the closing and
+    /// at the opening pose, and the profile's integral there. Each pixel's footprint is bounded
+    /// by four of these, so its mean level needs no search.
+    edges_close: Vec<Option<EdgeHit>>,
+    edges_open: Vec<Option<EdgeHit>>,
+    /// Gaussian noise at the 256 quantiles (k + 0.5) / 256: a uniform random byte indexes it.
+    noise_quantiles: [f32; 256],
+    noise_bytes: Vec<u8>,
+}
+
+const EDGES: usize = IMAGE_WIDTH as usize + 1;
+
+impl Camera {
+    pub fn new(model: CameraModel, floor_level: f32) -> Self {
+        let (width, height) = (IMAGE_WIDTH as usize, IMAGE_HEIGHT as usize);
         Self {
             model,
             profile: Profile::of_pattern(),
             floor_level,
-            edge_directions,
-            vignette,
+            optics: Optics::shared(&model),
             edges_close: vec![None; EDGES],
             edges_open: vec![None; EDGES],
             noise_quantiles: std::array::from_fn(|k| {
@@ -149,14 +173,16 @@ impl Camera {
         let pose_at = |t: f64| history.at(t).unwrap_or_else(CameraPose::identity);
         // One random byte per pixel, turned into Gaussian noise by the quantile table.
         noise.fill_bytes(&mut self.noise_bytes);
+        // The tables are read while the row buffers are written: hold them apart from `self`.
+        let optics = Arc::clone(&self.optics);
         for row in 0..height {
             let close_s = frame_s - self.model.row_close_before_s(row);
             let close = RowRays::new(&pose_at(close_s));
             let open = RowRays::new(&pose_at(close_s - self.model.shutter_s));
-            let directions = &self.edge_directions[row * EDGES..(row + 1) * EDGES];
+            let directions = &optics.edge_directions[row * EDGES..(row + 1) * EDGES];
             let row_pixels = &mut pixels[row * width..(row + 1) * width];
             let row_noise = &self.noise_bytes[row * width..(row + 1) * width];
-            let row_vignette = &self.vignette[row * width..(row + 1) * width];
+            let row_vignette = &optics.vignette[row * width..(row + 1) * width];
             if misses_board(&close, &open, directions) {
                 let levels = plain_row_levels(&close, directions, self.floor_level);
                 for (column, pixel) in row_pixels.iter_mut().enumerate() {
