@@ -69,10 +69,6 @@ impl ChildProcess {
     pub fn exited(&mut self) -> Option<ExitStatus> {
         self.child.try_wait().ok().flatten()
     }
-
-    pub fn name(&self) -> &str {
-        &self.name
-    }
 }
 
 /// How long a child may take to stop after SIGTERM before it is killed.

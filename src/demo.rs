@@ -70,6 +70,7 @@ async fn run_script(args: Args) -> anyhow::Result<()> {
     let presence = Presence::declare(&session, ClientId::new(format!("demo-{}", std::process::id()))?).await?;
     let mut client = RobotClient::connect(&session, &presence, robot.clone(), Duration::from_secs(20)).await?;
     client.claim().await?;
+    let _keeper = client.keep_claimed();
     let config = RobotConfig { seed: args.seed, surface: args.surface.into(), ..default_config() };
     client.configure(config).await?;
     println!(

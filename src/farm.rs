@@ -1,13 +1,17 @@
-//! `gaitfarm farm`: a whole local farm as separate OS processes: the coordinator (with the
-//! farm's zenoh router embedded), one robot-sim process serving a robot per worker, and the
-//! workers; this process watches the run live. Ctrl-C stops every child cleanly and leaves a
-//! run that `--resume` continues.
+//! `gaitfarm farm`: a whole local farm as separate OS processes: a zenoh router, the
+//! coordinator, one robot-sim process serving a robot per worker, and the workers; this process
+//! watches the run live and supervises them: a child that fails is started again (the
+//! coordinator resuming its run), and the run goes on. Ctrl-C stops every child cleanly and
+//! leaves a run that `--resume` continues.
 
-use crate::children::{ChildProcess, Log};
 use crate::coordinator::RunArgs;
+use crate::supervisor::{Children, Supervised, log_tail};
 use anyhow::{Context, bail};
+use gaitfarm_coordinator::run::Run;
+use gaitfarm_coordinator::store::Store;
 use gaitfarm_protocol::connect::{ConnectArgs, DEFAULT_ROUTER, Mode};
 use gaitfarm_protocol::keys;
+use gaitfarm_protocol::run_stream::History;
 use std::path::Path;
 use std::time::{Duration, Instant};
 use zenoh::Session;
@@ -16,7 +20,7 @@ use zenoh::Session;
 pub struct Args {
     #[command(flatten)]
     pub run: RunArgs,
-    /// Where the coordinator's embedded zenoh router listens; every child connects there
+    /// Where the farm's zenoh router listens; every child connects there
     #[arg(long, default_value = DEFAULT_ROUTER)]
     pub listen: String,
     /// Workers, each driving a simulated robot of its own (three fill two cores best: a
@@ -38,23 +42,14 @@ pub enum Simulation {
     Worker,
 }
 
-/// The last lines of a child's log, for an error message.
-fn log_tail(path: &Path) -> String {
-    let text = std::fs::read_to_string(path).unwrap_or_default();
-    let lines: Vec<&str> = text.lines().collect();
-    lines[lines.len().saturating_sub(8)..].join("\n")
-}
-
 /// The coordinator's arguments: the run's, passed on as given.
 fn coordinator_args(args: &Args, dir: &Path) -> Vec<String> {
     let run = &args.run;
-    let mut out: Vec<String> = ["coordinator", "--mode", "router", "--listen", &args.listen, "--run", run.run.as_str()]
-        .map(String::from)
-        .to_vec();
-    out.extend(["--run-dir".into(), dir.display().to_string()]);
+    let mut out = coordinator_resume_args(args, dir);
     if run.resume {
-        out.push("--resume".into());
+        return out;
     }
+    out.pop();
     if let Some(config) = &run.config {
         out.extend(["--config".into(), config.display().to_string()]);
     }
@@ -74,35 +69,38 @@ fn coordinator_args(args: &Args, dir: &Path) -> Vec<String> {
     out
 }
 
-/// Waits until the coordinator's router accepts TCP connections, so that this process can
+/// The arguments of a coordinator that continues the run in `dir`, as a restart does.
+fn coordinator_resume_args(args: &Args, dir: &Path) -> Vec<String> {
+    let run = args.run.run.as_str();
+    ["coordinator", "--connect", &args.listen, "--run", run, "--run-dir", &dir.display().to_string(), "--resume"]
+        .map(String::from)
+        .to_vec()
+}
+
+/// Waits until the farm's router accepts TCP connections, so that this process can
 /// connect as a plain client; other kinds of endpoint are left to zenoh.
-async fn wait_for_listener(endpoint: &str, coordinator: &mut ChildProcess, log: &Path) -> anyhow::Result<()> {
+async fn wait_for_listener(endpoint: &str, router: &mut Supervised) -> anyhow::Result<()> {
     let Some(address) = endpoint.strip_prefix("tcp/") else { return Ok(()) };
     let deadline = Instant::now() + Duration::from_secs(30);
     while Instant::now() < deadline {
-        if let Some(status) = coordinator.exited() {
-            bail!("the coordinator exited ({status}) before serving:\n{}", log_tail(log));
+        if let Some(status) = router.exited() {
+            bail!("the router exited ({status}) before listening:\n{}", log_tail(router.log()));
         }
         if tokio::net::TcpStream::connect(address).await.is_ok() {
             return Ok(());
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    bail!("the coordinator's router did not listen on {endpoint} within 30 s; its log:\n{}", log_tail(log))
+    bail!("the farm's router did not listen on {endpoint} within 30 s; its log:\n{}", log_tail(router.log()))
 }
 
 /// Waits for the coordinator's liveliness token, failing early if the coordinator exits.
-async fn wait_for_coordinator(
-    session: &Session,
-    args: &Args,
-    coordinator: &mut ChildProcess,
-    log: &Path,
-) -> anyhow::Result<()> {
+async fn wait_for_coordinator(session: &Session, args: &Args, coordinator: &mut Supervised) -> anyhow::Result<()> {
     let key = keys::run_alive(&args.run.run);
     let deadline = Instant::now() + Duration::from_secs(30);
     while Instant::now() < deadline {
         if let Some(status) = coordinator.exited() {
-            bail!("the coordinator exited ({status}) before serving:\n{}", log_tail(log));
+            bail!("the coordinator exited ({status}) before serving:\n{}", log_tail(coordinator.log()));
         }
         if let Ok(replies) = session.liveliness().get(&key).timeout(Duration::from_millis(500)).await {
             if replies.recv_async().await.is_ok() {
@@ -111,20 +109,30 @@ async fn wait_for_coordinator(
         }
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    bail!("the coordinator did not start serving within 30 s; its log:\n{}", log_tail(log))
+    bail!("the coordinator did not start serving within 30 s; its log:\n{}", log_tail(coordinator.log()))
 }
 
-/// Returns (with an error) as soon as a child the run needs exits.
-async fn watch_children(children: &mut [ChildProcess], logs: &Path) -> anyhow::Error {
+/// The run's whole history from its store, once the run there is finished: what a farm whose
+/// own session was cut off from the coordinator at the end (its router frozen, say) shows.
+async fn stored_history_once_finished(dir: &Path, args: &Args) -> History {
+    let store = dir.join(crate::coordinator::STORE_FILE);
     loop {
-        for child in children.iter_mut() {
-            if let Some(status) = child.exited() {
-                let log = logs.join(format!("{}.log", child.name()));
-                return anyhow::anyhow!("{} exited ({status}) during the run:\n{}", child.name(), log_tail(&log));
-            }
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        // Only read while a coordinator may be running: opening the run itself could complete
+        // a generation in the store, which is the coordinator's to do.
+        if stored_run_is_finished(&store)
+            && let Ok(run) = Run::resume(&store)
+            && let Ok(history) = run.history(args.run.run.as_str(), 0)
+        {
+            return history;
         }
-        tokio::time::sleep(Duration::from_millis(500)).await;
     }
+}
+
+fn stored_run_is_finished(store: &Path) -> bool {
+    let state = Store::open(store).ok().and_then(|store| store.meta("state").ok().flatten());
+    let state: Option<serde_json::Value> = state.and_then(|text| serde_json::from_str(&text).ok());
+    state.is_some_and(|state| state["finished"] == true)
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -139,22 +147,23 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let dir = args.run.run_dir.clone().unwrap_or_else(|| crate::coordinator::timestamped_run_dir("run"));
     let logs = dir.join("logs");
     std::fs::create_dir_all(&logs).with_context(|| format!("cannot create {}", logs.display()))?;
-    let log = |name: &str| logs.join(format!("{name}.log"));
 
-    let coordinator_log = log("coordinator");
-    let mut coordinator =
-        ChildProcess::spawn("coordinator", &coordinator_args(&args, &dir), Log::File(&coordinator_log))?;
-    wait_for_listener(&args.listen, &mut coordinator, &coordinator_log).await?;
+    let mut children = Children::default();
+    let router = vec!["router".to_owned(), "--listen".into(), args.listen.clone()];
+    let router = children.push(Supervised::start("router", router.clone(), router, &logs)?);
+    wait_for_listener(&args.listen, router).await?;
+    let coordinator =
+        Supervised::start("coordinator", coordinator_args(&args, &dir), coordinator_resume_args(&args, &dir), &logs)?;
+    let coordinator = children.push(coordinator);
     let session =
         ConnectArgs { mode: Some(Mode::Client), ..ConnectArgs::connecting_to(args.listen.clone()) }.open().await?;
-    wait_for_coordinator(&session, &args, &mut coordinator, &coordinator_log).await?;
+    wait_for_coordinator(&session, &args, coordinator).await?;
 
     let connect = |role: &str| vec![role.to_owned(), "--connect".into(), args.listen.clone()];
-    let mut helpers = Vec::new();
     if args.simulation == Simulation::RobotSim {
         let mut robot_sim = connect("robot-sim");
         robot_sim.extend(["--name".into(), "farm".into(), "--robots".into(), args.workers.to_string()]);
-        helpers.push(ChildProcess::spawn("robot-sim", &robot_sim, Log::File(&log("robot-sim")))?);
+        children.push(Supervised::start("robot-sim", robot_sim.clone(), robot_sim, &logs)?);
     }
     for i in 0..args.workers {
         let name = format!("worker-{i}");
@@ -164,7 +173,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             Simulation::RobotSim => worker.extend(["--robot".into(), format!("farm-{i}")]),
             Simulation::Worker => worker.push("--simulate-here".into()),
         }
-        helpers.push(ChildProcess::spawn(&name, &worker, Log::File(&log(&name)))?);
+        children.push(Supervised::start(&name, worker.clone(), worker, &logs)?);
     }
     if !args.json {
         println!(
@@ -178,8 +187,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     }
     let started = Instant::now();
     let status = tokio::select! {
-        status = crate::watch::follow(&session, &args.run.run, args.json) => status?,
-        error = watch_children(&mut helpers, &logs) => return Err(error),
+        status = crate::watch::follow(&session, &args.run.run, args.json, stored_history_once_finished(&dir, &args)) => status?,
+        error = children.supervise() => return Err(error),
         () = crate::robot_sim::wait_for_stop_signal() => {
             println!("interrupted: stopping the farm; continue with gaitfarm farm --resume --run-dir {}", dir.display());
             return Ok(());
@@ -187,10 +196,13 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     };
     // The coordinator lingers briefly so that every worker hears the run is over.
     let deadline = Instant::now() + Duration::from_secs(15);
-    while coordinator.is_running() && Instant::now() < deadline {
+    while children.find("coordinator").is_some_and(Supervised::is_running) && Instant::now() < deadline {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    if !args.json {
+    let restarts = children.restarts();
+    if args.json {
+        println!("{}", serde_json::json!({ "farm": { "restarts": restarts } }));
+    } else {
         let best: Vec<String> = status.best.iter().map(|(name, f)| format!("{name} {f:.1}")).collect();
         println!(
             "run {} finished in {:.1} s: {} evaluations, best fitness {}",
@@ -199,6 +211,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             status.evaluations,
             best.join(", ")
         );
+        let restarted: Vec<String> = restarts.iter().map(|(name, n)| format!("{name} {n}")).collect();
+        println!("children restarted: {}", if restarted.is_empty() { "none".into() } else { restarted.join(", ") });
         println!("store: {}", dir.join(crate::coordinator::STORE_FILE).display());
         for (name, _) in &status.best {
             println!("best {name} parameter set: {}", dir.join(format!("best-{name}.json")).display());

@@ -10,11 +10,13 @@ mod eval;
 mod farm;
 mod logging;
 mod robot_sim;
+mod router;
 mod snapshot;
+mod supervisor;
 mod surface_arg;
+mod tap;
 mod watch;
 mod worker;
-mod zenoh_runtime;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -38,10 +40,14 @@ enum Role {
     Coordinator(coordinator::Args),
     /// Serve simulated ERS-7 robots over zenoh until interrupted
     RobotSim(robot_sim::Args),
+    /// Run a zenoh router that the roles of a farm over several hosts connect to
+    Router(router::Args),
     /// Claim a robot and evaluate a coordinator's jobs on it until the run is finished
     Worker(worker::Args),
     /// Follow a run live: every evaluation, each generation, the best so far
     Watch(watch::Args),
+    /// Print every message published on a key expression (gaitfarm/** for all)
+    Tap(tap::Args),
     /// Calibrate a parameter set's odometry over the 127 boundary points, here or on a local farm
     Calibrate(calibrate::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
@@ -53,7 +59,6 @@ enum Role {
 }
 
 fn main() -> ExitCode {
-    zenoh_runtime::one_thread_unless_configured();
     logging::init();
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
@@ -68,8 +73,10 @@ fn main() -> ExitCode {
             Role::Farm(args) => farm::run(args).await,
             Role::Coordinator(args) => coordinator::run(args).await,
             Role::Watch(args) => watch::run(args).await,
+            Role::Tap(args) => tap::run(args).await,
             Role::Calibrate(args) => calibrate::run(args).await,
             Role::RobotSim(args) => robot_sim::run(args).await,
+            Role::Router(args) => router::run(args).await,
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,

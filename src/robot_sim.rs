@@ -30,7 +30,7 @@ pub struct Args {
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let session = args.connect.for_robot_link().open().await?;
+    let session = args.connect.open().await?;
     let options = ServeOptions {
         name: args.name,
         robots: args.robots as usize,

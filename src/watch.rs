@@ -159,7 +159,15 @@ async fn fetch_history(session: &Session, run: &RunId, from: u64) -> Option<Hist
 }
 
 /// Follows `run` until it is finished and everything is shown; returns the final status.
-pub async fn follow(session: &Session, run: &RunId, json: bool) -> anyhow::Result<RunStatus> {
+/// `ended` may give the run's whole history another way once the run is over (a farm reads
+/// its own store when its coordinator has exited), for a watcher that was cut off from the
+/// coordinator when the run ended.
+pub async fn follow(
+    session: &Session,
+    run: &RunId,
+    json: bool,
+    ended: impl std::future::Future<Output = History>,
+) -> anyhow::Result<RunStatus> {
     let subscribe = |key: String| async move {
         session.declare_subscriber(key.clone()).await.map_err(|e| anyhow::anyhow!("cannot subscribe to {key}: {e}"))
     };
@@ -170,8 +178,15 @@ pub async fn follow(session: &Session, run: &RunId, json: bool) -> anyhow::Resul
     let mut poll = tokio::time::interval(POLL);
     let mut last_status: Option<RunStatus> = None;
     let mut waiting_said = false;
+    tokio::pin!(ended);
+    let mut ended_seen = false;
     loop {
         tokio::select! {
+            history = &mut ended, if !ended_seen => {
+                ended_seen = true;
+                view.history(&history);
+                last_status = Some(history.status);
+            }
             Ok(sample) = evaluations.recv_async() => {
                 let Ok(e) = serde_json::from_slice::<CommittedEvaluation>(&sample.payload().to_bytes()) else { continue };
                 if e.seq > view.next_seq {
@@ -220,7 +235,7 @@ pub async fn follow(session: &Session, run: &RunId, json: bool) -> anyhow::Resul
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let session = args.connect.open().await.context("cannot reach the farm")?;
     let status = tokio::select! {
-        status = follow(&session, &args.run, args.json) => Some(status?),
+        status = follow(&session, &args.run, args.json, std::future::pending()) => Some(status?),
         () = crate::robot_sim::wait_for_stop_signal() => None,
     };
     if let (Some(status), false) = (status, args.json) {

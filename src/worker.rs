@@ -1,14 +1,19 @@
 //! `gaitfarm worker`: claims a robot over zenoh (or simulates one in this process), then takes
 //! evaluation jobs from the run's coordinator until the run is finished, publishing each
 //! fitness. With `--job FILE` it runs that one job instead and prints its outcome.
+//!
+//! Serving a run, a worker outlives its robot: a robot that stops answering or loses the claim
+//! (robot-sim restarted, frozen, cut off) is claimed again, or any free one where none was
+//! named, with backoff for as long as it takes, and the interrupted job is run again from its
+//! start.
 
 use anyhow::{Context, bail};
-use gaitfarm_protocol::connect::{ConnectArgs, reliable_publisher};
+use gaitfarm_protocol::connect::{ConnectArgs, stream_publisher};
 use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
-use gaitfarm_worker::job_loop::work_for_run;
+use gaitfarm_worker::job_loop::{JobLoopError, Progress, work_for_run};
 use gaitfarm_worker::link::{InProcess, Lockstep, Realtime, RobotLink};
 use std::path::Path;
 use std::time::Duration;
@@ -67,35 +72,66 @@ fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
     Ok(job)
 }
 
-/// Claims the named robot, or the first free one seen within the timeout.
-async fn claim(session: &Session, presence: &Presence, wanted: Option<RobotId>) -> anyhow::Result<RobotClient> {
-    let timeout = Duration::from_secs(20);
-    if let Some(robot) = wanted {
-        let client = RobotClient::connect(session, presence, robot, timeout).await?;
-        client.claim().await?;
-        return Ok(client);
-    }
-    let deadline = tokio::time::Instant::now() + timeout;
-    while tokio::time::Instant::now() < deadline {
-        let mut robots = Vec::new();
-        if let Ok(replies) = session.liveliness().get(keys::all_robots_alive()).timeout(Duration::from_secs(1)).await {
-            while let Ok(reply) = replies.recv_async().await {
-                if let Some(robot) = reply.result().ok().and_then(|s| keys::robot_from_alive_key(s.key_expr().as_str()))
-                {
-                    robots.push(robot);
-                }
-            }
-        }
-        robots.sort();
-        for robot in robots {
+/// How long `--job` waits for a robot before it gives up.
+const ONE_JOB_PATIENCE: Duration = Duration::from_secs(20);
+/// Pauses between tries to claim a robot: from the first, doubling to the last.
+const CLAIM_RETRY_FIRST: Duration = Duration::from_millis(200);
+const CLAIM_RETRY_MAX: Duration = Duration::from_secs(5);
+
+/// Claims the named robot, or the first free one seen; tries again with backoff until
+/// `patience` runs out (forever without one).
+async fn claim(
+    session: &Session,
+    presence: &Presence,
+    wanted: Option<&RobotId>,
+    patience: Option<Duration>,
+) -> anyhow::Result<RobotClient> {
+    let started = tokio::time::Instant::now();
+    let mut pause = CLAIM_RETRY_FIRST;
+    let mut last_said: Option<tokio::time::Instant> = None;
+    loop {
+        let candidates = match wanted {
+            Some(robot) => vec![robot.clone()],
+            None => robots_seen(session).await,
+        };
+        let mut why = match wanted {
+            Some(robot) => format!("robot {robot} is not on the network"),
+            None => "no robot is on the network".to_owned(),
+        };
+        for robot in candidates {
             let client = RobotClient::new(session, presence, robot);
-            if client.claim().await.is_ok() {
-                return Ok(client);
+            if !gaitfarm_robot_sim::client::wait_for_robot(session, client.robot(), Duration::from_secs(2)).await {
+                continue;
+            }
+            match client.claim().await {
+                Ok(()) => return Ok(client),
+                Err(error) => why = error.to_string(),
             }
         }
-        tokio::time::sleep(Duration::from_millis(200)).await;
+        if patience.is_some_and(|p| started.elapsed() >= p) {
+            bail!("no robot could be claimed within {:?} ({why}): is a robot-sim connected?", started.elapsed());
+        }
+        if last_said.is_none_or(|t| t.elapsed() >= Duration::from_secs(10)) {
+            tracing::info!(reason = why, "waiting for a robot to claim");
+            last_said = Some(tokio::time::Instant::now());
+        }
+        tokio::time::sleep(pause).await;
+        pause = (pause * 2).min(CLAIM_RETRY_MAX);
     }
-    bail!("no free robot appeared within {timeout:?}: is a robot-sim connected?")
+}
+
+/// The robots whose liveliness tokens this session sees, in order.
+async fn robots_seen(session: &Session) -> Vec<RobotId> {
+    let mut robots = Vec::new();
+    if let Ok(replies) = session.liveliness().get(keys::all_robots_alive()).timeout(Duration::from_secs(1)).await {
+        while let Ok(reply) = replies.recv_async().await {
+            if let Some(robot) = reply.result().ok().and_then(|s| keys::robot_from_alive_key(s.key_expr().as_str())) {
+                robots.push(robot);
+            }
+        }
+    }
+    robots.sort();
+    robots
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -103,13 +139,13 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => Some((load_job(path, args.seed)?, crate::eval::load_settings(args.settings.as_deref())?)),
         None => None,
     };
-    let session = args.connect.clone().for_robot_link().open().await?;
+    let session = args.connect.open().await?;
     let name = match &args.name {
         Some(name) => name.clone(),
         None => ClientId::new(format!("worker-{}", std::process::id()))?,
     };
     let presence = Presence::declare(&session, name.clone()).await?;
-    let fitness = reliable_publisher(&session, keys::worker_fitness(&name))?;
+    let fitness = stream_publisher(&session, keys::worker_fitness(&name))?;
     let worker = Worker { args: &args, session: &session, presence: &presence, fitness: &fitness };
     let result = tokio::select! {
         result = worker.work(one_job) => result,
@@ -134,33 +170,67 @@ struct Worker<'a> {
 }
 
 impl Worker<'_> {
-    /// Gets a robot (claimed over zenoh, or simulated here) and drives it.
+    /// Gets a robot (claimed over zenoh, or simulated here) and drives it: one job, or the
+    /// run's jobs on a robot claimed again each time the last one went away.
     async fn work(&self, one_job: Option<(Job, Settings)>) -> anyhow::Result<()> {
         if self.args.simulate_here {
-            return self.drive(&mut InProcess::new(SolverSettings::PRODUCTION), one_job).await;
+            let mut link = InProcess::new(SolverSettings::PRODUCTION);
+            return match one_job {
+                Some((job, settings)) => self.run_one(&mut link, &job, &settings).await,
+                None => Ok(self.serve_run(&mut link, &mut Progress::default()).await?),
+            };
         }
-        let client = claim(self.session, self.presence, self.args.robot.clone()).await?;
-        tracing::info!(robot = %client.robot(), "claimed");
-        if self.args.realtime {
-            self.drive(&mut Realtime::new(self.session, client).await?, one_job).await
-        } else {
-            self.drive(&mut Lockstep { client }, one_job).await
+        let wanted = self.args.robot.as_ref();
+        if let Some((job, settings)) = one_job {
+            let client = claim(self.session, self.presence, wanted, Some(ONE_JOB_PATIENCE)).await?;
+            let _keeper = client.keep_claimed();
+            return match self.args.realtime {
+                true => self.run_one(&mut Realtime::new(self.session, client).await?, &job, &settings).await,
+                false => self.run_one(&mut Lockstep { client }, &job, &settings).await,
+            };
+        }
+        let mut progress = Progress::default();
+        loop {
+            let client = claim(self.session, self.presence, wanted, None).await?;
+            tracing::info!(robot = %client.robot(), "claimed");
+            let _keeper = client.keep_claimed();
+            let served = match self.args.realtime {
+                true => match Realtime::new(self.session, client).await {
+                    Ok(mut link) => self.serve_run(&mut link, &mut progress).await,
+                    Err(error) => {
+                        tracing::warn!(%error, "cannot follow the robot's frames; claiming again");
+                        tokio::time::sleep(CLAIM_RETRY_MAX).await;
+                        continue;
+                    }
+                },
+                false => self.serve_run(&mut Lockstep { client }, &mut progress).await,
+            };
+            match served {
+                Ok(()) => {
+                    tracing::info!(jobs = progress.done, run = %self.args.run, "the run is finished");
+                    return Ok(());
+                }
+                Err(JobLoopError::RobotLost { job_id, source }) => {
+                    tracing::warn!(job = job_id, error = %source, "the robot went away; claiming one again");
+                    tokio::time::sleep(CLAIM_RETRY_FIRST).await;
+                }
+                Err(error) => return Err(error.into()),
+            }
         }
     }
 
-    /// Runs the one job, or the coordinator's jobs until its run is finished.
-    async fn drive(&self, link: &mut impl RobotLink, one_job: Option<(Job, Settings)>) -> anyhow::Result<()> {
-        if let Some((job, settings)) = one_job {
-            let outcome = evaluate(link, &job, &settings, None).await?;
-            let json = serde_json::to_string(&outcome)?;
-            self.fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
-            println!("{json}");
-            return Ok(());
-        }
+    async fn run_one(&self, link: &mut impl RobotLink, job: &Job, settings: &Settings) -> anyhow::Result<()> {
+        let outcome = evaluate(link, job, settings, None).await?;
+        let json = serde_json::to_string(&outcome)?;
+        self.fitness.put(json.clone()).await.map_err(|e| anyhow::anyhow!("cannot publish the outcome: {e}"))?;
+        println!("{json}");
+        Ok(())
+    }
+
+    /// The coordinator's jobs until the run is finished, or until the robot goes.
+    async fn serve_run(&self, link: &mut impl RobotLink, progress: &mut Progress) -> Result<(), JobLoopError> {
         let run = &self.args.run;
         tracing::info!(%run, "asking the coordinator for jobs");
-        let done = work_for_run(self.session, &self.presence.client, run, link, self.fitness).await?;
-        tracing::info!(jobs = done, %run, "the run is finished");
-        Ok(())
+        work_for_run(self.session, &self.presence.client, run, link, self.fitness, progress).await
     }
 }

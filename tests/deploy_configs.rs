@@ -1,5 +1,5 @@
-//! The shipped zenoh configurations load, the command-line overrides apply on top of them, and the
-//! robot link asks for the low-latency transport.
+//! The shipped zenoh configurations load, the command-line overrides apply on top of them, and a
+//! peer opens links to other peers only when its id is the greater.
 
 use gaitfarm_protocol::connect::ConnectArgs;
 use std::path::PathBuf;
@@ -39,19 +39,15 @@ fn overrides_and_bad_input_are_reported() {
 }
 
 #[test]
-fn the_robot_link_asks_for_the_low_latency_transport_unless_told_not_to() {
-    let plain = ConnectArgs::default().to_config().unwrap();
-    assert_eq!(plain.get_json("transport/unicast/lowlatency").unwrap(), "false");
-
+fn peers_open_links_only_to_peers_of_smaller_id_and_keep_the_ordinary_transport() {
     let shipped = ConnectArgs { zenoh_config: Some(deploy("robot-sim.json5")), ..ConnectArgs::default() };
-    let robot_link = shipped.clone().for_robot_link().to_config().unwrap();
-    assert_eq!(robot_link.get_json("transport/unicast/lowlatency").unwrap(), "true");
-    // zenoh refuses the low-latency transport together with QoS.
-    assert_eq!(robot_link.get_json("transport/unicast/qos/enabled").unwrap(), "false");
-    let strategy = robot_link.get_json("scouting/gossip/autoconnect_strategy").unwrap();
+    let config = shipped.to_config().unwrap();
+    let strategy = config.get_json("scouting/gossip/autoconnect_strategy").unwrap();
     assert!(strategy.contains("greater-zid"), "{strategy}");
-
-    let told_not_to = ConnectArgs { cfg: vec!["transport/unicast/lowlatency:false".into()], ..shipped };
-    let config = told_not_to.for_robot_link().to_config().unwrap();
+    // The low-latency transport writes from the sender's thread without zenoh's congestion
+    // control: a frozen peer would block that thread for good.
     assert_eq!(config.get_json("transport/unicast/lowlatency").unwrap(), "false");
+    let client = ConnectArgs { mode: Some(gaitfarm_protocol::connect::Mode::Client), ..ConnectArgs::default() };
+    let strategy = client.to_config().unwrap().get_json("scouting/gossip/autoconnect_strategy").unwrap();
+    assert!(!strategy.contains("greater-zid"), "a client opens no peer links: {strategy}");
 }

@@ -6,9 +6,8 @@ mod harness;
 
 use gaitfarm_coordinator::store::Store;
 use gaitfarm_protocol::run_stream::CommittedEvaluation;
-use harness::Deployment;
-use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use harness::{Deployment, run_results as results};
+use std::path::PathBuf;
 use std::time::Duration;
 
 const RUN_TIMEOUT: Duration = Duration::from_secs(240);
@@ -37,23 +36,6 @@ async fn farm(deployment: &mut Deployment, workers: usize, coordinator_args: &[S
         let (name, robot) = (format!("w{i}"), format!("sim-{i}"));
         deployment.spawn(&name, &["worker", "--name", &name, "--robot", &robot]);
     }
-}
-
-/// The final populations (genes, origins, fitness) and every evaluation's outcome by job,
-/// without what may differ between runs (wall times, workers, attempts).
-fn results(run: &Path) -> (serde_json::Value, BTreeMap<String, serde_json::Value>) {
-    let store = Store::open(&run.join("run.sqlite")).unwrap();
-    let state: serde_json::Value = serde_json::from_str(&store.meta("state").unwrap().unwrap()).unwrap();
-    let outcomes = store
-        .evaluations_from(0)
-        .unwrap()
-        .into_iter()
-        .map(|mut e| {
-            e.outcome.wall_s = 0.0;
-            (e.job_id.clone(), serde_json::to_value(&e.outcome).unwrap())
-        })
-        .collect();
-    (state["populations"].clone(), outcomes)
 }
 
 #[tokio::test(flavor = "multi_thread")]

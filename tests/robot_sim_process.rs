@@ -5,8 +5,8 @@ mod harness;
 use gaitfarm_protocol::calibration::{Boundary, CalibrationTable};
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::codec::CodecError;
-use gaitfarm_protocol::connect::{LOW_LATENCY_MESSAGE_LIMIT, RpcError, call};
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, Stepped};
+use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call};
+use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, Stepped};
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, WalkRequest, codec, keys};
@@ -84,10 +84,10 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
         other => panic!("{other:?}"),
     }
 
-    // A claim without a liveliness token.
-    let anonymous = Request { client: ClientId::new("ghost").unwrap(), command: Command::Claim };
-    let reply: Reply = call(session, &keys::robot_rpc(&robot), &anonymous, Duration::from_secs(10)).await.unwrap();
-    assert!(matches!(reply, Reply::Error(RobotError::ClientNotAlive { .. })), "{reply:?}");
+    // A renewal from someone who holds nothing.
+    let stranger = Request { client: ClientId::new("ghost").unwrap(), command: Command::Renew };
+    let reply: Reply = call(session, &keys::robot_rpc(&robot), &stranger, Duration::from_secs(10)).await.unwrap();
+    assert!(matches!(reply, Reply::Error(RobotError::NotHolder { .. })), "{reply:?}");
 
     let client = deployment.client("tester").await;
     let mut rc = client.robot(&robot).await;
@@ -116,7 +116,7 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     let huge = RobotConfig { calibration: Some(Box::new(table)), ..default_config() };
     match rc.configure(huge).await {
         Err(ClientError::Rpc(RpcError::Codec { source: CodecError::TooLarge { len, .. }, .. })) => {
-            assert!(len > LOW_LATENCY_MESSAGE_LIMIT)
+            assert!(len > ROBOT_MESSAGE_LIMIT)
         }
         other => panic!("expected the client to refuse the message, got {other:?}"),
     }
@@ -140,28 +140,24 @@ async fn bad_requests_get_error_replies_and_the_process_keeps_serving() {
     assert_eq!(info.config, default_config());
 }
 
-/// Puts raw step bytes as `client` would and returns the robot's answers on that client's key
-/// within `wait`.
-async fn raw_steps(
-    session: &zenoh::Session,
-    robot: &gaitfarm_protocol::RobotId,
-    client: &ClientId,
-    puts: Vec<Vec<u8>>,
-    wait: Duration,
-) -> Vec<Stepped> {
-    let answers = session.declare_subscriber(keys::robot_stepped(robot, client)).await.unwrap();
-    let steps = gaitfarm_protocol::connect::reliable_publisher(session, keys::robot_steps(robot)).unwrap();
+/// Asks raw step bytes of the robot, one query after the other, and returns every answer.
+async fn raw_steps(session: &zenoh::Session, robot: &gaitfarm_protocol::RobotId, asks: Vec<Vec<u8>>) -> Vec<Stepped> {
+    let steps = session
+        .declare_querier(keys::robot_steps(robot))
+        .consolidation(ConsolidationMode::None)
+        .timeout(Duration::from_secs(5))
+        .await
+        .unwrap();
+    // A new session learns of the robot's queryable a moment after it connects.
     while !steps.matching_status().await.unwrap().matching() {
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
-    // The robot's answers travel through the router: give the subscriber time to be known.
-    tokio::time::sleep(Duration::from_millis(200)).await;
-    for bytes in puts {
-        steps.put(bytes).await.unwrap();
-    }
     let mut received = Vec::new();
-    while let Ok(Ok(sample)) = tokio::time::timeout(wait, answers.recv_async()).await {
-        received.push(codec::decode::<Stepped>(&sample.payload().to_bytes()).unwrap());
+    for bytes in asks {
+        let replies = steps.get().payload(bytes).await.unwrap();
+        while let Ok(reply) = replies.recv_async().await {
+            received.push(codec::decode::<Stepped>(&reply.result().unwrap().payload().to_bytes()).unwrap());
+        }
     }
     received
 }
@@ -183,7 +179,7 @@ async fn repeated_late_stray_and_broken_steps_change_nothing() {
     };
     // Garbage, step 1, step 2 twice (a repeat), step 1 again (a late repeat), step 3; then a
     // new stream of the same client (a restarted worker) that counts from 1 again.
-    let puts = vec![
+    let asks = vec![
         b"not a step".to_vec(),
         step(7, 1, 100.0),
         step(7, 2, 100.0),
@@ -192,12 +188,14 @@ async fn repeated_late_stray_and_broken_steps_change_nothing() {
         step(7, 3, 0.0),
         step(8, 1, 0.0),
     ];
-    let answers = raw_steps(&client.session, &robot, &holder, puts, Duration::from_millis(1500)).await;
+    let mut answers = raw_steps(&client.session, &robot, asks).await;
+    let garbage = answers.remove(0);
+    assert!(matches!(garbage.reply, Reply::Error(RobotError::Malformed(_))), "{garbage:?}");
     let numbers: Vec<(u64, u64)> = answers.iter().map(|a| (a.stream, a.number)).collect();
     assert_eq!(
         numbers,
         [(7, 1), (7, 2), (7, 2), (7, 3), (8, 1)],
-        "a repeat is answered, a late repeat and garbage are not"
+        "a repeat is answered, a late repeat is not, and garbage is refused"
     );
     assert_eq!(answers[1], answers[2], "a repeat gets the very same frame");
     let frames: Vec<u64> = answers.iter().map(|a| frame_of(a).0).collect();
@@ -214,7 +212,7 @@ async fn repeated_late_stray_and_broken_steps_change_nothing() {
         head: HeadRequest::default(),
     })
     .unwrap();
-    let refused = raw_steps(&stranger.session, &robot, &id, vec![theirs], Duration::from_millis(1000)).await;
+    let refused = raw_steps(&stranger.session, &robot, vec![theirs]).await;
     assert!(
         matches!(&refused[..], [Stepped { number: 1, reply: Reply::Error(RobotError::HeldByOther { .. }), .. }]),
         "{refused:?}"
@@ -224,31 +222,39 @@ async fn repeated_late_stray_and_broken_steps_change_nothing() {
 }
 
 #[tokio::test(flavor = "multi_thread")]
-async fn a_claim_dies_with_its_holders_liveliness() {
+async fn a_claim_lasts_while_its_holder_talks_and_ends_soon_after_it_falls_silent() {
     let mut deployment = Deployment::new().await;
     let robot = deployment.robot_sim("shared", 1, &[]).await.remove(0);
     let first = deployment.client("first").await;
     let second = deployment.client("second").await;
-    first.robot(&robot).await.claim().await.unwrap();
-    match second.robot(&robot).await.claim().await {
-        Err(ClientError::Refused { error: RobotError::HeldByOther { holder }, .. }) => {
-            assert_eq!(holder.as_str(), "first")
-        }
-        other => panic!("{other:?}"),
+    let holder = first.robot(&robot).await;
+    holder.claim().await.unwrap();
+    let held_by_first = |result: Result<(), ClientError>| match result {
+        Err(ClientError::Refused { error: RobotError::HeldByOther { holder }, .. }) => holder.as_str() == "first",
+        _ => false,
+    };
+    // Renewed in the background, the claim outlives its lease many times over.
+    let keeper = holder.keep_claimed();
+    let contender = second.robot(&robot).await;
+    tokio::time::sleep(CLAIM_LEASE * 2).await;
+    assert!(held_by_first(contender.claim().await), "the claim ended while its holder renewed it");
+    // The holder falls silent (as a frozen or cut-off worker does): the robot is free again
+    // within the lease, and the former holder learns that it lost the claim.
+    drop(keeper);
+    let silent_since = tokio::time::Instant::now();
+    while held_by_first(contender.claim().await) {
+        assert!(silent_since.elapsed() < CLAIM_LEASE + Duration::from_secs(3), "the claim outlived its lease");
+        tokio::time::sleep(Duration::from_millis(100)).await;
     }
-    // The holder goes away: its session closes and its token with it.
-    first.session.close().await.unwrap();
-    let mut claimed = false;
-    for _ in 0..100 {
-        if second.robot(&robot).await.claim().await.is_ok() {
-            claimed = true;
-            break;
-        }
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    assert!(claimed, "the claim outlived its holder");
-    let info = second.robot(&robot).await.describe().await.unwrap();
-    assert_eq!(info.holder.map(|h| h.to_string()), Some("second".to_string()));
+    assert!(silent_since.elapsed() >= CLAIM_LEASE - Duration::from_millis(1100), "released before the lease ended");
+    assert_eq!(
+        second.robot(&robot).await.describe().await.unwrap().holder.map(|h| h.to_string()),
+        Some("second".into())
+    );
+    assert!(matches!(holder.renew().await, Err(ClientError::Refused { error: RobotError::HeldByOther { .. }, .. })));
+    // A clean release frees the robot at once.
+    contender.release().await.unwrap();
+    holder.claim().await.unwrap();
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -7,7 +7,7 @@
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
 
 use crate::run::{Run, RunError, Submitted};
-use gaitfarm_protocol::connect::reliable_publisher;
+use gaitfarm_protocol::connect::stream_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
 use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
@@ -207,7 +207,7 @@ pub async fn serve<B: Board>(
         .await
         .map_err(|e| declare_error(&clients_key, e))?;
     let publisher = |key: String| {
-        reliable_publisher(session, key.clone()).map_err(|e| ServiceError::Declare { key, reason: e.to_string() })
+        stream_publisher(session, key.clone()).map_err(|e| ServiceError::Declare { key, reason: e.to_string() })
     };
     let streams = Streams {
         evaluations: publisher(keys::run_evaluations(id))?,

@@ -14,13 +14,13 @@ pub struct Request {
     pub command: Command,
 }
 
-/// A lockstep step, put on `keys::robot_steps` rather than asked as a query: a query per frame
-/// costs a timeout task and a final message besides its reply. The robot answers on
-/// `keys::robot_stepped` with a `robot_to_client::Stepped` of the same number: the sensor data
-/// of the frame in progress (taken with the previous step's targets), and walks the next frame
-/// with these targets. A client that hears nothing puts the same step again; the robot answers
-/// a repeat from memory without walking further, and ignores numbers older than the last of
-/// the same stream.
+/// A lockstep step, asked as a query on `keys::robot_steps`, so that the answer goes to the
+/// stepping client alone: no subscriber on `gaitfarm/**` ever draws a robot's traffic, nor can
+/// a slow one hold it back. The robot replies with a `robot_to_client::Stepped` of the same
+/// number: the sensor data of the frame in progress (taken with the previous step's targets),
+/// and walks the next frame with these targets. A client that hears nothing asks the same step
+/// again; the robot answers a repeat from memory without walking further, and ignores numbers
+/// older than the last of the same stream.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Step {
     /// Who steps: only the robot's holder may.
@@ -38,9 +38,14 @@ pub struct Step {
 pub enum Command {
     /// Who holds the robot, its clock and configuration. Anyone may ask.
     Describe,
-    /// Takes the robot. The client must have declared its liveliness token
-    /// (`keys::client_alive`) first: the claim ends when that token goes.
+    /// Takes the robot for a claim lease (`robot_to_client::CLAIM_LEASE`): every request and
+    /// step of the holder renews it, and a robot that hears nothing from its holder for that
+    /// long is free again. A holder that claims again keeps its claim.
     Claim,
+    /// Renews the holder's claim and does nothing else: what a holder sends while it has
+    /// nothing for the robot to do. Refused with `NotHolder` if the claim was lost, so that a
+    /// holder never takes a freshly restarted robot for the one it configured.
+    Renew,
     /// Gives the robot back.
     Release,
     /// Sets gait, surface, noise seed and start pose, and resets the robot to the start pose.

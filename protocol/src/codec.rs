@@ -9,8 +9,9 @@ use bincode::Options;
 use serde::{Serialize, de::DeserializeOwned};
 
 /// Bumped whenever any message's encoding or meaning changes (3: a lockstep `Step` answers with
-/// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps).
-pub const PROTOCOL_VERSION: u16 = 4;
+/// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps; 5: a
+/// claim is a lease renewed by its holder's messages, `Renew`).
+pub const PROTOCOL_VERSION: u16 = 5;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

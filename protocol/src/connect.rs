@@ -11,9 +11,10 @@ use zenoh::{Config, Session, Wait};
 
 use crate::codec::{self, CodecError};
 
-/// The largest message a low-latency link carries: zenoh's batch (64 KiB) less room for its own
-/// headers. A larger one would make the receiving end drop the link.
-pub const LOW_LATENCY_MESSAGE_LIMIT: usize = 60 * 1024;
+/// The largest request the robot protocol carries: zenoh's batch (64 KiB) less room for its own
+/// headers, so that every robot message travels unfragmented. The largest real one (a
+/// calibration table with a parameter set at each of the 127 points) is a third of it.
+pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
 
 /// The router a local farm listens on, and where a role connects when told nothing.
 pub const DEFAULT_ROUTER: &str = "tcp/127.0.0.1:7447";
@@ -44,10 +45,6 @@ pub struct ConnectArgs {
     /// transport/link/tx/lease:3000
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
     pub cfg: Vec<String>,
-    /// Set by the roles at the two ends of a robot link (robot-sim and worker), not on the
-    /// command line: see [`ConnectArgs::for_robot_link`].
-    #[arg(skip)]
-    pub robot_link: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -66,18 +63,6 @@ impl ConnectArgs {
     /// Arguments that connect to one endpoint, as tests and the farm's children use them.
     pub fn connecting_to(endpoint: impl Into<String>) -> Self {
         Self { connect: vec![endpoint.into()], ..Self::default() }
-    }
-
-    /// Asks for zenoh's low-latency transport, in which the sending thread writes to the socket
-    /// itself instead of waking zenoh's tx thread: a lockstep frame then wakes two threads
-    /// fewer on each side. A link uses it only when both of its ends ask (zenoh falls back to
-    /// the ordinary transport otherwise), so it is taken on the direct peer link of a worker
-    /// and a robot-sim, while links to routers and coordinators stay as they are. It cannot
-    /// fragment: every message on such a link must fit one batch ([`LOW_LATENCY_MESSAGE_LIMIT`]),
-    /// which the robot protocol's messages do. `--cfg transport/unicast/lowlatency:false`
-    /// turns it off.
-    pub fn for_robot_link(self) -> Self {
-        Self { robot_link: true, ..self }
     }
 
     pub fn to_config(&self) -> Result<Config, ConnectError> {
@@ -104,13 +89,9 @@ impl ConnectArgs {
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
         }
-        if self.robot_link {
-            // The low-latency transport keeps no priority queues, and zenoh refuses it with QoS.
-            set(&mut config, "transport/unicast/lowlatency", "true")?;
-            set(&mut config, "transport/unicast/qos/enabled", "false")?;
-            // A low-latency transport holds one link: when two peers that found each other
-            // through gossip open links to each other at once, both can be refused and the
-            // pair is left without one. Only the peer with the greater id opens.
+        if mode == "peer" {
+            // Two peers that learn of each other through gossip would otherwise open links to
+            // each other at once; only the one with the greater id opens.
             set(
                 &mut config,
                 "scouting/gossip/autoconnect_strategy",
@@ -147,6 +128,9 @@ fn json_list(items: &[String]) -> String {
     format!("[{}]", quoted.join(","))
 }
 
+/// The error reply zenoh makes up for a query that timed out.
+const ZENOH_TIMEOUT: &[u8] = b"Timeout";
+
 /// Why a request over zenoh got no usable answer.
 #[derive(Debug, thiserror::Error)]
 pub enum RpcError {
@@ -170,9 +154,8 @@ where
     call_within(session, key, request, timeout, codec::MAX_MESSAGE_BYTES as usize).await
 }
 
-/// [`call`] for a link that carries no request over `max_bytes` (a robot link carries one
-/// batch, [`LOW_LATENCY_MESSAGE_LIMIT`]): a larger request is refused here, before anything
-/// is sent, rather than making the other end drop the link.
+/// [`call`] for a protocol that carries no request over `max_bytes` (the robot protocol,
+/// [`ROBOT_MESSAGE_LIMIT`]): a larger request is refused here, before anything is sent.
 pub async fn call_within<Req, Rep>(
     session: &Session,
     key: &str,
@@ -200,6 +183,11 @@ where
     match replies.recv_async().await {
         Ok(reply) => match reply.result() {
             Ok(sample) => codec::decode(&sample.payload().to_bytes()).map_err(codec_error),
+            // zenoh itself answers a query that timed out (in this session or at a router on
+            // the way) with this error: nobody answered.
+            Err(error) if error.payload().to_bytes().as_ref() == ZENOH_TIMEOUT => {
+                Err(RpcError::NoReply { key: key.to_owned(), timeout })
+            }
             Err(error) => Err(RpcError::Remote {
                 key: key.to_owned(),
                 reason: String::from_utf8_lossy(&error.payload().to_bytes()).into_owned(),
@@ -209,27 +197,15 @@ where
     }
 }
 
-/// A publisher for data that must not be lost: it blocks under congestion rather than dropping
-/// (zenoh's default for `put` is to drop).
-pub fn reliable_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
-    blocking_publisher(session, key, false)
-}
-
-/// A reliable publisher for messages that someone waits on, one at a time (lockstep steps and
-/// their answers): each is sent at once instead of being held for batching.
-pub fn express_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
-    blocking_publisher(session, key, true)
-}
-
-fn blocking_publisher(
-    session: &Session,
-    key: String,
-    express: bool,
-) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
+/// A publisher of a stream that anyone may subscribe to (a run's evaluations, a worker's
+/// fitness, a robot's frames). Under congestion a message is dropped for the subscriber that
+/// cannot take it, so that a slow or frozen observer never holds the publisher back (with
+/// `Block`, zenoh waits up to five seconds per message for it). Every such stream has a way
+/// to recover what a subscriber missed: the run's history, the next frame.
+pub fn stream_publisher(session: &Session, key: String) -> Result<zenoh::pubsub::Publisher<'static>, RpcError> {
     session
         .declare_publisher(key.clone())
-        .congestion_control(CongestionControl::Block)
-        .express(express)
+        .congestion_control(CongestionControl::Drop)
         .wait()
         .map_err(|e| RpcError::Zenoh { key, reason: e.to_string() })
 }

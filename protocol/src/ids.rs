@@ -66,7 +66,7 @@ key_safe_id!(
     RobotId, "robot"
 );
 key_safe_id!(
-    /// Names one client of a robot (a worker); its liveliness token carries the claim.
+    /// Names one client of a robot (a worker); its claims last while it talks to the robot.
     ClientId, "client"
 );
 key_safe_id!(

@@ -4,11 +4,10 @@
 //! | key | kind | what travels |
 //! |---|---|---|
 //! | `gaitfarm/robot/{robot}/rpc` | queryable | `client_to_robot::Request` -> `robot_to_client::Reply` |
-//! | `gaitfarm/robot/{robot}/steps` | publication | `client_to_robot::Step`, in lockstep mode |
-//! | `gaitfarm/robot/{robot}/stepped/{client}` | publication | `robot_to_client::Stepped`, the answer to that client's steps |
+//! | `gaitfarm/robot/{robot}/steps` | queryable | `client_to_robot::Step` -> `robot_to_client::Stepped`, in lockstep mode |
 //! | `gaitfarm/robot/{robot}/sensors` | publication | `sensors::SensorFrame`, in `--realtime` mode |
 //! | `gaitfarm/robot/{robot}/alive` | liveliness token | declared once the robot serves |
-//! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence; its claims die with it |
+//! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence: the coordinator requeues a vanished worker's jobs |
 //! | `gaitfarm/worker/{client}/fitness` | publication | each evaluation's outcome, as JSON |
 //! | `gaitfarm/run/{run}/lease` | queryable | `worker_to_coordinator::LeaseRequest` -> `coordinator_to_worker::LeaseReply` |
 //! | `gaitfarm/run/{run}/result` | queryable | `worker_to_coordinator::JobResult` -> `coordinator_to_worker::ResultReply` |
@@ -27,14 +26,9 @@ pub fn robot_rpc(robot: &RobotId) -> String {
     format!("{ROOT}/robot/{robot}/rpc")
 }
 
-/// Where a client puts its lockstep steps.
+/// Where a client asks its lockstep steps: queries, whose answers only the asking client sees.
 pub fn robot_steps(robot: &RobotId) -> String {
     format!("{ROOT}/robot/{robot}/steps")
-}
-
-/// Where the robot answers one client's steps: each client hears only its own answers.
-pub fn robot_stepped(robot: &RobotId, client: &ClientId) -> String {
-    format!("{ROOT}/robot/{robot}/stepped/{client}")
 }
 
 pub fn robot_sensors(robot: &RobotId) -> String {
@@ -69,7 +63,7 @@ pub fn worker_fitness(worker: &ClientId) -> String {
     format!("{ROOT}/worker/{worker}/fitness")
 }
 
-/// Matches the liveliness tokens of every client, so that a robot notices a holder vanish.
+/// Matches the liveliness tokens of every client, so that the coordinator notices a worker vanish.
 pub fn all_clients_alive() -> String {
     format!("{ROOT}/client/*/alive")
 }

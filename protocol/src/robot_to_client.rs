@@ -4,6 +4,14 @@ use crate::client_to_robot::RobotConfig;
 use crate::ids::{ClientId, RobotId};
 use crate::sensors::SensorFrame;
 use serde::{Deserialize, Serialize};
+use std::time::Duration;
+
+/// How long a claim lasts without a request or step from its holder. A holder renews it at
+/// least every second (`Command::Renew` when idle), so only a holder that is gone, frozen or
+/// cut off from the robot loses its claim, and its robot is free again within seconds. The
+/// claim does not hang on a liveliness token: a token seen through some other link can vanish
+/// for a moment while the robot and its holder still talk.
+pub const CLAIM_LEASE: Duration = Duration::from_secs(5);
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum Reply {
@@ -49,8 +57,6 @@ pub enum RobotError {
     NotHolder { client: ClientId },
     #[error("the robot is held by {holder}; wait for it to release the robot or to go away")]
     HeldByOther { holder: ClientId },
-    #[error("client {client} has no liveliness token; declare it before claiming")]
-    ClientNotAlive { client: ClientId },
     #[error("invalid gait parameters: {0}")]
     InvalidParams(String),
     #[error("invalid request: {0}")]

@@ -9,7 +9,7 @@
 //! ```
 
 use clap::Parser;
-use gaitfarm_protocol::connect::{ConnectArgs, call, reliable_publisher};
+use gaitfarm_protocol::connect::{ConnectArgs, call};
 use gaitfarm_protocol::sensors::Image;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -85,7 +85,7 @@ async fn serve(args: Args) -> anyhow::Result<()> {
         })
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let pong = reliable_publisher(&session, PONG_KEY.to_owned())?;
+    let pong = express_publisher(&session, PONG_KEY)?;
     let pongs = gaitfarm_protocol::encode(&image)?;
     let (to_thread, pings) = std::sync::mpsc::channel::<()>();
     std::thread::spawn(move || {
@@ -112,7 +112,7 @@ async fn measure(args: Args) -> anyhow::Result<()> {
     let session = ConnectArgs::connecting_to(args.endpoint).open().await?;
     tokio::time::sleep(Duration::from_millis(500)).await;
     let pong = session.declare_subscriber(PONG_KEY).await.map_err(|e| anyhow::anyhow!("{e}"))?;
-    let ping = reliable_publisher(&session, PING_KEY.to_owned())?;
+    let ping = express_publisher(&session, PING_KEY)?;
     tokio::time::sleep(Duration::from_millis(500)).await;
     let mut micros = Vec::with_capacity(args.requests);
     let cpu = process_cpu_s();
@@ -135,4 +135,15 @@ async fn measure(args: Args) -> anyhow::Result<()> {
     let at = |q: f64| micros[((micros.len() - 1) as f64 * q).round() as usize];
     println!("{} requests: median {:.0} us, p99 {:.0} us", micros.len(), at(0.5), at(0.99));
     Ok(())
+}
+
+/// A publisher that sends each message at once and blocks rather than drops: the ping-pong
+/// has one message in flight at a time.
+fn express_publisher(session: &zenoh::Session, key: &'static str) -> anyhow::Result<zenoh::pubsub::Publisher<'static>> {
+    session
+        .declare_publisher(key)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .express(true)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("{e}"))
 }

@@ -2,22 +2,23 @@
 //! simulated or real, through the robot protocol.
 
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step};
-use gaitfarm_protocol::connect::{LOW_LATENCY_MESSAGE_LIMIT, RpcError, call_within, express_publisher};
+use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call_within};
 use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
 use std::time::Duration;
 use tokio::time::Instant;
 use zenoh::Session;
-use zenoh::handlers::FifoChannelHandler;
 use zenoh::liveliness::LivelinessToken;
-use zenoh::pubsub::{Publisher, Subscriber};
-use zenoh::sample::Sample;
+use zenoh::qos::CongestionControl;
+use zenoh::query::{ConsolidationMode, Querier};
 
 /// How long a request may take; a step of a simulated robot takes about a millisecond.
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(10);
-/// A step unanswered for this long is put again (the robot answers a repeat from memory).
-const STEP_RESEND_AFTER: Duration = Duration::from_millis(250);
+/// A step unanswered for this long is asked again (the robot answers a repeat from memory).
+const STEP_RESEND_AFTER: Duration = Duration::from_millis(500);
+/// How often an idle holder renews its claim: well inside `CLAIM_LEASE`.
+const RENEW_EVERY: Duration = Duration::from_secs(1);
 
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
@@ -33,7 +34,7 @@ pub enum ClientError {
     Token { client: ClientId, reason: String },
 }
 
-/// A client's presence on the network. Claims made under this id last as long as it does.
+/// A client's presence on the network: the coordinator hands a vanished worker's jobs to others.
 pub struct Presence {
     pub client: ClientId,
     _token: LivelinessToken,
@@ -50,6 +51,17 @@ impl Presence {
     }
 }
 
+/// Renews a claim in the background while it lives (see [`RobotClient::keep_claimed`]).
+pub struct ClaimKeeper {
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Drop for ClaimKeeper {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
 pub struct RobotClient {
     session: Session,
     client: ClientId,
@@ -60,11 +72,11 @@ pub struct RobotClient {
     steps: Option<StepStream>,
 }
 
-/// One client's lockstep steps to one robot and the robot's answers.
+/// One client's lockstep steps to one robot: queries, so that the answers go to this client
+/// alone.
 struct StepStream {
     key: String,
-    steps: Publisher<'static>,
-    answers: Subscriber<FifoChannelHandler<Sample>>,
+    steps: Querier<'static>,
     stream: u64,
     last_number: u64,
 }
@@ -101,10 +113,10 @@ impl RobotClient {
     }
 
     /// Sends one command and returns the raw reply, errors included. A command too large for
-    /// the robot link (a configuration no robot would take) is refused before it is sent.
+    /// the robot protocol (a configuration no robot would take) is refused before it is sent.
     pub async fn send(&self, command: Command) -> Result<Reply, RpcError> {
         let request = Request { client: self.client.clone(), command };
-        call_within(&self.session, &self.key, &request, self.timeout, LOW_LATENCY_MESSAGE_LIMIT).await
+        call_within(&self.session, &self.key, &request, self.timeout, ROBOT_MESSAGE_LIMIT).await
     }
 
     async fn expect_done(&self, command: Command, name: &'static str) -> Result<(), ClientError> {
@@ -115,19 +127,43 @@ impl RobotClient {
         }
     }
 
-    /// Takes the robot. A token declared moments ago may not have reached the robot yet, so
-    /// a refusal for a missing token is retried for a few seconds.
+    /// Takes the robot, or keeps it if this client holds it already. The claim lasts while
+    /// this client keeps talking to the robot: see [`RobotClient::keep_claimed`].
     pub async fn claim(&self) -> Result<(), ClientError> {
-        let deadline = tokio::time::Instant::now() + Duration::from_secs(3);
-        loop {
-            match self.expect_done(Command::Claim, "Claim").await {
-                Err(ClientError::Refused { error: RobotError::ClientNotAlive { .. }, .. })
-                    if tokio::time::Instant::now() < deadline =>
-                {
-                    tokio::time::sleep(Duration::from_millis(20)).await;
+        self.expect_done(Command::Claim, "Claim").await
+    }
+    /// Renews this client's claim; refused with `NotHolder` if it was lost.
+    pub async fn renew(&self) -> Result<(), ClientError> {
+        self.expect_done(Command::Renew, "Renew").await
+    }
+    /// Renews the claim every second from a task of its own until the keeper is dropped, so
+    /// that the robot stays this client's while it waits for work. A renewal refused says
+    /// the claim was lost; the next command or step then fails the same way, which is where
+    /// the client learns of it.
+    pub fn keep_claimed(&self) -> ClaimKeeper {
+        let renewer = self.clone_for_requests();
+        let task = tokio::spawn(async move {
+            let mut tick = tokio::time::interval(RENEW_EVERY);
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+            loop {
+                tick.tick().await;
+                if let Err(error) = renewer.renew().await {
+                    tracing::debug!(robot = %renewer.robot, %error, "claim not renewed");
                 }
-                result => return result,
             }
+        });
+        ClaimKeeper { task }
+    }
+
+    /// A second client of the same robot under the same id, for requests only.
+    fn clone_for_requests(&self) -> Self {
+        Self {
+            session: self.session.clone(),
+            client: self.client.clone(),
+            robot: self.robot.clone(),
+            key: self.key.clone(),
+            timeout: self.timeout,
+            steps: None,
         }
     }
     pub async fn release(&self) -> Result<(), ClientError> {
@@ -151,7 +187,7 @@ impl RobotClient {
     pub async fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, ClientError> {
         let stream = match &mut self.steps {
             Some(stream) => stream,
-            None => self.steps.insert(StepStream::open(&self.session, &self.robot, &self.client, self.timeout).await?),
+            None => self.steps.insert(StepStream::open(&self.session, &self.robot, self.timeout).await?),
         };
         stream.last_number += 1;
         let step = Step { client: self.client.clone(), stream: stream.stream, number: stream.last_number, walk, head };
@@ -172,13 +208,21 @@ impl RobotClient {
 }
 
 impl StepStream {
-    /// Subscribes to this client's answers and waits until the robot's step subscriber is
-    /// known here, so that the first step is not put into the void.
-    async fn open(session: &Session, robot: &RobotId, client: &ClientId, timeout: Duration) -> Result<Self, RpcError> {
+    /// Waits until the robot's step queryable is known here, so that the first step is not
+    /// asked of nobody.
+    async fn open(session: &Session, robot: &RobotId, timeout: Duration) -> Result<Self, RpcError> {
         let key = keys::robot_steps(robot);
         let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
-        let answers = session.declare_subscriber(keys::robot_stepped(robot, client)).await.map_err(zenoh_error)?;
-        let steps = express_publisher(session, key.clone())?;
+        // Dropped rather than waited for under congestion, and asked again: a frozen robot
+        // then costs a resend, never a blocked thread.
+        let steps = session
+            .declare_querier(key.clone())
+            .consolidation(ConsolidationMode::None)
+            .congestion_control(CongestionControl::Drop)
+            .express(true)
+            .timeout(STEP_RESEND_AFTER)
+            .await
+            .map_err(zenoh_error)?;
         let deadline = Instant::now() + timeout;
         while !steps.matching_status().await.map_err(zenoh_error)?.matching() {
             if Instant::now() >= deadline {
@@ -188,11 +232,11 @@ impl StepStream {
         }
         // A fresh random number from the standard library's per-process random keys.
         let stream = std::hash::BuildHasher::hash_one(&std::hash::RandomState::new(), Instant::now());
-        Ok(Self { key, steps, answers, stream, last_number: 0 })
+        Ok(Self { key, steps, stream, last_number: 0 })
     }
 
-    /// Puts the step (again, while unanswered) and returns the robot's answer to it; answers
-    /// to earlier steps (repeats) and to other streams of this client are skipped.
+    /// Asks the step (again, while unanswered) and returns the robot's answer to it; answers
+    /// to other steps or streams are skipped.
     async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
         let key = &self.key;
         let codec_error = |source| RpcError::Codec { key: key.clone(), source };
@@ -200,10 +244,16 @@ impl StepStream {
         let bytes = codec::encode(step).map_err(codec_error)?;
         let deadline = Instant::now() + timeout;
         loop {
-            self.steps.put(bytes.clone()).await.map_err(zenoh_error)?;
-            let resend_at = (Instant::now() + STEP_RESEND_AFTER).min(deadline);
-            while let Ok(received) = tokio::time::timeout_at(resend_at, self.answers.recv_async()).await {
-                let sample = received.map_err(zenoh_error)?;
+            let asked_at = Instant::now();
+            // Through a callback rather than zenoh's channel: a reply that comes after this
+            // loop has moved on is dropped quietly.
+            let (replies_in, mut replies) = tokio::sync::mpsc::unbounded_channel();
+            let query = self.steps.get().payload(bytes.clone()).callback(move |reply| {
+                let _ = replies_in.send(reply);
+            });
+            query.await.map_err(zenoh_error)?;
+            while let Some(reply) = replies.recv().await {
+                let Ok(sample) = reply.result() else { continue };
                 let stepped: Stepped = codec::decode(&sample.payload().to_bytes()).map_err(codec_error)?;
                 if stepped.stream == step.stream && stepped.number == step.number {
                     return Ok(stepped.reply);
@@ -212,7 +262,9 @@ impl StepStream {
             if Instant::now() >= deadline {
                 return Err(RpcError::NoReply { key: key.clone(), timeout });
             }
-            tracing::debug!(key = %key, number = step.number, "step unanswered; putting it again");
+            tracing::debug!(key = %key, number = step.number, "step unanswered; asking again");
+            // A query that ended early without the answer is not asked again at once.
+            tokio::time::sleep_until((asked_at + STEP_RESEND_AFTER).min(deadline)).await;
         }
     }
 }

@@ -2,18 +2,19 @@
 //! thread that owns it, so that robots run in parallel and a robot's requests are handled in
 //! order.
 //!
-//! Per robot: a queryable on `keys::robot_rpc` for requests, a subscriber on `keys::robot_steps`
-//! for lockstep steps (answered on `keys::robot_stepped`), in `--realtime` mode a publisher on
+//! Per robot: a queryable on `keys::robot_rpc` for requests, a queryable on `keys::robot_steps`
+//! for lockstep steps, in `--realtime` mode a publisher on
 //! `keys::robot_sensors`, and a liveliness token on `keys::robot_alive`, declared last so that
-//! whoever sees it can be sure the queryable is there. One liveliness subscriber on every
-//! client's token releases the claims of clients that vanish.
+//! whoever sees it can be sure the queryable is there. A claim is a lease that the holder's
+//! own messages renew (`robot_to_client::CLAIM_LEASE`): the robot frees it when its holder has
+//! been silent that long, whatever any liveliness token elsewhere on the network does.
 
 use crate::known_gait::known_gait;
 use crate::pipeline::PipelinedRobot;
 use crate::world::SolverSettings;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
-use gaitfarm_protocol::connect::{express_publisher, reliable_publisher};
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
+use gaitfarm_protocol::connect::stream_publisher;
+use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
@@ -22,13 +23,8 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
-use zenoh::qos::CongestionControl;
 use zenoh::query::{Query, Queryable};
-use zenoh::sample::SampleKind;
 use zenoh::{Session, Wait};
-
-/// How long a claim waits to see the client's liveliness token.
-const CLAIM_CHECK_TIMEOUT: Duration = Duration::from_secs(2);
 
 #[derive(Debug, Clone)]
 pub struct ServeOptions {
@@ -60,8 +56,7 @@ pub fn default_config() -> RobotConfig {
 
 enum Input {
     Query(Query),
-    Step(ZBytes),
-    ClientGone(ClientId),
+    Step(Query),
     Shutdown,
 }
 
@@ -69,7 +64,6 @@ enum Input {
 /// with the process.
 pub struct RobotServer {
     robots: Vec<ServedRobot>,
-    _clients: zenoh::pubsub::Subscriber<()>,
 }
 
 struct ServedRobot {
@@ -77,7 +71,7 @@ struct ServedRobot {
     inputs: mpsc::Sender<Input>,
     thread: Option<JoinHandle<()>>,
     _queryable: Queryable<()>,
-    _steps: zenoh::pubsub::Subscriber<()>,
+    _steps: Queryable<()>,
     _token: LivelinessToken,
 }
 
@@ -93,7 +87,7 @@ impl RobotServer {
                 Clock::Realtime => {
                     let key = keys::robot_sensors(&id);
                     Some(
-                        reliable_publisher(session, key.clone())
+                        stream_publisher(session, key.clone())
                             .map_err(|e| ServeError::Declare { key, reason: e.to_string() })?,
                     )
                 }
@@ -103,13 +97,12 @@ impl RobotServer {
                 id: id.clone(),
                 clock: options.clock,
                 settings: options.settings,
-                session: session.clone(),
                 sensors,
                 robot: PipelinedRobot::new(default_config(), options.settings)
                     .unwrap_or_else(|_| unreachable!("the known gait is valid")),
                 holder: None,
+                holder_heard: Instant::now(),
                 drive: (WalkRequest::STAND, HeadRequest::default()),
-                answers: None,
                 last_answer: None,
             };
             let thread = std::thread::Builder::new()
@@ -128,9 +121,9 @@ impl RobotServer {
             let steps_key = keys::robot_steps(&id);
             let to_robot = inputs.clone();
             let steps = session
-                .declare_subscriber(steps_key.clone())
-                .callback(move |sample| {
-                    let _ = to_robot.send(Input::Step(sample.payload().clone()));
+                .declare_queryable(steps_key.clone())
+                .callback(move |query| {
+                    let _ = to_robot.send(Input::Step(query));
                 })
                 .await
                 .map_err(|e| declare_error(&steps_key, e))?;
@@ -150,23 +143,7 @@ impl RobotServer {
                 _token: token,
             });
         }
-        let notify: Vec<mpsc::Sender<Input>> = robots.iter().map(|r| r.inputs.clone()).collect();
-        let clients_key = keys::all_clients_alive();
-        let clients = session
-            .liveliness()
-            .declare_subscriber(clients_key.clone())
-            .callback(move |sample| {
-                if sample.kind() == SampleKind::Delete {
-                    if let Some(client) = keys::client_from_alive_key(sample.key_expr().as_str()) {
-                        for robot in &notify {
-                            let _ = robot.send(Input::ClientGone(client.clone()));
-                        }
-                    }
-                }
-            })
-            .await
-            .map_err(|e| declare_error(&clients_key, e))?;
-        Ok(Self { robots, _clients: clients })
+        Ok(Self { robots })
     }
 
     pub fn robot_ids(&self) -> Vec<RobotId> {
@@ -190,13 +167,12 @@ struct RobotThread {
     id: RobotId,
     clock: Clock,
     settings: SolverSettings,
-    session: Session,
     sensors: Option<zenoh::pubsub::Publisher<'static>>,
     robot: PipelinedRobot,
     holder: Option<ClientId>,
+    /// When the holder was last heard from: its claim lasts until `CLAIM_LEASE` after.
+    holder_heard: Instant,
     drive: (WalkRequest, HeadRequest),
-    /// The publisher of the holder's step answers, declared at the claim.
-    answers: Option<zenoh::pubsub::Publisher<'static>>,
     /// The holder's last step (stream, number) and its encoded answer, for a repeat.
     last_answer: Option<(u64, u64, ZBytes)>,
 }
@@ -206,38 +182,62 @@ impl RobotThread {
         let frame = Duration::from_secs_f64(1.0 / CAMERA_FPS);
         let mut next_frame = Instant::now() + frame;
         loop {
-            let input = match (self.clock, &self.holder) {
-                (Clock::Realtime, Some(_)) => {
-                    match inputs.recv_timeout(next_frame.saturating_duration_since(Instant::now())) {
-                        Ok(input) => input,
-                        Err(mpsc::RecvTimeoutError::Timeout) => {
-                            self.publish_frame();
-                            // Keep the 30 Hz grid; if the machine fell behind, do not try to catch up.
-                            next_frame = (next_frame + frame).max(Instant::now());
-                            continue;
-                        }
-                        Err(mpsc::RecvTimeoutError::Disconnected) => return,
-                    }
-                }
-                _ => match inputs.recv() {
-                    Ok(input) => {
-                        next_frame = Instant::now() + frame;
-                        input
-                    }
+            // A held robot wakes at least at its claim's end, and in real time at each frame.
+            let wake = match (self.clock, &self.holder) {
+                (Clock::Realtime, Some(_)) => Some(next_frame.min(self.claim_ends())),
+                (Clock::Lockstep, Some(_)) => Some(self.claim_ends()),
+                (_, None) => None,
+            };
+            let input = match wake {
+                Some(wake) => match inputs.recv_timeout(wake.saturating_duration_since(Instant::now())) {
+                    Ok(input) => Some(input),
+                    Err(mpsc::RecvTimeoutError::Timeout) => None,
+                    Err(mpsc::RecvTimeoutError::Disconnected) => return,
+                },
+                None => match inputs.recv() {
+                    Ok(input) => Some(input),
                     Err(_) => return,
                 },
             };
+            // Checked before anything is handled: after a long stall (a frozen process), the
+            // holder's queued messages cannot tell how long it was silent.
+            self.expire_claim();
             match input {
-                Input::Query(query) => self.answer(query),
-                Input::Step(payload) => self.step(payload),
-                Input::ClientGone(client) => {
-                    if self.holder.as_ref() == Some(&client) {
-                        tracing::info!(robot = %self.id, %client, "holder vanished; claim released");
-                        self.release();
+                None => {
+                    if self.clock == Clock::Realtime && self.holder.is_some() && Instant::now() >= next_frame {
+                        self.publish_frame();
+                        // Keep the 30 Hz grid; if the machine fell behind, do not try to catch up.
+                        next_frame = (next_frame + frame).max(Instant::now());
                     }
                 }
-                Input::Shutdown => return,
+                Some(Input::Query(query)) => self.answer(query),
+                Some(Input::Step(query)) => self.step(query),
+                Some(Input::Shutdown) => return,
             }
+            if self.holder.is_none() {
+                next_frame = Instant::now() + frame;
+            }
+        }
+    }
+
+    fn claim_ends(&self) -> Instant {
+        self.holder_heard + CLAIM_LEASE
+    }
+
+    /// Frees the robot if its holder has been silent for the claim lease.
+    fn expire_claim(&mut self) {
+        if let Some(holder) = &self.holder
+            && Instant::now() >= self.claim_ends()
+        {
+            tracing::info!(robot = %self.id, client = %holder, lease = ?CLAIM_LEASE, "holder silent; claim released");
+            self.release();
+        }
+    }
+
+    /// A message from `client`: renews the claim if it is the holder.
+    fn heard_from(&mut self, client: &ClientId) {
+        if self.holder.as_ref() == Some(client) {
+            self.holder_heard = Instant::now();
         }
     }
 
@@ -254,21 +254,30 @@ impl RobotThread {
     fn release(&mut self) {
         self.holder = None;
         self.drive = (WalkRequest::STAND, HeadRequest::default());
-        self.answers = None;
         self.last_answer = None;
     }
 
-    /// A lockstep step: answered on the stepping client's own key, from memory if it is a
-    /// repeat; a step older than the last of its stream is a late repeat and is dropped.
-    fn step(&mut self, payload: ZBytes) {
-        let step = match codec::decode::<Step>(&payload.to_bytes()) {
+    /// A lockstep step, asked as a query so that only the stepping client ever sees the
+    /// answer (no subscriber can draw a robot's traffic, nor hold it back); answered from
+    /// memory if it is a repeat; a step older than the last of its stream is a late repeat and
+    /// gets no answer.
+    fn step(&mut self, query: Query) {
+        let decoded = match query.payload() {
+            Some(payload) => codec::decode::<Step>(&payload.to_bytes()).map_err(|e| e.to_string()),
+            None => Err("the step has no payload".to_owned()),
+        };
+        let step = match decoded {
             Ok(step) => step,
-            Err(error) => {
-                // With no readable client id there is nobody to answer.
-                tracing::debug!(robot = %self.id, %error, "unreadable step dropped");
+            Err(reason) => {
+                tracing::debug!(robot = %self.id, reason, "unreadable step refused");
+                let refusal = Stepped { stream: 0, number: 0, reply: Reply::Error(RobotError::Malformed(reason)) };
+                if let Ok(bytes) = codec::encode(&refusal) {
+                    self.answer_step(query, ZBytes::from(bytes));
+                }
                 return;
             }
         };
+        self.heard_from(&step.client);
         let from_holder = self.holder.as_ref() == Some(&step.client);
         if from_holder
             && let Some((stream, number, answer)) = &self.last_answer
@@ -276,7 +285,7 @@ impl RobotThread {
         {
             if step.number == *number {
                 let answer = answer.clone();
-                self.publish_answer(&step.client, answer);
+                self.answer_step(query, answer);
                 return;
             }
             if step.number < *number {
@@ -298,7 +307,7 @@ impl RobotThread {
         if from_holder {
             self.last_answer = Some((step.stream, step.number, answer.clone()));
         }
-        self.publish_answer(&step.client, answer);
+        self.answer_step(query, answer);
         // The holder is busy with the frame now: simulate the one it will ask for next.
         if from_holder && self.clock == Clock::Lockstep {
             self.robot.advance();
@@ -318,19 +327,16 @@ impl RobotThread {
         Reply::Sensors(Box::new(self.robot.step(step.walk, step.head)))
     }
 
-    fn publish_answer(&self, client: &ClientId, answer: ZBytes) {
-        let result = match (&self.answers, self.holder.as_ref() == Some(client)) {
-            (Some(publisher), true) => publisher.put(answer).wait(),
-            // A stranger's step is rare: its refusal needs no publisher of its own.
-            _ => self
-                .session
-                .put(keys::robot_stepped(&self.id, client), answer)
-                .congestion_control(CongestionControl::Block)
-                .wait(),
-        };
-        if let Err(error) = result {
-            tracing::warn!(robot = %self.id, %client, %error, "cannot answer a step");
+    /// Sent at once; under congestion dropped rather than waited for, as the client's query
+    /// asks (`CongestionControl::Drop`): a client that hears nothing asks again and is
+    /// answered from memory.
+    fn answer_step(&self, query: Query, answer: ZBytes) {
+        let reply = query.reply(query.key_expr().clone(), answer).express(true).wait();
+        if let Err(error) = reply {
+            tracing::warn!(robot = %self.id, %error, "cannot answer a step");
         }
+        // Dropping the query ends it (zenoh's final message) now, not after the next frame.
+        drop(query);
     }
 
     fn answer(&mut self, query: Query) {
@@ -357,6 +363,7 @@ impl RobotThread {
     }
 
     fn handle(&mut self, Request { client, command }: Request) -> Reply {
+        self.heard_from(&client);
         match command {
             Command::Describe => return Reply::Info(Box::new(self.info())),
             Command::Claim => return self.claim(client),
@@ -367,6 +374,7 @@ impl RobotThread {
         }
         match command {
             Command::Describe | Command::Claim => unreachable!("answered above"),
+            Command::Renew => Reply::Done,
             Command::Release => {
                 self.release();
                 Reply::Done
@@ -435,25 +443,10 @@ impl RobotThread {
             Some(holder) => return Reply::Error(RobotError::HeldByOther { holder: holder.clone() }),
             None => {}
         }
-        let alive = self
-            .session
-            .liveliness()
-            .get(keys::client_alive(&client))
-            .timeout(CLAIM_CHECK_TIMEOUT)
-            .wait()
-            .map(|replies| replies.recv().is_ok_and(|reply| reply.result().is_ok()))
-            .unwrap_or(false);
-        if !alive {
-            return Reply::Error(RobotError::ClientNotAlive { client });
-        }
-        let key = keys::robot_stepped(&self.id, &client);
-        self.answers = match express_publisher(&self.session, key) {
-            Ok(publisher) => Some(publisher),
-            Err(error) => return Reply::Error(RobotError::Unavailable(format!("cannot answer its steps: {error}"))),
-        };
         self.last_answer = None;
         tracing::info!(robot = %self.id, %client, "claimed");
         self.holder = Some(client);
+        self.holder_heard = Instant::now();
         Reply::Done
     }
 

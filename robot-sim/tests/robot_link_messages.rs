@@ -1,12 +1,12 @@
-//! Every message of the robot protocol fits one zenoh batch, so that a worker and a robot-sim can
-//! talk over zenoh's low-latency transport, which cannot fragment (`ConnectArgs::for_robot_link`):
-//! a larger message would make the receiving end drop the link. The largest are measured at
+//! Every message of the robot protocol fits one zenoh batch (`connect::ROBOT_MESSAGE_LIMIT`), so
+//! that a robot link never fragments, and a worker may even run it over zenoh's low-latency
+//! transport, which cannot. The largest are measured at
 //! their largest: a configuration whose calibration table gives every boundary and the
 //! standing point a parameter set of its own, and a sensor frame of a walking robot.
 
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig};
-use gaitfarm_protocol::connect::LOW_LATENCY_MESSAGE_LIMIT;
+use gaitfarm_protocol::connect::ROBOT_MESSAGE_LIMIT;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotInfo, Stepped};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec};
@@ -34,8 +34,8 @@ fn largest_config() -> RobotConfig {
 
 fn assert_fits(what: &str, bytes: Vec<u8>) {
     assert!(
-        bytes.len() <= LOW_LATENCY_MESSAGE_LIMIT,
-        "{what} takes {} bytes, over the low-latency limit of {LOW_LATENCY_MESSAGE_LIMIT}",
+        bytes.len() <= ROBOT_MESSAGE_LIMIT,
+        "{what} takes {} bytes, over the robot protocol's limit of {ROBOT_MESSAGE_LIMIT}",
         bytes.len()
     );
 }

@@ -5,7 +5,7 @@
 use super::cpu_time::thread_cpu_time;
 use super::placement::{allowed_cpus, cpus_of, only, place_process};
 use super::proc_counters::{context_switches, process_cpu_s, robot_sim_cpu_s, wakeup_interrupts};
-use super::robot_sim_child::{RouterRole, free_loopback_endpoint, router_and_robot_sim};
+use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
 use gaitfarm_protocol::sensors::SensorFrame;
@@ -183,11 +183,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(endpoint) => endpoint,
         None => free_loopback_endpoint()?,
     };
-    let (router, robot_sim) =
-        router_and_robot_sim(&endpoint, RouterRole::WorkerEnd, &args.cfg, &["--name", "cost"]).await?;
+    let (router, robot_sim) = router_and_robot_sim(&endpoint, &args.cfg, &["--name", "cost"]).await?;
     let presence = Presence::declare(&router, ClientId::new("eval-cost")?).await?;
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;
+    // The in-process runs between the measured ones can outlast the claim's lease.
+    let _keeper = client.keep_claimed();
     let mut link = Lockstep { client };
     // One run to warm up the child, then the measured ones.
     evaluate(&mut link, &jobs[0], &settings, None).await?;

@@ -11,20 +11,10 @@ pub fn free_loopback_endpoint() -> anyhow::Result<String> {
     Ok(format!("tcp/127.0.0.1:{port}"))
 }
 
-/// What the router session of this process is to the robot-sim child.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum RouterRole {
-    /// The worker's end of the robot link: it asks for the robot link's transport.
-    WorkerEnd,
-    /// A router between the robot-sim and client sessions of their own, as in a farm.
-    Between,
-}
-
 /// Opens a router listening on `endpoint` and starts `gaitfarm robot-sim --connect endpoint`
 /// with `robot_sim_args` after it; `cfg` goes to both sessions (`--cfg KEY:VALUE`).
 pub async fn router_and_robot_sim(
     endpoint: &str,
-    role: RouterRole,
     cfg: &[String],
     robot_sim_args: &[&str],
 ) -> anyhow::Result<(Session, ChildProcess)> {
@@ -32,7 +22,6 @@ pub async fn router_and_robot_sim(
         mode: Some(Mode::Router),
         listen: vec![endpoint.to_owned()],
         cfg: cfg.to_vec(),
-        robot_link: role == RouterRole::WorkerEnd,
         ..ConnectArgs::default()
     }
     .open()

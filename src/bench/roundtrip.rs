@@ -5,7 +5,7 @@
 //! sees it. The robot runs in a robot-sim child process; this process holds the router and, in
 //! a session of its own, the client.
 
-use super::robot_sim_child::{RouterRole, free_loopback_endpoint, router_and_robot_sim};
+use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::{Context, bail};
 use gaitfarm_protocol::connect::ConnectArgs;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
@@ -30,18 +30,10 @@ pub struct Args {
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let endpoint = free_loopback_endpoint()?;
     let robot_endpoint = free_loopback_endpoint()?;
-    let (router, _robot_sim) = router_and_robot_sim(
-        &endpoint,
-        RouterRole::Between,
-        &args.cfg,
-        &["--listen", &robot_endpoint, "--name", "rtt"],
-    )
-    .await?;
+    let (router, _robot_sim) =
+        router_and_robot_sim(&endpoint, &args.cfg, &["--listen", &robot_endpoint, "--name", "rtt"]).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
-    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }
-        .for_robot_link()
-        .open()
-        .await?;
+    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear");

@@ -5,10 +5,12 @@
 
 #![allow(dead_code)]
 
+use gaitfarm_coordinator::store::Store;
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::{ClientId, RobotId};
 use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
-use std::path::PathBuf;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 use zenoh::Session;
@@ -22,8 +24,7 @@ pub struct Deployment {
 
 impl Deployment {
     pub async fn new() -> Self {
-        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-        let endpoint = format!("tcp/127.0.0.1:{port}");
+        let endpoint = free_endpoint();
         let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
             .open()
             .await
@@ -42,8 +43,19 @@ impl Deployment {
     /// Starts `gaitfarm ARGS...` as given (a farm, which brings its own router), logging its
     /// standard output and error to `NAME.log`.
     pub fn spawn_alone(&mut self, name: &str, args: &[&str]) {
+        self.spawn_command(name, Command::new(env!("CARGO_BIN_EXE_gaitfarm")), args);
+    }
+
+    /// Starts `gaitfarm ARGS...` inside the network namespace `netns` (a host of its own).
+    pub fn spawn_in_netns(&mut self, netns: &str, name: &str, args: &[&str]) {
+        let mut command = Command::new("ip");
+        command.args(["netns", "exec", netns, env!("CARGO_BIN_EXE_gaitfarm")]);
+        self.spawn_command(name, command, args);
+    }
+
+    fn spawn_command(&mut self, name: &str, mut command: Command, args: &[&str]) {
         let log = std::fs::File::create(self.log_path(name)).unwrap();
-        let child = Command::new(env!("CARGO_BIN_EXE_gaitfarm"))
+        let child = command
             .args(args)
             .env("RUST_LOG", "debug,zenoh=warn")
             .stdin(Stdio::null())
@@ -183,4 +195,30 @@ impl Client {
             .await
             .expect("the robot is visible")
     }
+}
+
+/// A run's final populations, and every evaluation's outcome by job.
+pub type Results = (serde_json::Value, BTreeMap<String, serde_json::Value>);
+
+/// A run's final populations (genes, origins, fitness) and every evaluation's outcome by job,
+/// without what may differ between runs of the same seed (wall times, workers, attempts).
+pub fn run_results(run: &Path) -> Results {
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    let state: serde_json::Value = serde_json::from_str(&store.meta("state").unwrap().unwrap()).unwrap();
+    let outcomes = store
+        .evaluations_from(0)
+        .unwrap()
+        .into_iter()
+        .map(|mut e| {
+            e.outcome.wall_s = 0.0;
+            (e.job_id.clone(), serde_json::to_value(&e.outcome).unwrap())
+        })
+        .collect();
+    (state["populations"].clone(), outcomes)
+}
+
+/// A loopback endpoint on a port that was free a moment ago.
+pub fn free_endpoint() -> String {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    format!("tcp/127.0.0.1:{port}")
 }

@@ -2,6 +2,12 @@
 //! evaluation, whose fitness is published at once, or a calibration measurement), hand in the
 //! result until the coordinator confirms it is committed, and ask again, until the run is
 //! finished. The worker keeps nothing between jobs.
+//!
+//! Nothing the worker can outlive ends the loop: a coordinator that does not answer (stopped,
+//! restarting, cut off) is asked again with backoff, a finished result is kept until it is
+//! committed, and a robot that goes away mid-job hands the job back to the caller
+//! ([`JobLoopError::RobotLost`]), which claims a robot again and passes the job in to be run
+//! from its start: its seed makes the rerun the same.
 
 use crate::arc_measurement::{MeasureError, MeasureSettings, measure_arc};
 use crate::evaluation::{Job, Outcome, Settings, evaluate};
@@ -16,7 +22,9 @@ use zenoh::pubsub::Publisher;
 
 #[derive(Debug, thiserror::Error)]
 pub enum JobLoopError {
-    #[error("the robot failed during job {job_id}: {source}")]
+    #[error("the robot went away during job {job_id}: {source}")]
+    RobotLost { job_id: String, source: LinkError },
+    #[error("the robot refused job {job_id}: {source}")]
     Robot { job_id: String, source: LinkError },
     #[error("the coordinator sent job {job_id} with settings this worker cannot use: {reason}")]
     Settings { job_id: String, reason: String },
@@ -27,61 +35,140 @@ pub enum JobLoopError {
 /// Longer than the coordinator holds a lease request for (5 s).
 const LEASE_TIMEOUT: Duration = Duration::from_secs(10);
 const RESULT_TIMEOUT: Duration = Duration::from_secs(10);
-/// Pause before asking again when no coordinator answered.
-const RETRY: Duration = Duration::from_millis(500);
+/// Pauses before asking a coordinator that did not answer again: from the first, doubling to
+/// the last.
+const RETRY_FIRST: Duration = Duration::from_millis(500);
+const RETRY_MAX: Duration = Duration::from_secs(5);
+/// How often a worker that keeps waiting says so.
+const COMPLAIN_EVERY: Duration = Duration::from_secs(10);
 
-/// How many jobs were done when the coordinator said the run is finished.
+/// Doubling pauses, and a log line now and then while they last.
+struct Backoff {
+    pause: Duration,
+    last_complaint: Option<Instant>,
+}
+
+impl Backoff {
+    fn new() -> Self {
+        Self { pause: RETRY_FIRST, last_complaint: None }
+    }
+
+    async fn wait(&mut self, complaint: impl FnOnce()) {
+        if self.last_complaint.is_none_or(|t| t.elapsed() >= COMPLAIN_EVERY) {
+            complaint();
+            self.last_complaint = Some(Instant::now());
+        }
+        tokio::time::sleep(self.pause).await;
+        self.pause = (self.pause * 2).min(RETRY_MAX);
+    }
+}
+
+/// Whether an error talking to the coordinator is worth waiting out: no answer, or a session
+/// that lost its links for now. A malformed exchange (another protocol version) is not.
+fn coordinator_unreachable(error: &RpcError) -> bool {
+    matches!(error, RpcError::NoReply { .. } | RpcError::Zenoh { .. })
+}
+
+/// A worker's part of a run, carried over from one robot to the next.
+#[derive(Debug, Default)]
+pub struct Progress {
+    /// Jobs whose results were handed in.
+    pub done: u64,
+    /// A job whose robot went away during it, to be run again from its start.
+    pub interrupted: Option<Lease>,
+}
+
+/// Works until the coordinator says the run is finished. A job interrupted by a robot that
+/// went away is left in `progress` for the next call, which runs it first.
 pub async fn work_for_run(
     session: &Session,
     worker: &ClientId,
     run: &RunId,
     robot: &mut impl RobotLink,
     fitness: &Publisher<'_>,
-) -> Result<u64, JobLoopError> {
+    progress: &mut Progress,
+) -> Result<(), JobLoopError> {
     let request = LeaseRequest { worker: worker.clone() };
     let lease_key = keys::run_lease(run);
     let mut settings_cache: Option<(String, Settings)> = None;
-    let mut done = 0;
-    let mut last_complaint: Option<Instant> = None;
     loop {
-        let lease = match call::<_, LeaseReply>(session, &lease_key, &request, LEASE_TIMEOUT).await {
-            Ok(LeaseReply::Job(lease)) => lease,
-            Ok(LeaseReply::NoJobYet) => continue,
-            Ok(LeaseReply::Finished) => return Ok(done),
-            Err(RpcError::NoReply { .. }) => {
-                if last_complaint.is_none_or(|t| t.elapsed() > Duration::from_secs(10)) {
-                    tracing::info!(%run, "waiting for the run's coordinator");
-                    last_complaint = Some(Instant::now());
-                }
-                tokio::time::sleep(RETRY).await;
-                continue;
+        let lease = match progress.interrupted.take() {
+            Some(lease) => {
+                tracing::info!(job = %lease.job_id, "running the interrupted job again from its start");
+                lease
             }
-            Err(error) => return Err(error.into()),
+            None => match ask_for_job(session, run, &lease_key, &request).await? {
+                Some(lease) => lease,
+                None => return Ok(()),
+            },
         };
         let leased_at = Instant::now();
-        let robot_failed = |source| JobLoopError::Robot { job_id: lease.job_id.clone(), source };
-        let outcome = match &lease.task {
-            Task::Evaluate { job, settings_json } => {
-                let settings = settings_for(&lease.job_id, job, settings_json, &mut settings_cache)?;
-                tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
-                let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
-                publish_fitness(fitness, &outcome).await;
-                TaskOutcome::Evaluated(outcome)
+        let outcome = match run_task(robot, &lease, fitness, &mut settings_cache).await {
+            Ok(outcome) => outcome,
+            Err(JobLoopError::RobotLost { job_id, source }) => {
+                progress.interrupted = Some(lease);
+                return Err(JobLoopError::RobotLost { job_id, source });
             }
-            Task::MeasureArc(job) => {
-                tracing::info!(job = %lease.job_id, lease = lease.lease, "measuring");
-                match measure_arc(robot, job, &MeasureSettings::default()).await {
-                    Ok(measured) => TaskOutcome::Measured(Some(measured)),
-                    Err(MeasureError::Blind(end)) => {
-                        tracing::warn!(job = %lease.job_id, end, "the pattern was out of sight; not measurable");
-                        TaskOutcome::Measured(None)
-                    }
-                    Err(MeasureError::Link(source)) => return Err(robot_failed(source)),
-                }
-            }
+            Err(error) => return Err(error),
         };
         hand_in(session, worker, run, &lease, outcome, leased_at).await?;
-        done += 1;
+        progress.done += 1;
+    }
+}
+
+/// The next job, or `None` once the run is finished; waits out a coordinator that does not
+/// answer.
+async fn ask_for_job(
+    session: &Session,
+    run: &RunId,
+    lease_key: &str,
+    request: &LeaseRequest,
+) -> Result<Option<Lease>, JobLoopError> {
+    let mut backoff = Backoff::new();
+    loop {
+        match call::<_, LeaseReply>(session, lease_key, request, LEASE_TIMEOUT).await {
+            Ok(LeaseReply::Job(lease)) => return Ok(Some(*lease)),
+            Ok(LeaseReply::NoJobYet) => backoff = Backoff::new(),
+            Ok(LeaseReply::Finished) => return Ok(None),
+            Err(error) if coordinator_unreachable(&error) => {
+                backoff.wait(|| tracing::info!(%run, %error, "waiting for the run's coordinator")).await;
+            }
+            Err(error) => return Err(error.into()),
+        }
+    }
+}
+
+/// Runs one leased task on the robot; a robot that went away is told apart from one that
+/// refused the job.
+async fn run_task(
+    robot: &mut impl RobotLink,
+    lease: &Lease,
+    fitness: &Publisher<'_>,
+    settings_cache: &mut Option<(String, Settings)>,
+) -> Result<TaskOutcome, JobLoopError> {
+    let robot_failed = |source: LinkError| match source.is_robot_lost() {
+        true => JobLoopError::RobotLost { job_id: lease.job_id.clone(), source },
+        false => JobLoopError::Robot { job_id: lease.job_id.clone(), source },
+    };
+    match &lease.task {
+        Task::Evaluate { job, settings_json } => {
+            let settings = settings_for(&lease.job_id, job, settings_json, settings_cache)?;
+            tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
+            let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
+            publish_fitness(fitness, &outcome).await;
+            Ok(TaskOutcome::Evaluated(outcome))
+        }
+        Task::MeasureArc(job) => {
+            tracing::info!(job = %lease.job_id, lease = lease.lease, "measuring");
+            match measure_arc(robot, job, &MeasureSettings::default()).await {
+                Ok(measured) => Ok(TaskOutcome::Measured(Some(measured))),
+                Err(MeasureError::Blind(end)) => {
+                    tracing::warn!(job = %lease.job_id, end, "the pattern was out of sight; not measurable");
+                    Ok(TaskOutcome::Measured(None))
+                }
+                Err(MeasureError::Link(source)) => Err(robot_failed(source)),
+            }
+        }
     }
 }
 
@@ -115,8 +202,9 @@ fn settings_for<'a>(
     Ok(settings)
 }
 
-/// Sends the result until the coordinator answers; a coordinator that is restarting gets it
-/// once it is back. Gives up when the lease is long over, since the job is someone else's then.
+/// Sends the result until the coordinator answers, however long that takes: a coordinator
+/// that is restarting or cut off gets it once it is back, and takes it if the job is still
+/// open (whoever ran it: the job's seed makes every run of it the same).
 async fn hand_in(
     session: &Session,
     worker: &ClientId,
@@ -127,7 +215,7 @@ async fn hand_in(
 ) -> Result<(), JobLoopError> {
     let result = JobResult { worker: worker.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
     let key = keys::run_result(run);
-    let give_up = Duration::from_secs_f64(2.0 * lease.deadline_s.clamp(1.0, 86_400.0));
+    let mut backoff = Backoff::new();
     loop {
         match call::<_, ResultReply>(session, &key, &result, RESULT_TIMEOUT).await {
             Ok(ResultReply::Committed { seq }) => {
@@ -142,9 +230,13 @@ async fn hand_in(
                 tracing::warn!(job = %lease.job_id, reason, "result refused");
                 return Ok(());
             }
-            Err(RpcError::NoReply { .. }) if leased_at.elapsed() < give_up => {
-                tracing::info!(job = %lease.job_id, "no coordinator to take the result; retrying");
-                tokio::time::sleep(RETRY).await;
+            Err(error) if coordinator_unreachable(&error) => {
+                let held_s = leased_at.elapsed().as_secs();
+                backoff
+                    .wait(
+                        || tracing::info!(job = %lease.job_id, held_s, "no coordinator to take the result; keeping it"),
+                    )
+                    .await;
             }
             Err(error) => return Err(error.into()),
         }

@@ -3,6 +3,8 @@
 //! a real ERS-7 behind a bridge that speaks the robot protocol).
 
 use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::connect::RpcError;
+use gaitfarm_protocol::robot_to_client::RobotError;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, RobotId, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::{ClientError, RobotClient};
@@ -23,6 +25,25 @@ pub enum LinkError {
     Subscribe { robot: RobotId, reason: String },
     #[error("the robot has not been configured")]
     NotConfigured,
+}
+
+impl LinkError {
+    /// Whether the robot went away rather than refused the job: it stopped answering, lost
+    /// this worker's claim (a restart, a long freeze) or went silent. Such a job is run again
+    /// from its start on a robot claimed anew; a job the robot refuses would only be refused
+    /// again.
+    pub fn is_robot_lost(&self) -> bool {
+        match self {
+            LinkError::Silent { .. } | LinkError::Subscribe { .. } => true,
+            LinkError::Client(ClientError::Rpc(RpcError::NoReply { .. } | RpcError::Zenoh { .. })) => true,
+            LinkError::Client(ClientError::NotFound { .. }) => true,
+            LinkError::Client(ClientError::Refused { error, .. }) => matches!(
+                error,
+                RobotError::NotHolder { .. } | RobotError::HeldByOther { .. } | RobotError::Unavailable(_)
+            ),
+            _ => false,
+        }
+    }
 }
 
 pub trait RobotLink {
