@@ -34,7 +34,7 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Role {
-    /// Run a whole local farm (coordinator, robot-sim, workers) and watch the evolution live
+    /// Run a whole local farm (router, coordinator, robot-sim, workers), restarting any that fails, and watch the evolution live
     Farm(farm::Args),
     /// Hold a run's populations and store, lease evaluation jobs to workers, publish the run
     Coordinator(coordinator::Args),
