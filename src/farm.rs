@@ -45,11 +45,10 @@ pub enum Simulation {
 /// The coordinator's arguments: the run's, passed on as given.
 fn coordinator_args(args: &Args, dir: &Path) -> Vec<String> {
     let run = &args.run;
-    let mut out = coordinator_resume_args(args, dir);
     if run.resume {
-        return out;
+        return coordinator_resume_args(args, dir);
     }
-    out.pop();
+    let mut out = coordinator_connection_args(args, dir);
     if let Some(config) = &run.config {
         out.extend(["--config".into(), config.display().to_string()]);
     }
@@ -71,8 +70,15 @@ fn coordinator_args(args: &Args, dir: &Path) -> Vec<String> {
 
 /// The arguments of a coordinator that continues the run in `dir`, as a restart does.
 fn coordinator_resume_args(args: &Args, dir: &Path) -> Vec<String> {
+    let mut out = coordinator_connection_args(args, dir);
+    out.push("--resume".into());
+    out
+}
+
+/// Where the coordinator connects, and the run it serves.
+fn coordinator_connection_args(args: &Args, dir: &Path) -> Vec<String> {
     let run = args.run.run.as_str();
-    ["coordinator", "--connect", &args.listen, "--run", run, "--run-dir", &dir.display().to_string(), "--resume"]
+    ["coordinator", "--connect", &args.listen, "--run", run, "--run-dir", &dir.display().to_string()]
         .map(String::from)
         .to_vec()
 }

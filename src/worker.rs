@@ -12,6 +12,7 @@ use gaitfarm_protocol::connect::{ConnectArgs, stream_publisher};
 use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
 use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::backoff::Backoff;
 use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
 use gaitfarm_worker::job_loop::{JobLoopError, Progress, work_for_run};
 use gaitfarm_worker::link::{InProcess, Lockstep, Realtime, RobotLink};
@@ -87,8 +88,7 @@ async fn claim(
     patience: Option<Duration>,
 ) -> anyhow::Result<RobotClient> {
     let started = tokio::time::Instant::now();
-    let mut pause = CLAIM_RETRY_FIRST;
-    let mut last_said: Option<tokio::time::Instant> = None;
+    let mut backoff = Backoff::new(CLAIM_RETRY_FIRST, CLAIM_RETRY_MAX);
     loop {
         let candidates = match wanted {
             Some(robot) => vec![robot.clone()],
@@ -99,24 +99,19 @@ async fn claim(
             None => "no robot is on the network".to_owned(),
         };
         for robot in candidates {
-            let client = RobotClient::new(session, presence, robot);
-            if !gaitfarm_robot_sim::client::wait_for_robot(session, client.robot(), Duration::from_secs(2)).await {
-                continue;
-            }
-            match client.claim().await {
-                Ok(()) => return Ok(client),
+            let claimed = match RobotClient::connect(session, presence, robot, Duration::from_secs(2)).await {
+                Ok(client) => client.claim().await.map(|()| client),
+                Err(error) => Err(error),
+            };
+            match claimed {
+                Ok(client) => return Ok(client),
                 Err(error) => why = error.to_string(),
             }
         }
         if patience.is_some_and(|p| started.elapsed() >= p) {
             bail!("no robot could be claimed within {:?} ({why}): is a robot-sim connected?", started.elapsed());
         }
-        if last_said.is_none_or(|t| t.elapsed() >= Duration::from_secs(10)) {
-            tracing::info!(reason = why, "waiting for a robot to claim");
-            last_said = Some(tokio::time::Instant::now());
-        }
-        tokio::time::sleep(pause).await;
-        pause = (pause * 2).min(CLAIM_RETRY_MAX);
+        backoff.wait(|| tracing::info!(reason = why, "waiting for a robot to claim")).await;
     }
 }
 

@@ -10,6 +10,7 @@
 //! from its start: its seed makes the rerun the same.
 
 use crate::arc_measurement::{MeasureError, MeasureSettings, measure_arc};
+use crate::backoff::Backoff;
 use crate::evaluation::{Job, Outcome, Settings, evaluate};
 use crate::link::{LinkError, RobotLink};
 use gaitfarm_protocol::connect::{RpcError, call};
@@ -39,29 +40,6 @@ const RESULT_TIMEOUT: Duration = Duration::from_secs(10);
 /// the last.
 const RETRY_FIRST: Duration = Duration::from_millis(500);
 const RETRY_MAX: Duration = Duration::from_secs(5);
-/// How often a worker that keeps waiting says so.
-const COMPLAIN_EVERY: Duration = Duration::from_secs(10);
-
-/// Doubling pauses, and a log line now and then while they last.
-struct Backoff {
-    pause: Duration,
-    last_complaint: Option<Instant>,
-}
-
-impl Backoff {
-    fn new() -> Self {
-        Self { pause: RETRY_FIRST, last_complaint: None }
-    }
-
-    async fn wait(&mut self, complaint: impl FnOnce()) {
-        if self.last_complaint.is_none_or(|t| t.elapsed() >= COMPLAIN_EVERY) {
-            complaint();
-            self.last_complaint = Some(Instant::now());
-        }
-        tokio::time::sleep(self.pause).await;
-        self.pause = (self.pause * 2).min(RETRY_MAX);
-    }
-}
 
 /// Whether an error talking to the coordinator is worth waiting out: no answer, or a session
 /// that lost its links for now. A malformed exchange (another protocol version) is not.
@@ -124,11 +102,11 @@ async fn ask_for_job(
     lease_key: &str,
     request: &LeaseRequest,
 ) -> Result<Option<Lease>, JobLoopError> {
-    let mut backoff = Backoff::new();
+    let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
         match call::<_, LeaseReply>(session, lease_key, request, LEASE_TIMEOUT).await {
             Ok(LeaseReply::Job(lease)) => return Ok(Some(*lease)),
-            Ok(LeaseReply::NoJobYet) => backoff = Backoff::new(),
+            Ok(LeaseReply::NoJobYet) => backoff.reset(),
             Ok(LeaseReply::Finished) => return Ok(None),
             Err(error) if coordinator_unreachable(&error) => {
                 backoff.wait(|| tracing::info!(%run, %error, "waiting for the run's coordinator")).await;
@@ -215,7 +193,7 @@ async fn hand_in(
 ) -> Result<(), JobLoopError> {
     let result = JobResult { worker: worker.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
     let key = keys::run_result(run);
-    let mut backoff = Backoff::new();
+    let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
         match call::<_, ResultReply>(session, &key, &result, RESULT_TIMEOUT).await {
             Ok(ResultReply::Committed { seq }) => {

@@ -8,6 +8,7 @@
 //! robot [`link`]; [`job_loop`] takes such runs from a coordinator until the run is finished.
 
 pub mod arc_measurement;
+pub mod backoff;
 pub mod bearings;
 pub mod controller;
 pub mod course;
