@@ -4,6 +4,7 @@
 //! it comes in, so that `--resume` continues a stopped calibration; writes the table as JSON.
 
 use crate::children::{ChildProcess, Log};
+use crate::input_file::{check, read_json};
 use crate::surface_arg::SurfaceArg;
 use anyhow::Context;
 use gaitfarm_coordinator::calibration_board::CalibrationBoard;
@@ -232,10 +233,7 @@ struct Setup {
 impl Setup {
     fn from_args(args: &Args) -> anyhow::Result<Self> {
         let mut plan = match &args.plan {
-            Some(path) => {
-                let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-                serde_json::from_str(&text).with_context(|| format!("{} is not a calibration plan", path.display()))?
-            }
+            Some(path) => read_json(path, "a calibration plan", "")?,
             None => CalibrationPlan::default(),
         };
         if let Some(iterations) = args.iterations {
@@ -244,10 +242,8 @@ impl Setup {
         let gait = crate::eval::load_params(&args.params)?;
         let start = match &args.from {
             Some(path) => {
-                let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-                let table: CalibrationTable = serde_json::from_str(&text)
-                    .with_context(|| format!("{} is not a calibration table", path.display()))?;
-                table.validate(&gait).with_context(|| format!("{} does not fit this parameter set", path.display()))?;
+                let table: CalibrationTable = read_json(path, "a calibration table", "")?;
+                check(path, table.validate(&gait).map_err(|e| format!("does not fit this parameter set: {e}")))?;
                 plan = plan.continuing(&table);
                 table
             }

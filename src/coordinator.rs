@@ -2,6 +2,7 @@
 //! to workers over zenoh, and publishes the run live, until the run is finished or it is
 //! stopped (Ctrl-C, SIGTERM), after which `--resume` continues it.
 
+use crate::input_file::{check, read_json};
 use anyhow::{Context, bail};
 use gaitfarm_coordinator::config::{Populations, RunConfig};
 use gaitfarm_coordinator::run::Run;
@@ -54,20 +55,16 @@ pub struct RunArgs {
 
 impl RunArgs {
     pub fn load_config(&self) -> anyhow::Result<RunConfig> {
-        let mut config = match &self.config {
-            Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("cannot read the run configuration {}", path.display()))?;
-                serde_json::from_str(&text).with_context(|| {
-                    format!("{} is not a run configuration (see gaitfarm coordinator --print-config)", path.display())
-                })?
-            }
+        let hint = " (gaitfarm coordinator --print-config shows every setting)";
+        let mut config: RunConfig = match &self.config {
+            Some(path) => read_json(path, "a run configuration", hint)?,
             None => RunConfig::default(),
         };
         config.seed = self.seed.unwrap_or(config.seed);
         config.generations = self.generations.unwrap_or(config.generations);
         config.populations = self.populations.unwrap_or(config.populations);
-        config.validate().context("the run configuration is invalid")?;
+        let source = self.config.as_deref().unwrap_or(Path::new("the run configuration"));
+        check(source, config.validate())?;
         Ok(config)
     }
 }

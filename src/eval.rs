@@ -1,5 +1,6 @@
 //! `gaitfarm eval`: one evaluation run in this process, every fitness term printed.
 
+use crate::input_file::{check, read_json};
 use anyhow::Context;
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_robot_sim::known_gait::known_gait;
@@ -46,22 +47,18 @@ pub fn load_params(source: &str) -> anyhow::Result<GaitParams> {
     if source == "default" {
         return Ok(known_gait());
     }
-    let text = std::fs::read_to_string(source).with_context(|| format!("cannot read the parameter file {source}"))?;
-    let params: GaitParams = serde_json::from_str(&text).with_context(|| {
-        format!("{source} is not a parameter set: expected JSON with the fields of Table 1 (x_f, y_f, ... step_frames)")
-    })?;
-    params.validate().with_context(|| format!("{source} is out of bounds"))?;
+    let path = Path::new(source);
+    let hint = ": expected JSON with the fields of Table 1 (x_f, y_f, ... step_frames)";
+    let params: GaitParams = read_json(path, "a parameter set", hint)?;
+    check(path, params.validate())?;
     Ok(params)
 }
 
 /// Reads scoring settings from JSON, or the defaults.
 pub fn load_settings(path: Option<&Path>) -> anyhow::Result<Settings> {
     let Some(path) = path else { return Ok(Settings::default()) };
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read the settings file {}", path.display()))?;
-    let settings: Settings = serde_json::from_str(&text)
-        .with_context(|| format!("{} is not a settings file (see --print-settings)", path.display()))?;
-    settings.validate().with_context(|| format!("{} is not usable", path.display()))?;
+    let settings: Settings = read_json(path, "a settings file", " (gaitfarm eval --print-settings shows one)")?;
+    check(path, settings.validate())?;
     Ok(settings)
 }
 

@@ -8,6 +8,7 @@ mod coordinator;
 mod demo;
 mod eval;
 mod farm;
+mod input_file;
 mod logging;
 mod robot_sim;
 mod router;
@@ -87,7 +88,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
-            ExitCode::FAILURE
+            input_file::exit_code(&error)
         }
     }
 }

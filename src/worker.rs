@@ -7,7 +7,8 @@
 //! named, with backoff for as long as it takes, and the interrupted job is run again from its
 //! start.
 
-use anyhow::{Context, bail};
+use crate::input_file::{check, read_json};
+use anyhow::bail;
 use gaitfarm_protocol::connect::{ConnectArgs, stream_publisher};
 use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
@@ -66,10 +67,9 @@ fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
             always_run_backward: false,
         });
     }
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the job file {}", path.display()))?;
-    let job: Job = serde_json::from_str(&text).with_context(|| format!("{} is not a job", path.display()))?;
-    job.forward_gait.validate().context("the job's forward gait is out of bounds")?;
-    job.backward_gait.validate().context("the job's backward gait is out of bounds")?;
+    let job: Job = read_json(path, "a job", " (see gaitfarm worker --help)")?;
+    check(path, job.forward_gait.validate().map_err(|e| format!("the forward gait: {e}")))?;
+    check(path, job.backward_gait.validate().map_err(|e| format!("the backward gait: {e}")))?;
     Ok(job)
 }
 

@@ -19,7 +19,7 @@ use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CalibrationPlan {
     pub normalisation: Normalisation,
     /// The first pass's normalised speeds, growing; empty skips the pass (the table's levels

@@ -59,6 +59,13 @@ pub enum ConnectError {
     Open(String),
 }
 
+impl ConnectError {
+    /// Whether the user's settings are wrong (a file, a `--cfg`), rather than the network.
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self, ConnectError::Open(_))
+    }
+}
+
 impl ConnectArgs {
     /// Arguments that connect to one endpoint, as tests and the farm's children use them.
     pub fn connecting_to(endpoint: impl Into<String>) -> Self {

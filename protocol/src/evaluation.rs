@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 /// What to evaluate: one individual of each population (the same one twice with a single
 /// population), and the noise seed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Job {
     pub forward_gait: GaitParams,
     pub backward_gait: GaitParams,

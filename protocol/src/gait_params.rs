@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// One gait: the genes the evolution works on.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GaitParams {
     /// Front foot, forward of the front shoulders (mm).
     pub x_f: f64,

@@ -3,7 +3,6 @@
 //! quarter turn is done; the closing error is how far from its start the robot really ends,
 //! as a share of the perimeter. Run uncalibrated, and with a calibration table.
 
-use anyhow::Context;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::{Pose2, wrap_angle};
@@ -64,12 +63,9 @@ fn walk(args: &Args, calibration: Option<Box<CalibrationTable>>) -> anyhow::Resu
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let text = std::fs::read_to_string(&args.table).with_context(|| {
-        format!("cannot read the calibration table {} (make one with gaitfarm calibrate)", args.table.display())
-    })?;
-    let table: CalibrationTable =
-        serde_json::from_str(&text).with_context(|| format!("{} is not a calibration table", args.table.display()))?;
-    table.validate(&default_config().gait).context("the calibration table is invalid")?;
+    let hint = " (make one with gaitfarm calibrate)";
+    let table: CalibrationTable = crate::input_file::read_json(&args.table, "a calibration table", hint)?;
+    crate::input_file::check(&args.table, table.validate(&default_config().gait))?;
     let perimeter = 2.0 * (args.length_mm + args.width_mm);
     println!(
         "a {:.0} x {:.0} mm rectangle on odometry alone, {:.0} mm/s and {:.1} rad/s, perimeter {perimeter:.0} mm",

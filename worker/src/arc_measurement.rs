@@ -15,7 +15,7 @@ use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct MeasureSettings {
     /// Standing before and after the walk; the pose is the mean of the frames in the last
     /// `average_s` of each stand.

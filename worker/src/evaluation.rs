@@ -20,7 +20,7 @@ use std::time::Instant;
 
 /// How runs are scored; the paper's values as default.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Settings {
     pub course: Course,
     pub weights: Weights,

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 
 /// The constants of the fitness, the paper's as default.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Weights {
     pub per_lateral_mm: f64,
     pub per_heading_rad: f64,
