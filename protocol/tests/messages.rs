@@ -2,10 +2,12 @@
 
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
+use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
 use gaitfarm_protocol::gait_params::GENE_BOUNDS;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::{GroundTruth, Image, JointAngles, Pose2, Pose3, SensorFrame};
 use gaitfarm_protocol::walk_polar::Normalisation;
+use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest, decode, encode};
 use proptest::prelude::*;
 
@@ -47,6 +49,7 @@ fn requests() -> Vec<Request> {
     [
         Command::Describe,
         Command::Claim,
+        Command::Renew,
         Command::Release,
         Command::Configure(config()),
         Command::SetGait(gait()),
@@ -121,6 +124,25 @@ fn oversized_input_is_refused_before_decoding() {
 }
 
 #[test]
+fn a_hostile_length_prefix_is_refused_without_allocating_it() {
+    // A header, then a varint length of 2^62 (0xFD: eight little-endian bytes follow), as the
+    // first thing a decoder reads: a vector's or a string's length. Reserving it would abort
+    // the process; the decoders reserve only what the input can hold (serde caps a vector's
+    // first reservation, bincode checks a string's length against the bytes left) and run out
+    // of input.
+    let mut hostile = encode(&()).unwrap();
+    hostile.push(0xFD);
+    hostile.extend((1u64 << 62).to_le_bytes());
+    assert!(matches!(decode::<Vec<u8>>(&hostile), Err(gaitfarm_protocol::CodecError::Malformed(_))));
+    assert!(matches!(decode::<Vec<f64>>(&hostile), Err(gaitfarm_protocol::CodecError::Malformed(_))));
+    assert!(matches!(decode::<String>(&hostile), Err(gaitfarm_protocol::CodecError::Malformed(_))));
+    // And every message that starts with an id or a vector.
+    assert!(decode::<Request>(&hostile).is_err());
+    assert!(decode::<LeaseRequest>(&hostile).is_err());
+    assert!(decode::<JobResult>(&hostile).is_err());
+}
+
+#[test]
 fn an_invalid_id_inside_a_message_is_refused() {
     #[derive(serde::Serialize)]
     struct FakeRequest {
@@ -141,6 +163,10 @@ proptest! {
         let _ = decode::<Reply>(&bytes);
         let _ = decode::<Step>(&bytes);
         let _ = decode::<Stepped>(&bytes);
+        let _ = decode::<LeaseRequest>(&bytes);
+        let _ = decode::<LeaseReply>(&bytes);
+        let _ = decode::<JobResult>(&bytes);
+        let _ = decode::<ResultReply>(&bytes);
         let _ = decode::<Request>(&body);
     }
 
