@@ -94,10 +94,8 @@ async fn claim(
             Some(robot) => vec![robot.clone()],
             None => robots_seen(session).await,
         };
-        let mut why = match wanted {
-            Some(robot) => format!("robot {robot} is not on the network"),
-            None => "no robot is on the network".to_owned(),
-        };
+        // A named robot always says why it was not claimed; with none named, this stands.
+        let mut why = "no robot is on the network".to_owned();
         for robot in candidates {
             let claimed = match RobotClient::connect(session, presence, robot, Duration::from_secs(2)).await {
                 Ok(client) => client.claim().await.map(|()| client),

@@ -53,15 +53,8 @@ async fn a_killed_calibration_resumes_to_the_same_table() {
 
     // The same on a farm: the measurements leased to two worker processes over zenoh.
     let farmed = dir.path().join("farmed");
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let mut farm_args = args(&farmed);
-    farm_args.extend([
-        "--farm".into(),
-        "--workers".into(),
-        "2".into(),
-        "--listen".into(),
-        format!("tcp/127.0.0.1:{port}"),
-    ]);
+    farm_args.extend(["--farm".into(), "--workers".into(), "2".into(), "--listen".into(), harness::free_endpoint()]);
     deployment.spawn_alone("farmed", &farm_args.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(deployment.wait("farmed", Duration::from_secs(240)).await, "the calibration on the farm failed");
     assert_eq!(table(&farmed), table(&whole), "a farm measures exactly what threads measure");

@@ -268,8 +268,7 @@ fn processes_mentioning(needle: &str) -> Vec<String> {
 async fn ctrl_c_stops_the_whole_farm_and_resume_finishes_the_run() {
     let mut deployment = Deployment::new().await;
     let (_dir, run, mut args) = run_dir(4);
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let listen = format!("tcp/127.0.0.1:{port}");
+    let listen = harness::free_endpoint();
     args.extend(["--listen".to_owned(), listen.clone(), "--generations".to_owned(), "2".to_owned()]);
     let mut farm: Vec<&str> = vec!["farm", "--json"];
     farm.extend(args.iter().map(String::as_str));
