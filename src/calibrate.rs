@@ -314,7 +314,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     };
     let started = std::time::Instant::now();
     let calibration = if args.farm {
-        let board = on_farm(&args, &dir, CalibrationBoard::new(calibration, store)).await?;
+        let board = on_farm(&args, &dir, CalibrationBoard::new(calibration, store)?).await?;
         let calibration = board.into_calibration();
         for (k, (error, missed)) in calibration.errors().iter().zip(calibration.unmeasured()).enumerate() {
             println!("round {k}: mean speed error {error:.4} (normalised), {missed} points not measurable");

@@ -3,7 +3,7 @@
 //! it, and routers of several sites connect to each other with `--connect`.
 
 use anyhow::{Context, bail};
-use gaitfarm_protocol::connect::{ConnectArgs, DEFAULT_ROUTER, Mode};
+use gaitfarm_protocol::connect::{ConnectArgs, ConnectError, DEFAULT_ROUTER, Mode};
 use std::time::Duration;
 
 #[derive(Debug, clap::Args)]
@@ -23,9 +23,14 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     if connect.listen.is_empty() && connect.zenoh_config.is_none() {
         connect.listen.push(DEFAULT_ROUTER.to_owned());
     }
-    let listen = connect.listen.join(", ");
-    let session =
-        connect.open().await.with_context(|| format!("cannot listen on {listen}: is another router there?"))?;
+    let listen = if connect.listen.is_empty() { "the configured endpoints".to_owned() } else { connect.listen.join(", ") };
+    let session = match connect.open().await {
+        Ok(session) => session,
+        Err(error @ ConnectError::Open(_)) => {
+            return Err(error).with_context(|| format!("cannot listen on {listen}: is another router there?"));
+        }
+        Err(error) => return Err(error.into()),
+    };
     tracing::info!(listen, zid = %session.zid(), "router serving");
     crate::robot_sim::wait_for_stop_signal().await;
     tracing::info!("router stopping");

@@ -10,12 +10,50 @@ fn deploy(file: &str) -> PathBuf {
 
 #[test]
 fn shipped_configurations_load() {
-    for file in ["router.json5", "robot-sim.json5"] {
-        let args = ConnectArgs { zenoh_config: Some(deploy(file)), ..ConnectArgs::default() };
+    let dir = tempfile::tempdir().unwrap();
+    let users = dir.path().join("users");
+    std::fs::write(&users, "coordinator:c\nworker:w\n").unwrap();
+    for (file, mode) in [
+        ("router.json5", "router"),
+        ("coordinator.json5", "client"),
+        ("worker.json5", "client"),
+        ("robot-sim.json5", "client"),
+        ("watcher.json5", "client"),
+    ] {
+        let users = (file == "router.json5").then(|| users.clone());
+        let args = ConnectArgs { zenoh_config: Some(deploy(file)), users, ..ConnectArgs::default() };
         let config = args.to_config().unwrap_or_else(|e| panic!("{file}: {e}"));
         let multicast = config.get_json("scouting/multicast/enabled").unwrap();
         assert_eq!(multicast, "false", "{file}");
+        assert_eq!(config.get_json("mode").unwrap(), format!("\"{mode}\""), "{file}: the file's mode is kept");
     }
+    let router = ConnectArgs { zenoh_config: Some(deploy("router.json5")), ..ConnectArgs::default() };
+    let refused = router.to_config().unwrap_err().to_string();
+    assert!(refused.contains("refusing to listen on tcp/0.0.0.0:7447 without authentication"), "{refused}");
+    let insecure = ConnectArgs { insecure: true, ..router };
+    assert!(insecure.to_config().is_ok());
+}
+
+#[test]
+fn a_peer_listens_on_this_host_only_unless_told() {
+    let peer = ConnectArgs::default().to_config().unwrap();
+    assert_eq!(peer.get_json("listen/endpoints").unwrap(), r#"["tcp/127.0.0.1:0"]"#);
+    let open = ConnectArgs { listen: vec!["tcp/0.0.0.0:0".into()], ..ConnectArgs::default() };
+    assert!(open.to_config().is_err(), "a peer listening on every interface needs --users or --insecure");
+}
+
+#[test]
+fn credentials_come_from_files_and_reach_zenoh() {
+    let dir = tempfile::tempdir().unwrap();
+    let credentials = dir.path().join("worker.credentials");
+    std::fs::write(&credentials, "worker:s3cret\n").unwrap();
+    let args = ConnectArgs { credentials: Some(credentials), ..ConnectArgs::default() };
+    let config = args.to_config().unwrap();
+    assert_eq!(config.get_json("transport/auth/usrpwd/user").unwrap(), r#""worker""#);
+    let bad = dir.path().join("bad");
+    std::fs::write(&bad, "no colon\n").unwrap();
+    let error = ConnectArgs { users: Some(bad), ..ConnectArgs::default() }.to_config().unwrap_err();
+    assert!(error.is_bad_input() && error.to_string().contains("line 1"), "{error}");
 }
 
 #[test]
@@ -40,8 +78,7 @@ fn overrides_and_bad_input_are_reported() {
 
 #[test]
 fn peers_open_links_only_to_peers_of_smaller_id_and_keep_the_ordinary_transport() {
-    let shipped = ConnectArgs { zenoh_config: Some(deploy("robot-sim.json5")), ..ConnectArgs::default() };
-    let config = shipped.to_config().unwrap();
+    let config = ConnectArgs::default().to_config().unwrap();
     let strategy = config.get_json("scouting/gossip/autoconnect_strategy").unwrap();
     assert!(strategy.contains("greater-zid"), "{strategy}");
     // The low-latency transport writes from the sender's thread without zenoh's congestion

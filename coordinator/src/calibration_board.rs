@@ -5,11 +5,12 @@
 use crate::calibration_run::{CalibrationRun, MeasureId, Phase};
 use crate::calibration_store::CalibrationStore;
 use crate::leases::Leases;
-use crate::run::RunError;
+use crate::run::{RunError, not_a_lease_holder};
 use crate::service::{Board, Published, Stream};
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::measurement::{ArcJob, ArcMeasurement};
+use gaitfarm_protocol::run_stream::Rejections;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use serde::Serialize;
 use std::collections::HashMap;
@@ -24,6 +25,7 @@ pub struct CalibrationBoard {
     leases: Leases,
     /// The open phase's jobs by job id.
     open: HashMap<String, (MeasureId, ArcJob)>,
+    rejected: Rejections,
 }
 
 /// The status published after every measurement.
@@ -36,6 +38,8 @@ pub struct CalibrationStatus<'a> {
     pub phase_jobs: usize,
     /// The mean speed error of each round so far.
     pub errors: &'a [f64],
+    /// What this coordinator turned away since it started.
+    pub rejected: Rejections,
 }
 
 #[derive(Serialize)]
@@ -50,10 +54,15 @@ fn job_id(id: &MeasureId) -> String {
 
 impl CalibrationBoard {
     /// Serves `calibration` (already replayed from `store` when resuming).
-    pub fn new(calibration: CalibrationRun, store: CalibrationStore) -> Self {
-        let mut board = Self { calibration, store, leases: Leases::default(), open: HashMap::new() };
+    pub fn new(calibration: CalibrationRun, store: CalibrationStore) -> Result<Self, RunError> {
+        let mut board = Self { calibration, store, leases: Leases::default(), open: HashMap::new(), rejected: Rejections::default() };
         board.open_phase();
-        board
+        for job_id in board.open.keys() {
+            for (lease, worker) in board.store.leases_of(job_id)? {
+                board.leases.restore(job_id, lease, worker);
+            }
+        }
+        Ok(board)
     }
 
     pub fn calibration(&self) -> &CalibrationRun {
@@ -79,31 +88,36 @@ impl CalibrationBoard {
             phase_done: jobs - self.calibration.remaining(),
             phase_jobs: jobs,
             errors: self.calibration.errors(),
+            rejected: self.rejected,
         };
         serde_json::to_vec(&status).unwrap_or_default()
     }
 }
 
 impl Board for CalibrationBoard {
-    fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply {
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError> {
         if self.calibration.phase() == Phase::Done {
-            return LeaseReply::Finished;
+            return Ok(LeaseReply::Finished);
         }
         let Some(granted) = self.leases.grant(worker, now, Duration::from_secs_f64(LEASE_S)) else {
-            return LeaseReply::NoJobYet;
+            return Ok(LeaseReply::NoJobYet);
         };
+        if let Err(error) = self.store.record_lease(&granted.job_id, granted.lease, worker) {
+            self.leases.revoke(&granted);
+            return Err(error.into());
+        }
         let Some((_, job)) = self.open.get(&granted.job_id) else {
             unreachable!("the lease table holds only the open phase's jobs")
         };
-        LeaseReply::Job(Box::new(Lease {
+        Ok(LeaseReply::Job(Box::new(Lease {
             job_id: granted.job_id,
             lease: granted.lease,
             deadline_s: LEASE_S,
             task: Task::MeasureArc(Box::new(job.clone())),
-        }))
+        })))
     }
 
-    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError> {
+    fn submit(&mut self, _run: &str, result: &JobResult) -> Result<Published, RunError> {
         let reply = |reply| Published { reply, messages: Vec::new() };
         let Some((id, _)) = self.open.get(&result.job_id) else {
             let known = serde_json::from_str::<MeasureId>(&result.job_id).ok();
@@ -117,6 +131,9 @@ impl Board for CalibrationBoard {
         let id = *id;
         if !self.leases.is_open(&result.job_id) {
             return Ok(reply(ResultReply::AlreadyRecorded));
+        }
+        if !self.leases.was_granted(&result.job_id, result.lease, &result.worker) {
+            return Ok(reply(ResultReply::Refused { reason: not_a_lease_holder(result) }));
         }
         let TaskOutcome::Measured(measurement) = &result.outcome else {
             self.leases.requeue(&result.job_id);
@@ -143,10 +160,7 @@ impl Board for CalibrationBoard {
         }
         let message =
             serde_json::to_vec(&MeasurementMessage { id: &id, measurement: measurement.as_ref() }).unwrap_or_default();
-        Ok(Published {
-            reply: ResultReply::Committed { seq },
-            messages: vec![(Stream::Measurements, message), (Stream::Status, self.status(run))],
-        })
+        Ok(Published { reply: ResultReply::Committed { seq }, messages: vec![(Stream::Measurements, message)] })
     }
 
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
@@ -159,6 +173,10 @@ impl Board for CalibrationBoard {
 
     fn is_finished(&self) -> bool {
         self.calibration.phase() == Phase::Done
+    }
+
+    fn rejections(&mut self) -> &mut Rejections {
+        &mut self.rejected
     }
 
     fn status_json(&self, run: &str) -> Vec<u8> {

@@ -3,12 +3,17 @@
 //! calibration is deterministic given its measurements) and measures only what is missing.
 
 use crate::calibration_run::MeasureId;
+use crate::lease_ledger;
 use crate::store::{StoreError, create_versioned, open_versioned};
+use gaitfarm_protocol::ClientId;
 use gaitfarm_worker::arc_measurement::ArcMeasurement;
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::Path;
 
-pub const CALIBRATION_SCHEMA_VERSION: i64 = 1;
+/// 2: the leases.
+pub const CALIBRATION_SCHEMA_VERSION: i64 = 2;
+
+const UPGRADES: &[(i64, &str)] = &[(1, lease_ledger::SCHEMA)];
 
 const SCHEMA: &str = "
 CREATE TABLE measurements (
@@ -28,11 +33,22 @@ impl CalibrationStore {
     /// overwrite an existing one.
     pub fn create(path: &Path, setup: &serde_json::Value) -> Result<Self, StoreError> {
         let meta = [("setup", setup.to_string())];
-        Ok(Self { connection: create_versioned(path, SCHEMA, CALIBRATION_SCHEMA_VERSION, &meta)? })
+        let schema = format!("{SCHEMA}{}", lease_ledger::SCHEMA);
+        Ok(Self { connection: create_versioned(path, &schema, CALIBRATION_SCHEMA_VERSION, &meta)? })
     }
 
     pub fn open(path: &Path) -> Result<Self, StoreError> {
-        Ok(Self { connection: open_versioned(path, CALIBRATION_SCHEMA_VERSION)? })
+        Ok(Self { connection: open_versioned(path, CALIBRATION_SCHEMA_VERSION, UPGRADES)? })
+    }
+
+    /// Keeps a lease before it is handed out.
+    pub fn record_lease(&self, job_id: &str, lease: u64, worker: &ClientId) -> Result<(), StoreError> {
+        lease_ledger::record(&self.connection, job_id, lease, worker)
+    }
+
+    /// Every lease handed out for a job, oldest first.
+    pub fn leases_of(&self, job_id: &str) -> Result<Vec<(u64, ClientId)>, StoreError> {
+        lease_ledger::of_job(&self.connection, job_id)
     }
 
     pub fn setup(&self) -> Result<serde_json::Value, StoreError> {

@@ -1,5 +1,10 @@
 //! Which open jobs are waiting and which are leased, to whom and until when. A job whose
 //! worker vanished or whose deadline passed goes back to the front of the queue.
+//!
+//! Every lease of an open job is remembered with its worker, so that a result is taken only
+//! from a worker that holds or held a lease on its job. A lease number is drawn from the
+//! operating system's randomness and travels only in the reply to the worker that asked, so
+//! another session cannot guess it: naming a worker in a result is not enough to speak for it.
 
 use gaitfarm_protocol::ClientId;
 use std::collections::{HashMap, VecDeque};
@@ -17,7 +22,8 @@ pub struct Leases {
     held: HashMap<String, Held>,
     /// Leases handed out per job, in this coordinator's lifetime.
     attempts: HashMap<String, u32>,
-    next_lease: u64,
+    /// Every lease of each open job, this coordinator's and those restored from the store.
+    granted: HashMap<String, Vec<(u64, ClientId)>>,
 }
 
 /// A job handed to a worker.
@@ -33,14 +39,37 @@ impl Leases {
         self.waiting = jobs.into_iter().collect();
         self.held.clear();
         self.attempts.clear();
+        self.granted.clear();
     }
 
     pub fn grant(&mut self, worker: &ClientId, now: Instant, duration: Duration) -> Option<Granted> {
         let job_id = self.waiting.pop_front()?;
         self.held.insert(job_id.clone(), Held { worker: worker.clone(), deadline: now + duration });
         *self.attempts.entry(job_id.clone()).or_default() += 1;
-        self.next_lease += 1;
-        Some(Granted { job_id, lease: self.next_lease })
+        let lease = rand::random::<u64>();
+        self.granted.entry(job_id.clone()).or_default().push((lease, worker.clone()));
+        Some(Granted { job_id, lease })
+    }
+
+    /// Takes back a grant that could not be recorded: the job waits again at the front.
+    pub fn revoke(&mut self, granted: &Granted) {
+        if let Some(leases) = self.granted.get_mut(&granted.job_id) {
+            leases.retain(|(lease, _)| *lease != granted.lease);
+        }
+        self.requeue(&granted.job_id);
+    }
+
+    /// Remembers a lease an earlier coordinator of this run handed out (from the store), so
+    /// that its worker's result is still taken.
+    pub fn restore(&mut self, job_id: &str, lease: u64, worker: ClientId) {
+        if self.is_open(job_id) {
+            self.granted.entry(job_id.to_owned()).or_default().push((lease, worker));
+        }
+    }
+
+    /// Whether `worker` holds or held lease `lease` on the open job `job_id`.
+    pub fn was_granted(&self, job_id: &str, lease: u64, worker: &ClientId) -> bool {
+        self.granted.get(job_id).is_some_and(|leases| leases.iter().any(|(l, w)| *l == lease && w == worker))
     }
 
     /// Whether the job is open (waiting or leased).
@@ -52,6 +81,7 @@ impl Leases {
     pub fn close(&mut self, job_id: &str) -> u32 {
         self.held.remove(job_id);
         self.waiting.retain(|j| j != job_id);
+        self.granted.remove(job_id);
         self.attempts.remove(job_id).unwrap_or(0).max(1)
     }
 
@@ -108,10 +138,33 @@ mod tests {
         assert_eq!(leases.expire(now + Duration::from_secs(2)), vec!["j2".to_owned()]);
         let again = leases.grant(&b, now, minute).unwrap();
         assert_eq!(again.job_id, "j2");
-        assert_eq!(again.lease, 3, "a new lease number");
         assert!(leases.is_open("j1") && leases.is_open("j2"));
         assert_eq!(leases.close("j2"), 2, "j2 was leased twice");
         assert!(!leases.is_open("j2"));
         assert_eq!((leases.waiting(), leases.held()), (2, 0));
+    }
+
+    #[test]
+    fn only_a_lease_holder_speaks_for_a_job() {
+        let (a, b) = (ClientId::new("a").unwrap(), ClientId::new("b").unwrap());
+        let mut leases = Leases::default();
+        leases.open(["j1", "j2"].map(String::from));
+        let now = Instant::now();
+        let first = leases.grant(&a, now, Duration::from_secs(1)).unwrap();
+        assert_eq!(leases.expire(now + Duration::from_secs(2)), vec!["j1".to_owned()]);
+        let second = leases.grant(&b, now, Duration::from_secs(60)).unwrap();
+        assert_eq!(second.job_id, "j1");
+        assert_ne!(first.lease, second.lease, "a new lease number");
+        assert!(leases.was_granted("j1", first.lease, &a), "an earlier holder still speaks for it");
+        assert!(leases.was_granted("j1", second.lease, &b));
+        assert!(!leases.was_granted("j1", first.lease, &b), "a lease is its own worker's");
+        assert!(!leases.was_granted("j1", second.lease.wrapping_add(1), &b), "a made-up number is nobody's");
+        leases.restore("j2", 7, a.clone());
+        assert!(leases.was_granted("j2", 7, &a), "a lease from the store counts");
+        leases.close("j1");
+        assert!(!leases.was_granted("j1", second.lease, &b), "a closed job has no holders");
+        let j2 = leases.grant(&a, now, Duration::from_secs(60)).unwrap();
+        leases.revoke(&j2);
+        assert!(!leases.was_granted("j2", j2.lease, &a) && leases.waiting() == 1);
     }
 }

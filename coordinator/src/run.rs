@@ -14,7 +14,7 @@ use crate::leases::Leases;
 use crate::store::{IndividualRecord, Store, StoreError};
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
-use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, History, RunState, RunStatus};
+use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, History, Rejections, RunState, RunStatus};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -99,10 +99,17 @@ pub struct Run {
     generation_done: u32,
     leases: Leases,
     evaluations: u64,
+    /// Counted by this process only: a resumed run starts again from zero.
+    pub rejected: Rejections,
 }
 
 /// Longest job id accepted from a worker; ours are far shorter.
 const MAX_JOB_ID: usize = 128;
+
+/// Why a result from a worker that holds no lease on its job is refused.
+pub fn not_a_lease_holder(result: &JobResult) -> String {
+    format!("{} holds no lease {} on {}: only a worker that leased a job may hand it in", result.worker, result.lease, result.job_id)
+}
 
 impl Run {
     /// A new run, its store created at `path`.
@@ -138,6 +145,11 @@ impl Run {
         let mut run = Self::assemble(config, store, state.populations, rng, state.finished)?;
         run.evaluations = run.store.evaluation_count()?;
         run.open_generation();
+        for job_id in run.jobs.keys() {
+            for (lease, worker) in run.store.leases_of(job_id)? {
+                run.leases.restore(job_id, lease, worker);
+            }
+        }
         let mut last_seq = 0;
         for evaluation in run.store.evaluations_of_generation(run.generation())? {
             if run.leases.is_open(&evaluation.job_id) {
@@ -172,6 +184,7 @@ impl Run {
             generation_done: 0,
             leases: Leases::default(),
             evaluations: 0,
+            rejected: Rejections::default(),
         })
     }
 
@@ -239,24 +252,30 @@ impl Run {
     }
 
     /// The next job for `worker`, if one is waiting.
-    pub fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply {
+    /// The next job for `worker`, if one is waiting; the lease is in the store before the
+    /// reply leaves.
+    pub fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError> {
         if self.finished {
-            return LeaseReply::Finished;
+            return Ok(LeaseReply::Finished);
         }
         let duration = Duration::from_secs_f64(self.config.lease_s);
         let Some(granted) = self.leases.grant(worker, now, duration) else {
-            return LeaseReply::NoJobYet;
+            return Ok(LeaseReply::NoJobYet);
         };
+        if let Err(error) = self.store.record_lease(&granted.job_id, granted.lease, worker) {
+            self.leases.revoke(&granted);
+            return Err(error.into());
+        }
         let Some(spec) = self.jobs.get(&granted.job_id) else {
             unreachable!("the lease table holds only this generation's jobs")
         };
         tracing::debug!(job = %granted.job_id, lease = granted.lease, %worker, "leased");
-        LeaseReply::Job(Box::new(Lease {
+        Ok(LeaseReply::Job(Box::new(Lease {
             job_id: granted.job_id,
             lease: granted.lease,
             deadline_s: self.config.lease_s,
             task: Task::Evaluate { job: Box::new(spec.job.clone()), settings_json: self.settings_json.clone() },
-        }))
+        })))
     }
 
     /// Takes a worker's result: commits it if its job is open, then, if it completed the
@@ -276,6 +295,10 @@ impl Run {
         };
         if !self.leases.is_open(&result.job_id) {
             return Ok(already());
+        }
+        if !self.leases.was_granted(&result.job_id, result.lease, &result.worker) {
+            // Not the holder's word: the job stays with whoever holds it.
+            return Ok(refused(not_a_lease_holder(result)));
         }
         let TaskOutcome::Evaluated(outcome) = &result.outcome else {
             self.leases.requeue(&result.job_id);
@@ -395,6 +418,7 @@ impl Run {
             expected_evaluations: self.config.expected_evaluations(),
             summaries: (self.generation() as u64 + u64::from(self.finished)) * self.populations.len() as u64,
             best,
+            rejected: self.rejected,
         }
     }
 

@@ -10,6 +10,7 @@ use crate::run::{Run, RunError, Submitted};
 use gaitfarm_protocol::connect::stream_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
 use gaitfarm_protocol::coordinator_to_worker::ResultReply;
+use gaitfarm_protocol::run_stream::Rejections;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{ClientId, RunId, codec, keys};
 use std::future::Future;
@@ -62,15 +63,19 @@ pub struct ServiceStats {
 
 /// What the event loop serves: jobs to lease, results to take, and what to publish.
 pub trait Board {
-    fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply;
+    /// The next job for `worker`, its lease kept in the store; an error (the store failed)
+    /// hands out nothing.
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError>;
     /// Takes a result; returns the reply for the worker (sent after the commit) and what to
-    /// publish about it.
+    /// publish about it, the status aside (the loop publishes it after every commit).
     fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError>;
     /// A worker's liveliness ended: its jobs go back to the queue; returns them.
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String>;
     /// Leases past their deadline go back to the queue; returns them.
     fn expire(&mut self, now: Instant) -> Vec<String>;
     fn is_finished(&self) -> bool;
+    /// What was turned away, counted by the loop and shown in the status.
+    fn rejections(&mut self) -> &mut Rejections;
     /// The status, as published on `keys::run_status` (JSON).
     fn status_json(&self, run: &str) -> Vec<u8>;
     /// Everything committed from sequence number `from` on (JSON).
@@ -88,7 +93,6 @@ pub enum Stream {
     Evaluations,
     Generations,
     Measurements,
-    Status,
 }
 
 fn json(value: &impl serde::Serialize) -> Vec<u8> {
@@ -96,20 +100,20 @@ fn json(value: &impl serde::Serialize) -> Vec<u8> {
 }
 
 impl Board for Run {
-    fn lease(&mut self, worker: &ClientId, now: Instant) -> LeaseReply {
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError> {
         Run::lease(self, worker, now)
     }
-    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError> {
+    fn submit(&mut self, _run: &str, result: &JobResult) -> Result<Published, RunError> {
         let Submitted { reply, committed, generation } = Run::submit(self, result)?;
         let mut messages = Vec::new();
         if let Some(evaluation) = &committed {
             messages.push((Stream::Evaluations, json(evaluation)));
         }
         messages.extend(generation.iter().map(|summary| (Stream::Generations, json(summary))));
-        if committed.is_some() {
-            messages.push((Stream::Status, json(&self.status(run))));
-        }
         Ok(Published { reply, messages })
+    }
+    fn rejections(&mut self) -> &mut Rejections {
+        &mut self.rejected
     }
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
         Run::worker_gone(self, worker)
@@ -154,7 +158,6 @@ impl Streams {
             Stream::Evaluations => &self.evaluations,
             Stream::Generations => &self.generations,
             Stream::Measurements => &self.measurements,
-            Stream::Status => &self.status,
         }
     }
 }
@@ -223,6 +226,7 @@ pub async fn serve<B: Board>(
     put(&streams.status, run.status_json(id.as_str())).await;
 
     let mut stats = ServiceStats::default();
+    let mut published_rejections = *run.rejections();
     let mut held: Vec<Held> = Vec::new();
     let mut finished_at = run.is_finished().then(Instant::now);
     let mut tick = tokio::time::interval(Duration::from_millis(200));
@@ -238,10 +242,14 @@ pub async fn serve<B: Board>(
                     let started = Instant::now();
                     match decode::<LeaseRequest>(&query) {
                         Ok(request) => match run.lease(&request.worker, started) {
-                            LeaseReply::NoJobYet => held.push(Held { query, worker: request.worker, since: started }),
-                            reply => reply_bincode(&query, &reply).await,
+                            Ok(LeaseReply::NoJobYet) => held.push(Held { query, worker: request.worker, since: started }),
+                            Ok(reply) => reply_bincode(&query, &reply).await,
+                            Err(error) => {
+                                tracing::error!(%error, "cannot keep a lease; none handed out");
+                                reply_error(&query, &format!("the coordinator cannot lease now: {error}")).await;
+                            }
                         },
-                        Err(reason) => reply_error(&query, &reason).await,
+                        Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
                     }
                     stats.leases += 1;
                     stats.busy += started.elapsed();
@@ -252,26 +260,40 @@ pub async fn serve<B: Board>(
                         Ok(result) => {
                             let published = run.submit(id.as_str(), &result)?;
                             reply_bincode(&query, &published.reply).await;
-                            for (stream, message) in published.messages {
-                                put(streams.of(stream), message).await;
+                            match &published.reply {
+                                ResultReply::Committed { .. } => {
+                                    for (stream, message) in published.messages {
+                                        put(streams.of(stream), message).await;
+                                    }
+                                    published_rejections = *run.rejections();
+                                    put(&streams.status, run.status_json(id.as_str())).await;
+                                }
+                                ResultReply::Refused { reason } => {
+                                    let refused = &mut run.rejections().refused_results;
+                                    *refused += 1;
+                                    if worth_a_warning(*refused) {
+                                        tracing::warn!(worker = %result.worker, job = %result.job_id, reason, refused = *refused, "result refused");
+                                    }
+                                }
+                                ResultReply::AlreadyRecorded => {}
                             }
                             if run.is_finished() && finished_at.is_none() {
                                 finished_at = Some(Instant::now());
                             }
                             answer_held(&mut run, &mut held).await;
                         }
-                        Err(reason) => reply_error(&query, &reason).await,
+                        Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
                     }
                     stats.results += 1;
                     stats.busy += started.elapsed();
                 }
-                Event::History(query) => {
-                    let from = query.parameters().get("from").and_then(|v| v.parse::<u64>().ok()).unwrap_or(0);
-                    match run.history_json(id.as_str(), from) {
+                Event::History(query) => match history_from(&query) {
+                    Ok(from) => match run.history_json(id.as_str(), from) {
                         Ok(history) => send_reply(&query, Ok(history)).await,
                         Err(error) => reply_error(&query, &error.to_string()).await,
-                    }
-                }
+                    },
+                    Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
+                },
                 Event::WorkerGone(worker) => {
                     held.retain(|h| h.worker != worker);
                     let jobs = run.worker_gone(&worker);
@@ -295,6 +317,11 @@ pub async fn serve<B: Board>(
                 for h in stale {
                     reply_bincode(&h.query, &LeaseReply::NoJobYet).await;
                 }
+                // Rejections show in the status at this pace, however fast they come.
+                if *run.rejections() != published_rejections {
+                    published_rejections = *run.rejections();
+                    put(&streams.status, run.status_json(id.as_str())).await;
+                }
                 if finished_at.is_some_and(|at| now.duration_since(at) >= options.linger) {
                     tracing::info!("run finished");
                     return Ok(Served { board: run, ending: Ending::Finished, stats });
@@ -309,11 +336,42 @@ async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>) {
     let mut still = Vec::new();
     for h in held.drain(..) {
         match run.lease(&h.worker, Instant::now()) {
-            LeaseReply::NoJobYet => still.push(h),
-            reply => reply_bincode(&h.query, &reply).await,
+            Ok(LeaseReply::NoJobYet) => still.push(h),
+            Ok(reply) => reply_bincode(&h.query, &reply).await,
+            Err(error) => {
+                tracing::error!(%error, "cannot keep a lease; none handed out");
+                reply_error(&h.query, &format!("the coordinator cannot lease now: {error}")).await;
+            }
         }
     }
     *held = still;
+}
+
+/// Whether the `n`-th of a kind of rejection goes to the log: the first ten, then every
+/// power of two, so that a flood of garbage cannot fill the disk.
+pub fn worth_a_warning(n: u64) -> bool {
+    n <= 10 || n.is_power_of_two()
+}
+
+/// A request that did not decode: counted, logged, and answered with the reason.
+async fn refuse_malformed(run: &mut impl Board, query: &Query, reason: &str) {
+    let malformed = &mut run.rejections().malformed;
+    *malformed += 1;
+    if worth_a_warning(*malformed) {
+        tracing::warn!(key = %query.key_expr(), reason, malformed = *malformed, "malformed request refused");
+    }
+    reply_error(query, reason).await;
+}
+
+/// The `from` of a history query, which carries nothing else.
+fn history_from(query: &Query) -> Result<u64, String> {
+    if query.payload().is_some_and(|p| !p.is_empty()) {
+        return Err("a history query carries no payload; ask with ?from=SEQ".into());
+    }
+    match query.parameters().get("from") {
+        None => Ok(0),
+        Some(from) => from.parse::<u64>().map_err(|_| format!("from={from:?} is not a sequence number")),
+    }
 }
 
 fn decode<T: serde::de::DeserializeOwned>(query: &Query) -> Result<T, String> {

@@ -6,15 +6,22 @@
 //!
 //! An evaluation is recorded at most once: a late or duplicate result for the same job id is
 //! ignored, and the caller learns which it was, so that it acknowledges only what is committed.
-//! Each commit is durable (WAL, synchronous FULL) before the call returns.
+//! Each commit is durable (WAL, synchronous FULL) before the call returns. Every lease is kept
+//! too (`lease_ledger`), so that a resumed coordinator knows who may hand in each open job.
 
 use gaitfarm_protocol::evaluation::Outcome;
 use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary};
+use crate::lease_ledger;
+use gaitfarm_protocol::ClientId;
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::{Path, PathBuf};
 
-/// Bumped whenever the schema changes; a store of another version is refused.
-pub const SCHEMA_VERSION: i64 = 2;
+/// Bumped whenever the schema changes; an older store is upgraded when opened (3: the leases),
+/// a newer one refused.
+pub const SCHEMA_VERSION: i64 = 3;
+
+/// What upgrades a store of version `.0` to the next.
+const UPGRADES: &[(i64, &str)] = &[(2, lease_ledger::SCHEMA)];
 
 const SCHEMA: &str = "
 CREATE TABLE individuals (
@@ -59,7 +66,7 @@ pub enum StoreError {
     Exists(PathBuf),
     #[error("there is no run store at {0}: start the run without --resume first")]
     Missing(PathBuf),
-    #[error("the store {path} has schema version {found}, this program reads version {expected}")]
+    #[error("the store {path} has schema version {found}, this program reads version {expected} (and upgrades older ones it knows)")]
     Version { path: PathBuf, found: i64, expected: i64 },
     #[error("the run store failed: {0}")]
     Sqlite(#[from] rusqlite::Error),
@@ -115,32 +122,54 @@ pub(crate) fn create_versioned(
     Ok(connection)
 }
 
-/// Opens an existing SQLite file made by [`create_versioned`] with this `version`.
-pub(crate) fn open_versioned(path: &Path, version: i64) -> Result<Connection, StoreError> {
+/// Opens an existing SQLite file made by [`create_versioned`], bringing an older `version`
+/// up to date with `upgrades` (each from its version to the next) in one transaction.
+pub(crate) fn open_versioned(path: &Path, version: i64, upgrades: &[(i64, &str)]) -> Result<Connection, StoreError> {
     if !path.exists() {
         return Err(StoreError::Missing(path.to_owned()));
     }
-    let connection = Connection::open(path)?;
+    let mut connection = Connection::open(path)?;
     let found: Option<String> =
         connection.query_row("SELECT value FROM meta WHERE key = 'schema_version'", [], |row| row.get(0)).optional()?;
     let found = found.and_then(|v| v.parse::<i64>().ok()).unwrap_or(0);
-    if found != version {
+    let first_upgrade = upgrades.iter().position(|(from, _)| *from == found);
+    if found != version && first_upgrade.is_none() {
         return Err(StoreError::Version { path: path.to_owned(), found, expected: version });
     }
     configure(&connection)?;
+    if let Some(first) = first_upgrade {
+        let transaction = connection.transaction()?;
+        for (_, upgrade) in &upgrades[first..] {
+            transaction.execute_batch(upgrade)?;
+        }
+        set_meta(&transaction, "schema_version", &version.to_string())?;
+        transaction.commit()?;
+        tracing::info!(path = %path.display(), from = found, to = version, "store upgraded");
+    }
     Ok(connection)
 }
 
 impl Store {
     /// Creates a new store; refuses to overwrite an existing one.
     pub fn create(path: &Path, config: &serde_json::Value) -> Result<Self, StoreError> {
-        let connection = create_versioned(path, SCHEMA, SCHEMA_VERSION, &[("config", config.to_string())])?;
+        let schema = format!("{SCHEMA}{}", lease_ledger::SCHEMA);
+        let connection = create_versioned(path, &schema, SCHEMA_VERSION, &[("config", config.to_string())])?;
         Ok(Self { connection })
     }
 
     /// Opens an existing store of this schema version.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
-        Ok(Self { connection: open_versioned(path, SCHEMA_VERSION)? })
+        Ok(Self { connection: open_versioned(path, SCHEMA_VERSION, UPGRADES)? })
+    }
+
+    /// Keeps a lease before it is handed out.
+    pub fn record_lease(&self, job_id: &str, lease: u64, worker: &ClientId) -> Result<(), StoreError> {
+        lease_ledger::record(&self.connection, job_id, lease, worker)
+    }
+
+    /// Every lease handed out for a job, oldest first.
+    pub fn leases_of(&self, job_id: &str) -> Result<Vec<(u64, ClientId)>, StoreError> {
+        lease_ledger::of_job(&self.connection, job_id)
     }
 
     pub fn config(&self) -> Result<serde_json::Value, StoreError> {

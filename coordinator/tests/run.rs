@@ -46,7 +46,7 @@ fn drive(run: &mut Run, limit: usize, reversed: bool) -> usize {
     let mut committed = 0;
     while !run.is_finished() && committed < limit {
         let mut leases = Vec::new();
-        while let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) {
+        while let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()).unwrap() {
             leases.push(*lease);
         }
         assert!(!leases.is_empty(), "an unfinished run with no job to lease: a job is held elsewhere");
@@ -103,7 +103,7 @@ fn results_in_another_order_give_the_same_populations() {
 fn duplicates_and_strangers_are_not_recorded() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = Run::start(config(Populations::Two, false), &dir.path().join("run.sqlite")).unwrap();
-    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) else { panic!("a job") };
+    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()).unwrap() else { panic!("a job") };
     assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Committed { seq: 1 }));
     assert_eq!(run.submit(&result(&lease)).unwrap().reply, ResultReply::AlreadyRecorded);
     let stranger = JobResult { job_id: "g9-f1-b2".into(), ..result(&lease) };
@@ -143,7 +143,7 @@ fn survivors_are_evaluated_again_and_averaged_when_asked() {
 fn a_single_population_is_scored_on_the_whole_run() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = Run::start(config(Populations::Single, false), &dir.path().join("run.sqlite")).unwrap();
-    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()) else { panic!("a job") };
+    let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()).unwrap() else { panic!("a job") };
     assert_eq!(lease.job_id, "g0-i0");
     assert_eq!(job(&lease).forward_gait, job(&lease).backward_gait);
     assert!(!job(&lease).always_run_backward);
@@ -155,4 +155,28 @@ fn a_single_population_is_scored_on_the_whole_run() {
         let e = evaluations.iter().find(|e| e.forward_id == individual.id).unwrap();
         assert_eq!(individual.fitness, Some(e.outcome.combined));
     }
+}
+
+#[test]
+fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.sqlite");
+    let holder = ClientId::new("holder").unwrap();
+    let lease = {
+        let mut run = Run::start(config(Populations::Two, false), &path).unwrap();
+        let LeaseReply::Job(lease) = run.lease(&holder, Instant::now()).unwrap() else { panic!("a job") };
+        // Another worker, naming the holder, with a made-up lease number; and the holder's own
+        // number from another worker.
+        let forged = JobResult { worker: holder.clone(), lease: lease.lease ^ 1, ..result(&lease) };
+        let ResultReply::Refused { reason } = run.submit(&forged).unwrap().reply else { panic!("a forged lease taken") };
+        assert!(reason.contains("holds no lease"), "{reason}");
+        assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }));
+        assert_eq!(run.store().evaluation_count().unwrap(), 0);
+        *lease
+        // Dropped with the lease outstanding: the coordinator died.
+    };
+    let mut run = Run::resume(&path).unwrap();
+    assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }), "still not w's");
+    let from_holder = JobResult { worker: holder, ..result(&lease) };
+    assert!(matches!(run.submit(&from_holder).unwrap().reply, ResultReply::Committed { seq: 1 }), "the holder's lease outlived its coordinator");
 }

@@ -10,8 +10,9 @@ use serde::{Serialize, de::DeserializeOwned};
 
 /// Bumped whenever any message's encoding or meaning changes (3: a lockstep `Step` answers with
 /// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps; 5: a
-/// claim is a lease renewed by its holder's messages, `Renew`).
-pub const PROTOCOL_VERSION: u16 = 5;
+/// claim is a lease renewed by its holder's messages, `Renew`; 6: a robot counts the malformed
+/// requests it refused, lease numbers are random and a result must carry its worker's).
+pub const PROTOCOL_VERSION: u16 = 6;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.
@@ -60,6 +61,15 @@ pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, CodecError> {
     bytes.extend_from_slice(&PROTOCOL_VERSION.to_le_bytes());
     options().serialize_into(&mut bytes, message).map_err(encode_error)?;
     Ok(bytes)
+}
+
+/// [`decode`] for a protocol whose messages are at most `limit` bytes long, header included
+/// (the robot protocol's `connect::ROBOT_MESSAGE_LIMIT`).
+pub fn decode_within<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, CodecError> {
+    if bytes.len() > limit {
+        return Err(CodecError::TooLarge { len: bytes.len(), limit: limit as u64 });
+    }
+    decode(bytes)
 }
 
 /// Decodes a message, checking the header, the size limit and that no bytes are left over.

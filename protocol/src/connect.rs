@@ -1,7 +1,8 @@
 //! The connection arguments every role shares, and the zenoh settings gaitfarm relies on.
 //!
 //! Multicast scouting is always off: endpoints are explicit, so a farm never joins a stranger's
-//! on the same network by accident.
+//! on the same network by accident. A peer listens on this host only unless told otherwise, and
+//! a listener beyond it needs authentication (`credentials`).
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -10,6 +11,7 @@ use zenoh::query::ConsolidationMode;
 use zenoh::{Config, Session, Wait};
 
 use crate::codec::{self, CodecError};
+use crate::credentials::{self, CREDENTIALS_FILE_ENV, CredentialsError, USERS_FILE_ENV};
 
 /// The largest request the robot protocol carries: zenoh's batch (64 KiB) less room for its own
 /// headers, so that every robot message travels unfragmented. The largest real one (a
@@ -18,6 +20,11 @@ pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
 
 /// The router a local farm listens on, and where a role connects when told nothing.
 pub const DEFAULT_ROUTER: &str = "tcp/127.0.0.1:7447";
+
+/// Where a peer listens when told nothing: this host only, at a port of the system's choosing.
+/// zenoh's own default is every interface, which would put every process of a local farm on
+/// the network without authentication.
+pub const DEFAULT_PEER_LISTEN: &str = "tcp/127.0.0.1:0";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
@@ -28,16 +35,28 @@ pub enum Mode {
 
 #[derive(Debug, Clone, Default, clap::Args)]
 pub struct ConnectArgs {
-    /// zenoh session mode [default: peer]
+    /// zenoh session mode [default: the --zenoh-config file's, else peer]
     #[arg(long, value_enum)]
     pub mode: Option<Mode>,
     /// Endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable) [default: tcp/127.0.0.1:7447
     /// when no --listen is given either]
     #[arg(long, value_name = "ENDPOINT")]
     pub connect: Vec<String>,
-    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable)
+    /// Endpoint to listen on, e.g. tcp/0.0.0.0:7447 (repeatable) [default for a peer:
+    /// tcp/127.0.0.1:0, this host only]. Beyond 127.0.0.1 it needs --users or --insecure
     #[arg(long, value_name = "ENDPOINT")]
     pub listen: Vec<String>,
+    /// A file whose one line is USER:PASSWORD: who this process is to a router that
+    /// authenticates (deploy/README.md). Or set GAITFARM_USER and GAITFARM_PASSWORD
+    #[arg(long, env = CREDENTIALS_FILE_ENV, value_name = "FILE")]
+    pub credentials: Option<PathBuf>,
+    /// A file of USER:PASSWORD lines: who may connect to this process's listeners; every
+    /// connection must then authenticate
+    #[arg(long, env = USERS_FILE_ENV, value_name = "FILE")]
+    pub users: Option<PathBuf>,
+    /// Listen beyond this host without --users, so that anyone who reaches the port joins the farm
+    #[arg(long)]
+    pub insecure: bool,
     /// A zenoh configuration file (JSON5); the options above override it
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
@@ -55,7 +74,9 @@ pub enum ConnectError {
     CfgSyntax { entry: String },
     #[error("zenoh refused the setting {key} = {value}: {reason}")]
     Setting { key: String, value: String, reason: String },
-    #[error("cannot open a zenoh session: {0}")]
+    #[error(transparent)]
+    Credentials(#[from] CredentialsError),
+    #[error("cannot open a zenoh session: {0} (is the router running, and if it authenticates, were --credentials given?)")]
     Open(String),
 }
 
@@ -78,10 +99,15 @@ impl ConnectArgs {
                 .map_err(|e| ConnectError::ConfigFile { path: path.clone(), reason: e.to_string() })?,
             None => Config::default(),
         };
-        let mode = match self.mode.unwrap_or(Mode::Peer) {
-            Mode::Peer => "peer",
-            Mode::Client => "client",
-            Mode::Router => "router",
+        // --mode, else the file's mode, else peer.
+        let file_mode = self.zenoh_config.as_ref().and_then(|_| config.get_json("mode").ok());
+        let mode = match (self.mode, file_mode.as_deref()) {
+            (Some(Mode::Peer), _) | (None, Some("\"peer\"" | "null") | None) => "peer",
+            (Some(Mode::Client), _) | (None, Some("\"client\"")) => "client",
+            (Some(Mode::Router), _) | (None, Some("\"router\"")) => "router",
+            (None, Some(other)) => {
+                return Err(ConnectError::Setting { key: "mode".into(), value: other.into(), reason: "expected peer, client or router".into() });
+            }
         };
         set(&mut config, "mode", &json_string(mode))?;
         set(&mut config, "scouting/multicast/enabled", "false")?;
@@ -95,6 +121,8 @@ impl ConnectArgs {
         }
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
+        } else if mode == "peer" && config.get_json("listen/endpoints").ok() == Config::default().get_json("listen/endpoints").ok() {
+            set(&mut config, "listen/endpoints", &json_list(&[DEFAULT_PEER_LISTEN.to_owned()]))?;
         }
         if mode == "peer" {
             // Two peers that learn of each other through gossip would otherwise open links to
@@ -109,7 +137,34 @@ impl ConnectArgs {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
             set(&mut config, key, value)?;
         }
+        self.authenticate(&mut config)?;
+        let authenticated = config.get_json("transport/auth/usrpwd/dictionary_file").is_ok_and(|v| v != "null");
+        credentials::check_protected(&listen_endpoints(&config, mode), authenticated, self.insecure)?;
         Ok(config)
+    }
+
+    /// Sets zenoh's user-password authentication from the files and the environment.
+    fn authenticate(&self, config: &mut Config) -> Result<(), ConnectError> {
+        let presented = match &self.credentials {
+            Some(path) => Some(credentials::read_credentials(path)?),
+            None => credentials::credentials_from_env()?,
+        };
+        if let Some(presented) = presented {
+            set(config, "transport/auth/usrpwd/user", &json_string(&presented.user))?;
+            // Not through `set`: its error would quote the value.
+            config
+                .insert_json5("transport/auth/usrpwd/password", &json_string(&presented.password))
+                .map_err(|_| ConnectError::Setting {
+                    key: "transport/auth/usrpwd/password".into(),
+                    value: "(hidden)".into(),
+                    reason: "not a valid password".into(),
+                })?;
+        }
+        if let Some(path) = &self.users {
+            credentials::check_users_file(path)?;
+            set(config, "transport/auth/usrpwd/dictionary_file", &json_string(&path.display().to_string()))?;
+        }
+        Ok(())
     }
 
     pub async fn open(&self) -> Result<Session, ConnectError> {
@@ -124,6 +179,23 @@ fn set(config: &mut Config, key: &str, value: &str) -> Result<(), ConnectError> 
         value: value.to_owned(),
         reason: e.to_string(),
     })
+}
+
+/// The endpoints a session with `config` will listen on, in `mode`: a plain list, or the
+/// per-mode lists zenoh's defaults use.
+fn listen_endpoints(config: &Config, mode: &str) -> Vec<String> {
+    let Ok(json) = config.get_json("listen/endpoints") else {
+        return Vec::new();
+    };
+    match serde_json::from_str::<serde_json::Value>(&json) {
+        Ok(serde_json::Value::Array(list)) => list.iter().filter_map(|e| e.as_str().map(str::to_owned)).collect(),
+        Ok(serde_json::Value::Object(by_mode)) => by_mode
+            .get(mode)
+            .and_then(|list| list.as_array())
+            .map(|list| list.iter().filter_map(|e| e.as_str().map(str::to_owned)).collect())
+            .unwrap_or_default(),
+        _ => Vec::new(),
+    }
 }
 
 fn json_string(s: &str) -> String {

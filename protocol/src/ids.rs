@@ -12,11 +12,22 @@ pub struct IdError {
     value: String,
 }
 
+/// How much of a refused id an error quotes: an id comes from outside, and a hostile one can be
+/// megabytes long.
+const QUOTED: usize = 80;
+
 fn validate(kind: &'static str, value: &str) -> Result<(), IdError> {
     let ok = !value.is_empty()
         && value.len() <= 64
         && value.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
-    if ok { Ok(()) } else { Err(IdError { kind, value: value.to_owned() }) }
+    if ok {
+        return Ok(());
+    }
+    let mut quoted: String = value.chars().take(QUOTED).collect();
+    if quoted.len() < value.len() {
+        quoted.push_str(&format!("... ({} bytes)", value.len()));
+    }
+    Err(IdError { kind, value: quoted })
 }
 
 macro_rules! key_safe_id {
@@ -85,6 +96,8 @@ mod tests {
             assert!(RobotId::new(bad).is_err(), "{bad:?} accepted");
         }
         assert_eq!(RobotId::new("sim0-3").unwrap().to_string(), "sim0-3");
+        let huge = RobotId::new("\u{7}".repeat(1 << 20)).unwrap_err().to_string();
+        assert!(huge.len() < 1000 && huge.contains("(1048576 bytes)"), "{huge}");
     }
 
     #[test]

@@ -11,6 +11,7 @@ pub mod calibration;
 pub mod client_to_robot;
 pub mod codec;
 pub mod connect;
+pub mod credentials;
 pub mod coordinator_to_worker;
 pub mod evaluation;
 pub mod gait_params;

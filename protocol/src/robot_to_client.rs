@@ -49,6 +49,9 @@ pub struct RobotInfo {
     pub holder: Option<ClientId>,
     pub config: RobotConfig,
     pub time_s: f64,
+    /// Requests and steps this robot could not decode since its process started (each also a
+    /// warning in the robot-sim's log).
+    pub malformed: u64,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, thiserror::Error)]

@@ -61,6 +61,21 @@ pub struct RunStatus {
     pub summaries: u64,
     /// The best fitness so far per population name.
     pub best: Vec<(String, f64)>,
+    /// What this coordinator turned away since it started.
+    #[serde(default)]
+    pub rejected: Rejections,
+}
+
+/// Requests a coordinator turned away since it started (not kept across restarts): each one
+/// is also a warning in its log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Rejections {
+    /// Lease and result requests that did not decode: garbage, cut short, too large, or of
+    /// another protocol version.
+    pub malformed: u64,
+    /// Results that decoded but were refused: from a worker that holds no lease on the job,
+    /// for a job not of this generation, or holding a NaN.
+    pub refused_results: u64,
 }
 
 /// The answer of `keys::run_history`: everything committed from a sequence number on.

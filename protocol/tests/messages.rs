@@ -1,82 +1,14 @@
 //! Every message type survives the codec, and no input, however broken, makes decoding panic.
 
-use gaitfarm_protocol::calibration::CalibrationTable;
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
+mod samples;
+
+use gaitfarm_protocol::client_to_robot::{Request, Step};
 use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
-use gaitfarm_protocol::gait_params::GENE_BOUNDS;
-use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotError, RobotInfo, Stepped};
-use gaitfarm_protocol::sensors::{GroundTruth, Image, JointAngles, Pose2, Pose3, SensorFrame};
-use gaitfarm_protocol::walk_polar::Normalisation;
+use gaitfarm_protocol::robot_to_client::{Reply, Stepped};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
-use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest, decode, encode};
+use gaitfarm_protocol::{decode, encode};
 use proptest::prelude::*;
-
-fn gait() -> GaitParams {
-    GaitParams::from_genes(&GENE_BOUNDS.map(|(lo, hi)| 0.3 * lo + 0.7 * hi)).unwrap()
-}
-
-fn config() -> RobotConfig {
-    RobotConfig {
-        gait: gait(),
-        surface: Surface::HardFloor,
-        seed: 42,
-        start: Pose2 { x_mm: -1000.0, y_mm: 20.0, theta_rad: 0.1 },
-        calibration: Some(Box::new(CalibrationTable::uncalibrated(Normalisation::default()))),
-    }
-}
-
-fn frame() -> SensorFrame {
-    let pose = Pose3 { position_mm: [1.0, 2.0, 3.0], rotation_wxyz: [1.0, 0.0, 0.0, 0.0] };
-    SensorFrame {
-        frame: 7,
-        time_s: 0.233,
-        image: Image { width: 208, height: 160, pixels: (0..208 * 160).map(|i| (i % 251) as u8).collect() },
-        accel: vec![[0.1, -0.2, 9.81]; 4],
-        joints: JointAngles { legs: [[0.1, 0.2, 0.3]; 4], head_tilt: -0.2, head_pan: 0.3 },
-        paw_contact: [true, false, false, true],
-        odometry: Pose2 { x_mm: 1.0, y_mm: 2.0, theta_rad: 0.5 },
-        ik_clamps: 3,
-        speed_clamps: 5,
-        work_us: 1234,
-        ground_truth: GroundTruth { body: pose, camera: pose, planar: Pose2::default(), fallen: false },
-    }
-}
-
-fn requests() -> Vec<Request> {
-    let client = ClientId::new("worker-1").unwrap();
-    let walk = WalkRequest { forward_mm_s: 120.0, left_mm_s: -30.0, turn_rad_s: 0.4 };
-    let head = HeadRequest { tilt_rad: -0.3, pan_rad: 0.2 };
-    [
-        Command::Describe,
-        Command::Claim,
-        Command::Renew,
-        Command::Release,
-        Command::Configure(config()),
-        Command::SetGait(gait()),
-        Command::Reset,
-        Command::Drive { walk, head },
-    ]
-    .into_iter()
-    .map(|command| Request { client: client.clone(), command })
-    .collect()
-}
-
-fn replies() -> Vec<Reply> {
-    let info = RobotInfo {
-        robot: RobotId::new("sim0-1").unwrap(),
-        clock: Clock::Realtime,
-        holder: Some(ClientId::new("w").unwrap()),
-        config: config(),
-        time_s: 3.5,
-    };
-    vec![
-        Reply::Done,
-        Reply::Info(Box::new(info)),
-        Reply::Sensors(Box::new(frame())),
-        Reply::Error(RobotError::WrongClock { clock: Clock::Lockstep, hint: "x".into() }),
-        Reply::Error(RobotError::InvalidParams("gp_f".into())),
-    ]
-}
+use samples::{frame, replies, requests};
 
 #[test]
 fn every_message_round_trips() {
@@ -86,16 +18,22 @@ fn every_message_round_trips() {
     for reply in replies() {
         assert_eq!(decode::<Reply>(&encode(&reply).unwrap()).unwrap(), reply);
     }
-    let step = Step {
-        client: ClientId::new("worker-1").unwrap(),
-        stream: 0x5eed,
-        number: 41,
-        walk: WalkRequest { forward_mm_s: 120.0, left_mm_s: -30.0, turn_rad_s: 0.4 },
-        head: HeadRequest { tilt_rad: -0.3, pan_rad: 0.2 },
-    };
+    let step = samples::step();
     assert_eq!(decode::<Step>(&encode(&step).unwrap()).unwrap(), step);
-    let stepped = Stepped { stream: 0x5eed, number: 41, reply: Reply::Sensors(Box::new(frame())) };
+    let stepped = samples::stepped();
     assert_eq!(decode::<Stepped>(&encode(&stepped).unwrap()).unwrap(), stepped);
+    for request in samples::lease_requests() {
+        assert_eq!(decode::<LeaseRequest>(&encode(&request).unwrap()).unwrap(), request);
+    }
+    for reply in samples::lease_replies() {
+        assert_eq!(decode::<LeaseReply>(&encode(&reply).unwrap()).unwrap(), reply);
+    }
+    for result in samples::job_results() {
+        assert_eq!(decode::<JobResult>(&encode(&result).unwrap()).unwrap(), result);
+    }
+    for reply in samples::result_replies() {
+        assert_eq!(decode::<ResultReply>(&encode(&reply).unwrap()).unwrap(), reply);
+    }
 }
 
 #[test]

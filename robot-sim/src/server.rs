@@ -13,7 +13,7 @@ use crate::known_gait::known_gait;
 use crate::pipeline::PipelinedRobot;
 use crate::world::SolverSettings;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
-use gaitfarm_protocol::connect::stream_publisher;
+use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, stream_publisher};
 use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;
@@ -104,6 +104,7 @@ impl RobotServer {
                 holder_heard: Instant::now(),
                 drive: (WalkRequest::STAND, HeadRequest::default()),
                 last_answer: None,
+                malformed: 0,
             };
             let thread = std::thread::Builder::new()
                 .name(format!("robot {id}"))
@@ -175,6 +176,7 @@ struct RobotThread {
     drive: (WalkRequest, HeadRequest),
     /// The holder's last step (stream, number) and its encoded answer, for a repeat.
     last_answer: Option<(u64, u64, ZBytes)>,
+    malformed: u64,
 }
 
 impl RobotThread {
@@ -263,13 +265,15 @@ impl RobotThread {
     /// gets no answer.
     fn step(&mut self, query: Query) {
         let decoded = match query.payload() {
-            Some(payload) => codec::decode::<Step>(&payload.to_bytes()).map_err(|e| e.to_string()),
+            Some(payload) => {
+                codec::decode_within::<Step>(&payload.to_bytes(), ROBOT_MESSAGE_LIMIT).map_err(|e| e.to_string())
+            }
             None => Err("the step has no payload".to_owned()),
         };
         let step = match decoded {
             Ok(step) => step,
             Err(reason) => {
-                tracing::debug!(robot = %self.id, reason, "unreadable step refused");
+                self.count_malformed(&query, &reason);
                 let refusal = Stepped { stream: 0, number: 0, reply: Reply::Error(RobotError::Malformed(reason)) };
                 if let Ok(bytes) = codec::encode(&refusal) {
                     self.answer_step(query, ZBytes::from(bytes));
@@ -339,11 +343,26 @@ impl RobotThread {
         drop(query);
     }
 
+    /// A request or step that did not decode: counted (`RobotInfo::malformed`) and logged.
+    fn count_malformed(&mut self, query: &Query, reason: &str) {
+        self.malformed += 1;
+        // The first ten, then every power of two: a flood of garbage cannot fill the disk.
+        if self.malformed <= 10 || self.malformed.is_power_of_two() {
+            tracing::warn!(robot = %self.id, key = %query.key_expr(), reason, malformed = self.malformed, "malformed request refused");
+        }
+    }
+
     fn answer(&mut self, query: Query) {
-        let reply = match query.payload().map(|p| codec::decode::<Request>(&p.to_bytes())) {
-            None => Reply::Error(RobotError::Malformed("the request has no payload".into())),
-            Some(Err(error)) => Reply::Error(RobotError::Malformed(error.to_string())),
-            Some(Ok(request)) => self.handle(request),
+        let decoded = match query.payload() {
+            None => Err("the request has no payload".to_owned()),
+            Some(p) => codec::decode_within::<Request>(&p.to_bytes(), ROBOT_MESSAGE_LIMIT).map_err(|e| e.to_string()),
+        };
+        let reply = match decoded {
+            Err(reason) => {
+                self.count_malformed(&query, &reason);
+                Reply::Error(RobotError::Malformed(reason))
+            }
+            Ok(request) => self.handle(request),
         };
         if let Reply::Error(error) = &reply {
             tracing::debug!(robot = %self.id, %error, "request refused");
@@ -457,6 +476,7 @@ impl RobotThread {
             holder: self.holder.clone(),
             config: self.robot.config().clone(),
             time_s: self.robot.time_s(),
+            malformed: self.malformed,
         }
     }
 }
