@@ -231,9 +231,18 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
             .await
             .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("not a job")), "{reply:?}");
-    // A real job with a NaN in its outcome: refused too.
+    // A real job, leased, with a NaN in its outcome: refused too.
+    use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
+    use gaitfarm_protocol::worker_to_coordinator::LeaseRequest;
+    let request = LeaseRequest { worker: result.worker.clone() };
+    let lease: LeaseReply =
+        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/lease", &request, Duration::from_secs(10))
+            .await
+            .unwrap();
+    let LeaseReply::Job(lease) = lease else { panic!("no job leased: {lease:?}") };
     let mut nan = result.clone();
-    nan.job_id = "g0-f0-b0".into();
+    nan.job_id = lease.job_id.clone();
+    nan.lease = lease.lease;
     let mut outcome = fake.outcome.clone();
     outcome.forward.dy_mm = f64::NAN;
     nan.outcome = TaskOutcome::Evaluated(outcome);

@@ -185,7 +185,8 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     let mut deployment = Deployment::new().await;
     let run = dir.join(format!("{disturbance:?}"));
     let router_listen = format!("tcp/0.0.0.0:{ROUTER_PORT}");
-    deployment.spawn_in_netns(&hosts.router, "router", &["router", "--listen", &router_listen]);
+    // Open to the other hosts without credentials: this test is about links, not access.
+    deployment.spawn_in_netns(&hosts.router, "router", &["router", "--listen", &router_listen, "--insecure"]);
     // Host 0 reaches the router through the slow relay in that run.
     let mut port = [ROUTER_PORT; 2];
     if disturbance == Disturbance::SlowLossyLink {

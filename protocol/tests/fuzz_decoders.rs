@@ -1,7 +1,8 @@
 //! Fuzzing of every decoder: random, truncated and mutated encodings of every message type
 //! the protocol carries. Each must decode or fail with an error that says what is wrong,
-//! never panic, and never allocate more than a few times the bytes it was given (nothing past
-//! the codec's size limit), whatever a length prefix claims. Bounded: 20 000 mutations and 20 000 random bodies, each tried on all eight decoders, a few
+//! never panic, and never allocate more than a few times the bytes it was given and serde's
+//! capped first reservation (nothing past the codec's size limit), whatever a length prefix
+//! claims. Bounded: 20 000 mutations and 20 000 random bodies, each tried on all eight decoders, a few
 //! seconds in all.
 
 mod samples;
@@ -51,14 +52,15 @@ fn reset_peak() {
 }
 
 /// What decoding `len` bytes may allocate at most: the decoded value is no larger than its
-/// encoding, and a vector growing to it may hold twice that while moving (a few times `len`
-/// with slack for small values); past the size limit a decoder allocates nothing. So a
-/// message at the 4 MiB limit costs at most 16 MiB, whatever its length prefixes claim.
+/// encoding, and a vector growing to it may hold twice that while moving (a few times `len`),
+/// plus the first reservation of the vector being read when the input ran out, which serde
+/// caps at 1 MiB whatever its length prefix claims; past the size limit a decoder allocates
+/// nothing. So a message at the 4 MiB limit costs at most 18 MiB.
 fn allowed_allocation(len: usize) -> usize {
     if len > MAX_MESSAGE_BYTES as usize + 4 {
         return 1024;
     }
-    4 * len + 64 * 1024
+    4 * len + 2 * 1024 * 1024
 }
 
 /// Decodes `bytes` as `T`, checking what any decode must guarantee; returns whether it decoded.

@@ -51,6 +51,7 @@ fn the_largest_configuration_and_its_description_fit_one_batch() {
         holder: Some(longest_client()),
         config,
         time_s: 1e9,
+        malformed: u64::MAX,
     };
     assert_fits("Describe's answer", codec::encode(&Reply::Info(Box::new(info))).unwrap());
 }

@@ -11,6 +11,7 @@ use gaitfarm_protocol::connect::{ConnectArgs, Mode, RpcError, call};
 use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, RunId, keys};
+use super::transport::{Link, Transport};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -23,6 +24,10 @@ pub struct Args {
     /// Jobs committed per measurement
     #[arg(long, default_value_t = 2000)]
     pub jobs: u64,
+    /// The link between the worker sessions and the coordinator's: tcp, or tls with
+    /// certificates made for the run
+    #[arg(long, value_enum, default_value_t = Transport::Tcp)]
+    pub transport: Transport,
 }
 
 /// One benchmark worker: lease, answer, repeat, until the run stops answering.
@@ -54,9 +59,10 @@ async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done:
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     println!(
-        "coordinator cost per job (lease + result + commit + reply + publication), synthetic stand-in evaluation, {} jobs per row",
-        args.jobs
+        "coordinator cost per job (lease + result + commits + replies + publication) over {:?}, synthetic stand-in evaluation, {} jobs per row",
+        args.transport, args.jobs
     );
+    let link = Link::new(args.transport)?;
     println!("{:>9} {:>16} {:>16} {:>14}", "sessions", "busy per job", "wall per job", "jobs/s");
     for &sessions in &args.sessions {
         let dir = tempfile::tempdir()?;
@@ -64,16 +70,21 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         let mut config = RunConfig { generations: 1000, ..RunConfig::default() };
         config.ga.population = 1000;
         let run = Run::start(config, &dir.path().join("run.sqlite"))?;
-        let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-        let endpoint = format!("tcp/127.0.0.1:{port}");
-        let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
-            .open()
-            .await?;
+        let endpoint = link.endpoint()?;
+        let router = ConnectArgs {
+            mode: Some(Mode::Router),
+            listen: vec![endpoint.clone()],
+            cfg: link.cfg.clone(),
+            ..ConnectArgs::default()
+        }
+        .open()
+        .await?;
         let run_id = RunId::new("bench")?;
         let options = ServiceOptions::new(run_id.clone());
         let mut clients = Vec::new();
         for _ in 0..sessions {
-            let args = ConnectArgs { mode: Some(Mode::Client), ..ConnectArgs::connecting_to(endpoint.clone()) };
+            let args =
+                ConnectArgs { mode: Some(Mode::Client), cfg: link.cfg.clone(), ..ConnectArgs::connecting_to(endpoint.clone()) };
             clients.push(args.open().await?);
         }
         let done = Arc::new(AtomicU64::new(0));

@@ -14,6 +14,7 @@ mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
 mod top_speeds;
+mod transport;
 
 pub use cpu_time::thread_cpu_time;
 

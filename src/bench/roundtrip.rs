@@ -5,9 +5,10 @@
 //! sees it. The robot runs in a robot-sim child process; this process holds the router and, in
 //! a session of its own, the client.
 
-use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
+use super::robot_sim_child::router_and_robot_sim;
+use super::transport::{Link, Transport};
 use anyhow::{Context, bail};
-use gaitfarm_protocol::connect::ConnectArgs;
+use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest};
 use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
 use std::time::{Duration, Instant};
@@ -25,15 +26,26 @@ pub struct Args {
     /// the router
     #[arg(long)]
     pub direct: bool,
+    /// The link between the sessions: tcp, or tls with certificates made for the run
+    #[arg(long, value_enum, default_value_t = Transport::Tcp)]
+    pub transport: Transport,
+    /// Run the client and robot-sim as zenoh clients of the router, as deploy/ runs a farm
+    /// over hosts (everything through the router), instead of as peers
+    #[arg(long, conflicts_with = "direct")]
+    pub clients: bool,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let endpoint = free_loopback_endpoint()?;
-    let robot_endpoint = free_loopback_endpoint()?;
-    let (router, _robot_sim) =
-        router_and_robot_sim(&endpoint, &args.cfg, &["--listen", &robot_endpoint, "--name", "rtt"]).await?;
+    let link = Link::new(args.transport)?;
+    let cfg: Vec<String> = args.cfg.iter().chain(&link.cfg).cloned().collect();
+    let endpoint = link.endpoint()?;
+    let robot_endpoint = link.endpoint()?;
+    let robot_sim_args: &[&str] =
+        if args.clients { &["--mode", "client", "--name", "rtt"] } else { &["--listen", &robot_endpoint, "--name", "rtt"] };
+    let (router, _robot_sim) = router_and_robot_sim(&endpoint, &cfg, robot_sim_args).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
-    let session = ConnectArgs { cfg: args.cfg.clone(), ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
+    let mode = args.clients.then_some(Mode::Client);
+    let session = ConnectArgs { mode, cfg, ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear");
@@ -74,8 +86,16 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     }
     let quantile = |sorted: &[f64], q: f64| sorted[((sorted.len() - 1) as f64 * q).round() as usize];
     let mean_work = work_us.iter().sum::<f64>() / work_us.len() as f64;
-    let path = if args.direct { "client connected straight to robot-sim" } else { "through a router" };
-    println!("{} steps of each kind {path}, client and robot-sim in separate sessions on loopback", ready_us.len());
+    let path = match (args.direct, args.clients) {
+        (true, _) => "client connected straight to robot-sim",
+        (false, true) => "through a router, both zenoh clients of it",
+        (false, false) => "through a router",
+    };
+    println!(
+        "{} steps of each kind {path} over {:?}, client and robot-sim in separate sessions on loopback",
+        ready_us.len(),
+        args.transport
+    );
     println!(
         "step with its frame ready: median {:.0} us, p99 {:.0} us (goal: median under 100 us)",
         quantile(&ready_us, 0.5),

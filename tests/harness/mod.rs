@@ -69,11 +69,18 @@ impl Deployment {
     /// Runs `gaitfarm ARGS... --connect ENDPOINT` to completion and returns its standard
     /// output; its standard error goes to `NAME.log`.
     pub async fn run(&self, name: &str, args: &[&str]) -> String {
+        let endpoint = self.endpoint.clone();
+        let mut with_endpoint = args.to_vec();
+        with_endpoint.extend(["--connect", &endpoint]);
+        self.run_alone(name, &with_endpoint).await
+    }
+
+    /// Runs `gaitfarm ARGS...` as given to completion and returns its standard output.
+    pub async fn run_alone(&self, name: &str, args: &[&str]) -> String {
         let log = std::fs::File::create(self.log_path(name)).unwrap();
         let mut command = tokio::process::Command::new(env!("CARGO_BIN_EXE_gaitfarm"));
         command
             .args(args)
-            .args(["--connect", &self.endpoint])
             .env("RUST_LOG", "info,zenoh=warn")
             .stdin(Stdio::null())
             .stderr(log);

@@ -1,0 +1,106 @@
+//! zenoh's TLS transport between a farm's processes, with certificates made by the shipped
+//! scripts/make-certificates.sh: a robot-sim and a worker with their credentials reach an
+//! authenticating router over tls and score a gait exactly as they do over tcp, and a session
+//! that does not trust the farm's certificate authority cannot connect. Built with the `tls`
+//! feature only: `cargo test --release --features tls --test tls`.
+
+#![cfg(feature = "tls")]
+
+mod harness;
+
+use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use harness::Deployment;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+fn repository(path: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(path).display().to_string()
+}
+
+fn make_certificates(dir: &Path) {
+    let status = std::process::Command::new(repository("scripts/make-certificates.sh"))
+        .arg(dir)
+        .arg("127.0.0.1")
+        .stdout(std::process::Stdio::null())
+        .status()
+        .expect("scripts/make-certificates.sh runs");
+    assert!(status.success(), "scripts/make-certificates.sh failed (it needs openssl)");
+}
+
+/// The TLS settings of every session: trust the farm's authority, and where listening, show
+/// the host's certificate.
+fn tls_settings(certificates: &Path) -> Vec<String> {
+    let path = |file: &str| format!("{:?}", certificates.join(file).display().to_string());
+    vec![
+        format!("transport/link/tls/root_ca_certificate:{}", path("ca.pem")),
+        format!("transport/link/tls/listen_certificate:{}", path("127.0.0.1.pem")),
+        format!("transport/link/tls/listen_private_key:{}", path("127.0.0.1.key")),
+    ]
+}
+
+fn with_settings(mut args: Vec<String>, settings: &[String]) -> Vec<String> {
+    for setting in settings {
+        args.extend(["--cfg".to_owned(), setting.clone()]);
+    }
+    args
+}
+
+fn strs(args: &[String]) -> Vec<&str> {
+    args.iter().map(String::as_str).collect()
+}
+
+/// The known gait's outcome (wall time left out), scored by a worker through a router that
+/// listens on `protocol`, everyone authenticated.
+async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> serde_json::Value {
+    let mut deployment = Deployment::new().await;
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("{protocol}/127.0.0.1:{port}");
+    let users = dir.join("users");
+    std::fs::write(&users, "robot-sim:r-secret\nworker:w-secret\n").unwrap();
+    std::fs::write(dir.join("robot-sim.credentials"), "robot-sim:r-secret\n").unwrap();
+    std::fs::write(dir.join("worker.credentials"), "worker:w-secret\n").unwrap();
+    let router = ["router", "--zenoh-config", &repository("deploy/router.json5"), "--listen", &endpoint, "--users"];
+    let router: Vec<String> = router.iter().map(|s| s.to_string()).chain([users.display().to_string()]).collect();
+    deployment.spawn_alone(protocol, &strs(&with_settings(router, settings)));
+    deployment.wait_for_log(protocol, Duration::from_secs(20), "the router never served", |l| l.contains("router serving")).await;
+    let role = |name: &str| -> Vec<String> {
+        let file = repository(&format!("deploy/{name}.json5"));
+        let credentials = dir.join(format!("{name}.credentials")).display().to_string();
+        [name, "--zenoh-config", &file, "--connect", &endpoint, "--credentials", &credentials].iter().map(|s| s.to_string()).collect()
+    };
+    let mut sim = role("robot-sim");
+    sim.extend(["--name".into(), format!("{protocol}sim"), "--robots".into(), "1".into()]);
+    deployment.spawn_alone("robot-sim", &strs(&with_settings(sim, settings)));
+    let mut worker = role("worker");
+    worker.extend(["--job".into(), "known".into(), "--robot".into(), format!("{protocol}sim-0")]);
+    let outcome = deployment.run_alone("worker", &strs(&with_settings(worker, settings))).await;
+    let mut outcome: serde_json::Value = serde_json::from_str(outcome.trim()).expect("the worker prints its outcome");
+    outcome["wall_s"] = serde_json::Value::Null;
+    outcome
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_farm_over_tls_scores_as_over_tcp_and_strangers_to_its_authority_stay_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let certificates = dir.path().join("certificates");
+    make_certificates(&certificates);
+    let settings = tls_settings(&certificates);
+    let over_tls = score_known_gait("tls", dir.path(), &settings).await;
+    let over_tcp = score_known_gait("tcp", dir.path(), &[]).await;
+    assert_eq!(over_tls, over_tcp, "the same evaluation over tls and tcp");
+
+    // A router over tls, and a session trusting another authority.
+    let _deployment = Deployment::new().await;
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tls/127.0.0.1:{port}");
+    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], cfg: settings, ..ConnectArgs::default() };
+    let _router = router.open().await.expect("a router over tls opens");
+    let stranger_certificates = dir.path().join("stranger");
+    make_certificates(&stranger_certificates);
+    let stranger = ConnectArgs {
+        mode: Some(Mode::Client),
+        cfg: tls_settings(&stranger_certificates),
+        ..ConnectArgs::connecting_to(endpoint)
+    };
+    assert!(stranger.open().await.is_err(), "a session that trusts another authority connected");
+}
