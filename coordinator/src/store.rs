@@ -488,4 +488,21 @@ mod tests {
         let error = Store::open(&path).err().unwrap();
         assert!(error.to_string().contains("schema version 99"));
     }
+
+    #[test]
+    fn a_store_of_schema_2_is_upgraded_with_its_evaluations_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("old.sqlite");
+        let store = Store::create(&path, &serde_json::json!({"seed": 1})).unwrap();
+        store.record_evaluation(&record("g0-f3-b4", "w1")).unwrap();
+        // What a store made before the lease ledger looks like.
+        store.connection.execute_batch("DROP TABLE leases; UPDATE meta SET value = '2' WHERE key = 'schema_version';").unwrap();
+        drop(store);
+        let store = Store::open(&path).unwrap();
+        assert_eq!(store.evaluation_count().unwrap(), 1);
+        let worker = ClientId::new("w1").unwrap();
+        store.record_lease("g0-f3-b5", u64::MAX, &worker).unwrap();
+        assert_eq!(store.leases_of("g0-f3-b5").unwrap(), vec![(u64::MAX, worker)], "all 64 bits of a lease kept");
+        assert_eq!(store.meta("schema_version").unwrap().as_deref(), Some("3"));
+    }
 }

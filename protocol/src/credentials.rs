@@ -16,7 +16,7 @@ pub const USERS_FILE_ENV: &str = "GAITFARM_USERS";
 
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum CredentialsError {
-    #[error("cannot read {path}: {reason}")]
+    #[error("cannot read the credentials or users file {path}: {reason}")]
     Unreadable { path: PathBuf, reason: String },
     #[error("{path}, line {line}: expected USER:PASSWORD with neither empty (and no ':' in USER)")]
     BadLine { path: PathBuf, line: usize },
