@@ -23,7 +23,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     if connect.listen.is_empty() && connect.zenoh_config.is_none() {
         connect.listen.push(DEFAULT_ROUTER.to_owned());
     }
-    let listen = if connect.listen.is_empty() { "the configured endpoints".to_owned() } else { connect.listen.join(", ") };
+    let listen =
+        if connect.listen.is_empty() { "the configured endpoints".to_owned() } else { connect.listen.join(", ") };
     let session = match connect.open().await {
         Ok(session) => session,
         Err(error @ ConnectError::Open(_)) => {

@@ -73,13 +73,22 @@ async fn secured_farm(intruders: bool) -> (Results, Option<Intrusion>, String, S
     let endpoint = free_endpoint();
     let router = ["router", "--zenoh-config", &deploy("router.json5"), "--listen", &endpoint, "--users"];
     deployment.spawn_alone("router", &[&router[..], &[users.to_str().unwrap()]].concat());
-    deployment.wait_for_log("router", Duration::from_secs(20), "the router never served", |l| l.contains("router serving")).await;
+    deployment
+        .wait_for_log("router", Duration::from_secs(20), "the router never served", |l| l.contains("router serving"))
+        .await;
 
     let run = dir.path().join("run");
     let config = dir.path().join("config.json");
     std::fs::write(&config, r#"{"ga": {"population": 6}}"#).unwrap();
     let role = |name: &str, file: &str| {
-        vec!["--zenoh-config".to_owned(), deploy(file), "--connect".into(), endpoint.clone(), "--credentials".into(), credentials(name)]
+        vec![
+            "--zenoh-config".to_owned(),
+            deploy(file),
+            "--connect".into(),
+            endpoint.clone(),
+            "--credentials".into(),
+            credentials(name),
+        ]
     };
     let strings = |v: &[String]| v.to_vec();
     let mut coordinator = vec!["coordinator".to_owned()];
@@ -105,7 +114,11 @@ async fn secured_farm(intruders: bool) -> (Results, Option<Intrusion>, String, S
     deployment.spawn_alone("worker", &as_strs(&worker));
 
     let intrusion = if intruders { Some(intrude(&endpoint, dir.path()).await) } else { None };
-    assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "the coordinator failed:\n{}", deployment.log("coordinator"));
+    assert!(
+        deployment.wait("coordinator", RUN_TIMEOUT).await,
+        "the coordinator failed:\n{}",
+        deployment.log("coordinator")
+    );
     tokio::time::sleep(Duration::from_secs(1)).await;
     (run_results(&run), intrusion, deployment.log("coordinator"), deployment.log("robot-sim"))
 }
@@ -152,7 +165,12 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     let lease: Result<LeaseReply, RpcError> =
         call(&rogue_watcher, &keys::run_lease(&run), &LeaseRequest { worker: me.clone() }, short).await;
     assert!(matches!(lease, Err(RpcError::NoReply { .. })), "a watcher leased a job: {lease:?}");
-    let result = JobResult { worker: me.clone(), job_id: "g0-f0-b0".into(), lease: 1, outcome: TaskOutcome::Evaluated(finite_outcome()) };
+    let result = JobResult {
+        worker: me.clone(),
+        job_id: "g0-f0-b0".into(),
+        lease: 1,
+        outcome: TaskOutcome::Evaluated(finite_outcome()),
+    };
     let handed_in: Result<ResultReply, RpcError> = call(&rogue_watcher, &keys::run_result(&run), &result, short).await;
     assert!(matches!(handed_in, Err(RpcError::NoReply { .. })), "a watcher handed in a result: {handed_in:?}");
     let claim = Request { client: me.clone(), command: Command::Claim };
@@ -189,8 +207,14 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     assert_refused(&rogue_worker, &keys::run_history(&run), b"a payload".to_vec()).await;
     intrusion.to_coordinator += 1;
     let request = encode(&Request { client: me.clone(), command: Command::Describe }).unwrap();
-    let step = encode(&Step { client: me.clone(), stream: 1, number: 1, walk: WalkRequest::STAND, head: HeadRequest::default() })
-        .unwrap();
+    let step = encode(&Step {
+        client: me.clone(),
+        stream: 1,
+        number: 1,
+        walk: WalkRequest::STAND,
+        head: HeadRequest::default(),
+    })
+    .unwrap();
     for (key, valid) in [(keys::robot_rpc(&robot), &request), (keys::robot_steps(&robot), &step)] {
         for junk in junk(valid, ROBOT_MESSAGE_LIMIT) {
             assert_answered(&rogue_worker, &key, junk).await;
@@ -200,13 +224,16 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     // A result for a job it never leased, naming the real worker (the last job of the first
     // generation, still open while the worker is on the first ones).
     let forged = JobResult { worker: ClientId::new("w0").unwrap(), job_id: "g0-f5-b5".into(), ..result };
-    let reply: ResultReply = call(&rogue_worker, &keys::run_result(&run), &forged, Duration::from_secs(10)).await.unwrap();
+    let reply: ResultReply =
+        call(&rogue_worker, &keys::run_result(&run), &forged, Duration::from_secs(10)).await.unwrap();
     let ResultReply::Refused { reason } = reply else { panic!("a forged result was taken: {reply:?}") };
     eprintln!("the forged result: {reason}");
     // The robot counted what it refused.
     let describe = Request { client: me.clone(), command: Command::Describe };
     let info: Reply =
-        call_within(&rogue_worker, &keys::robot_rpc(&robot), &describe, Duration::from_secs(5), ROBOT_MESSAGE_LIMIT).await.unwrap();
+        call_within(&rogue_worker, &keys::robot_rpc(&robot), &describe, Duration::from_secs(5), ROBOT_MESSAGE_LIMIT)
+            .await
+            .unwrap();
     let Reply::Info(info) = info else { panic!("Describe answered {info:?}") };
     assert_eq!(info.malformed, intrusion.to_robot, "the robot's count of malformed requests");
     assert_eq!(*stolen_leases.lock().unwrap(), 0, "a watcher's queryable got a worker's lease request");
@@ -259,9 +286,25 @@ async fn wait_until_running(session: &Session, run: &RunId) {
 }
 
 fn finite_outcome() -> Outcome {
-    let terms =
-        Terms { xdot_mm_s: 1e6, dy_mm: 0.0, dphi_rad: 0.0, zddot_mm2_s4: 0.0, p_blind: 0.0, fitness: 1e6, frames: 1, seconds: 1.0 };
-    Outcome { forward: terms, backward: Some(terms), combined: 1e6, aborted: None, frames: 2, simulated_s: 2.0, wall_s: 0.1 }
+    let terms = Terms {
+        xdot_mm_s: 1e6,
+        dy_mm: 0.0,
+        dphi_rad: 0.0,
+        zddot_mm2_s4: 0.0,
+        p_blind: 0.0,
+        fitness: 1e6,
+        frames: 1,
+        seconds: 1.0,
+    };
+    Outcome {
+        forward: terms,
+        backward: Some(terms),
+        combined: 1e6,
+        aborted: None,
+        frames: 2,
+        simulated_s: 2.0,
+        wall_s: 0.1,
+    }
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -62,11 +62,16 @@ async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> se
     let router = ["router", "--zenoh-config", &repository("deploy/router.json5"), "--listen", &endpoint, "--users"];
     let router: Vec<String> = router.iter().map(|s| s.to_string()).chain([users.display().to_string()]).collect();
     deployment.spawn_alone(protocol, &strs(&with_settings(router, settings)));
-    deployment.wait_for_log(protocol, Duration::from_secs(20), "the router never served", |l| l.contains("router serving")).await;
+    deployment
+        .wait_for_log(protocol, Duration::from_secs(20), "the router never served", |l| l.contains("router serving"))
+        .await;
     let role = |name: &str| -> Vec<String> {
         let file = repository(&format!("deploy/{name}.json5"));
         let credentials = dir.join(format!("{name}.credentials")).display().to_string();
-        [name, "--zenoh-config", &file, "--connect", &endpoint, "--credentials", &credentials].iter().map(|s| s.to_string()).collect()
+        [name, "--zenoh-config", &file, "--connect", &endpoint, "--credentials", &credentials]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
     };
     let mut sim = role("robot-sim");
     sim.extend(["--name".into(), format!("{protocol}sim"), "--robots".into(), "1".into()]);
@@ -93,7 +98,12 @@ async fn a_farm_over_tls_scores_as_over_tcp_and_strangers_to_its_authority_stay_
     let _deployment = Deployment::new().await;
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tls/127.0.0.1:{port}");
-    let router = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], cfg: settings, ..ConnectArgs::default() };
+    let router = ConnectArgs {
+        mode: Some(Mode::Router),
+        listen: vec![endpoint.clone()],
+        cfg: settings,
+        ..ConnectArgs::default()
+    };
     let _router = router.open().await.expect("a router over tls opens");
     let stranger_certificates = dir.path().join("stranger");
     make_certificates(&stranger_certificates);

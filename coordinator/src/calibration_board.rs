@@ -55,7 +55,13 @@ fn job_id(id: &MeasureId) -> String {
 impl CalibrationBoard {
     /// Serves `calibration` (already replayed from `store` when resuming).
     pub fn new(calibration: CalibrationRun, store: CalibrationStore) -> Result<Self, RunError> {
-        let mut board = Self { calibration, store, leases: Leases::default(), open: HashMap::new(), rejected: Rejections::default() };
+        let mut board = Self {
+            calibration,
+            store,
+            leases: Leases::default(),
+            open: HashMap::new(),
+            rejected: Rejections::default(),
+        };
         board.open_phase();
         for job_id in board.open.keys() {
             for (lease, worker) in board.store.leases_of(job_id)? {

@@ -25,7 +25,8 @@ pub(crate) fn record(connection: &Connection, job_id: &str, lease: u64, worker: 
 /// The leases of a job, oldest first; a row whose worker is no valid id (edited by hand) is
 /// left out.
 pub(crate) fn of_job(connection: &Connection, job_id: &str) -> Result<Vec<(u64, ClientId)>, StoreError> {
-    let mut statement = connection.prepare_cached("SELECT lease, worker FROM leases WHERE job_id = ?1 ORDER BY rowid")?;
+    let mut statement =
+        connection.prepare_cached("SELECT lease, worker FROM leases WHERE job_id = ?1 ORDER BY rowid")?;
     let rows = statement.query_map(params![job_id], |row| Ok((row.get::<_, i64>(0)?, row.get::<_, String>(1)?)))?;
     let mut leases = Vec::new();
     for row in rows {

@@ -108,7 +108,10 @@ const MAX_JOB_ID: usize = 128;
 
 /// Why a result from a worker that holds no lease on its job is refused.
 pub fn not_a_lease_holder(result: &JobResult) -> String {
-    format!("{} holds no lease {} on {}: only a worker that leased a job may hand it in", result.worker, result.lease, result.job_id)
+    format!(
+        "{} holds no lease {} on {}: only a worker that leased a job may hand it in",
+        result.worker, result.lease, result.job_id
+    )
 }
 
 impl Run {

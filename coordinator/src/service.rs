@@ -7,6 +7,7 @@
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
 
 use crate::run::{Run, RunError, Submitted};
+use gaitfarm_protocol::codec::worth_a_warning;
 use gaitfarm_protocol::connect::stream_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
 use gaitfarm_protocol::coordinator_to_worker::ResultReply;
@@ -345,12 +346,6 @@ async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>) {
         }
     }
     *held = still;
-}
-
-/// Whether the `n`-th of a kind of rejection goes to the log: the first ten, then every
-/// power of two, so that a flood of garbage cannot fill the disk.
-pub fn worth_a_warning(n: u64) -> bool {
-    n <= 10 || n.is_power_of_two()
 }
 
 /// A request that did not decode: counted, logged, and answered with the reason.

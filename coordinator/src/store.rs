@@ -9,10 +9,10 @@
 //! Each commit is durable (WAL, synchronous FULL) before the call returns. Every lease is kept
 //! too (`lease_ledger`), so that a resumed coordinator knows who may hand in each open job.
 
-use gaitfarm_protocol::evaluation::Outcome;
-use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary};
 use crate::lease_ledger;
 use gaitfarm_protocol::ClientId;
+use gaitfarm_protocol::evaluation::Outcome;
+use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary};
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::{Path, PathBuf};
 
@@ -66,7 +66,9 @@ pub enum StoreError {
     Exists(PathBuf),
     #[error("there is no run store at {0}: start the run without --resume first")]
     Missing(PathBuf),
-    #[error("the store {path} has schema version {found}, this program reads version {expected} (and upgrades older ones it knows)")]
+    #[error(
+        "the store {path} has schema version {found}, this program reads version {expected} (and upgrades older ones it knows)"
+    )]
     Version { path: PathBuf, found: i64, expected: i64 },
     #[error("the run store failed: {0}")]
     Sqlite(#[from] rusqlite::Error),
@@ -496,7 +498,10 @@ mod tests {
         let store = Store::create(&path, &serde_json::json!({"seed": 1})).unwrap();
         store.record_evaluation(&record("g0-f3-b4", "w1")).unwrap();
         // What a store made before the lease ledger looks like.
-        store.connection.execute_batch("DROP TABLE leases; UPDATE meta SET value = '2' WHERE key = 'schema_version';").unwrap();
+        store
+            .connection
+            .execute_batch("DROP TABLE leases; UPDATE meta SET value = '2' WHERE key = 'schema_version';")
+            .unwrap();
         drop(store);
         let store = Store::open(&path).unwrap();
         assert_eq!(store.evaluation_count().unwrap(), 1);

@@ -168,7 +168,9 @@ fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
         // Another worker, naming the holder, with a made-up lease number; and the holder's own
         // number from another worker.
         let forged = JobResult { worker: holder.clone(), lease: lease.lease ^ 1, ..result(&lease) };
-        let ResultReply::Refused { reason } = run.submit(&forged).unwrap().reply else { panic!("a forged lease taken") };
+        let ResultReply::Refused { reason } = run.submit(&forged).unwrap().reply else {
+            panic!("a forged lease taken")
+        };
         assert!(reason.contains("holds no lease"), "{reason}");
         assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }));
         assert_eq!(run.store().evaluation_count().unwrap(), 0);
@@ -178,5 +180,8 @@ fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
     let mut run = Run::resume(&path).unwrap();
     assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }), "still not w's");
     let from_holder = JobResult { worker: holder, ..result(&lease) };
-    assert!(matches!(run.submit(&from_holder).unwrap().reply, ResultReply::Committed { seq: 1 }), "the holder's lease outlived its coordinator");
+    assert!(
+        matches!(run.submit(&from_holder).unwrap().reply, ResultReply::Committed { seq: 1 }),
+        "the holder's lease outlived its coordinator"
+    );
 }

@@ -63,6 +63,13 @@ pub fn encode<T: Serialize>(message: &T) -> Result<Vec<u8>, CodecError> {
     Ok(bytes)
 }
 
+/// Whether the `n`-th message of a kind a process refused goes to its log: the first ten,
+/// then every power of two, so that a flood of garbage cannot fill the disk (each is counted
+/// where the process shows its status).
+pub fn worth_a_warning(n: u64) -> bool {
+    n <= 10 || n.is_power_of_two()
+}
+
 /// [`decode`] for a protocol whose messages are at most `limit` bytes long, header included
 /// (the robot protocol's `connect::ROBOT_MESSAGE_LIMIT`).
 pub fn decode_within<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, CodecError> {

@@ -76,7 +76,9 @@ pub enum ConnectError {
     Setting { key: String, value: String, reason: String },
     #[error(transparent)]
     Credentials(#[from] CredentialsError),
-    #[error("cannot open a zenoh session: {0} (is the router running, and if it authenticates, were --credentials given?)")]
+    #[error(
+        "cannot open a zenoh session: {0} (is the router running, and if it authenticates, were --credentials given?)"
+    )]
     Open(String),
 }
 
@@ -106,7 +108,11 @@ impl ConnectArgs {
             (Some(Mode::Client), _) | (None, Some("\"client\"")) => "client",
             (Some(Mode::Router), _) | (None, Some("\"router\"")) => "router",
             (None, Some(other)) => {
-                return Err(ConnectError::Setting { key: "mode".into(), value: other.into(), reason: "expected peer, client or router".into() });
+                return Err(ConnectError::Setting {
+                    key: "mode".into(),
+                    value: other.into(),
+                    reason: "expected peer, client or router".into(),
+                });
             }
         };
         set(&mut config, "mode", &json_string(mode))?;
@@ -121,7 +127,9 @@ impl ConnectArgs {
         }
         if !self.listen.is_empty() {
             set(&mut config, "listen/endpoints", &json_list(&self.listen))?;
-        } else if mode == "peer" && config.get_json("listen/endpoints").ok() == Config::default().get_json("listen/endpoints").ok() {
+        } else if mode == "peer"
+            && config.get_json("listen/endpoints").ok() == Config::default().get_json("listen/endpoints").ok()
+        {
             set(&mut config, "listen/endpoints", &json_list(&[DEFAULT_PEER_LISTEN.to_owned()]))?;
         }
         if mode == "peer" {
@@ -152,13 +160,13 @@ impl ConnectArgs {
         if let Some(presented) = presented {
             set(config, "transport/auth/usrpwd/user", &json_string(&presented.user))?;
             // Not through `set`: its error would quote the value.
-            config
-                .insert_json5("transport/auth/usrpwd/password", &json_string(&presented.password))
-                .map_err(|_| ConnectError::Setting {
+            config.insert_json5("transport/auth/usrpwd/password", &json_string(&presented.password)).map_err(|_| {
+                ConnectError::Setting {
                     key: "transport/auth/usrpwd/password".into(),
                     value: "(hidden)".into(),
                     reason: "not a valid password".into(),
-                })?;
+                }
+            })?;
         }
         if let Some(path) = &self.users {
             credentials::check_users_file(path)?;

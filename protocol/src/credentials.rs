@@ -49,7 +49,8 @@ impl std::fmt::Debug for Credentials {
 
 fn parse_line(line: &str) -> Option<Credentials> {
     let (user, password) = line.split_once(':')?;
-    (!user.is_empty() && !password.is_empty()).then(|| Credentials { user: user.to_owned(), password: password.to_owned() })
+    (!user.is_empty() && !password.is_empty())
+        .then(|| Credentials { user: user.to_owned(), password: password.to_owned() })
 }
 
 fn read(path: &Path) -> Result<String, CredentialsError> {
@@ -151,11 +152,13 @@ mod tests {
 
     #[test]
     fn local_endpoints_are_told_from_open_ones() {
-        for local in ["tcp/127.0.0.1:7447", "tcp/127.0.0.2:1", "tls/localhost:7447", "tcp/[::1]:7447", "unixsock-stream//tmp/s"]
+        for local in
+            ["tcp/127.0.0.1:7447", "tcp/127.0.0.2:1", "tls/localhost:7447", "tcp/[::1]:7447", "unixsock-stream//tmp/s"]
         {
             assert!(is_local_endpoint(local), "{local}");
         }
-        for open in ["tcp/0.0.0.0:7447", "tcp/[::]:0", "tls/10.0.0.5:7447#iface=eth0", "tcp/farm.lab:7447", "nonsense"] {
+        for open in ["tcp/0.0.0.0:7447", "tcp/[::]:0", "tls/10.0.0.5:7447#iface=eth0", "tcp/farm.lab:7447", "nonsense"]
+        {
             assert!(!is_local_endpoint(open), "{open}");
         }
     }

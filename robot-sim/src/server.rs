@@ -346,8 +346,7 @@ impl RobotThread {
     /// A request or step that did not decode: counted (`RobotInfo::malformed`) and logged.
     fn count_malformed(&mut self, query: &Query, reason: &str) {
         self.malformed += 1;
-        // The first ten, then every power of two: a flood of garbage cannot fill the disk.
-        if self.malformed <= 10 || self.malformed.is_power_of_two() {
+        if codec::worth_a_warning(self.malformed) {
             tracing::warn!(robot = %self.id, key = %query.key_expr(), reason, malformed = self.malformed, "malformed request refused");
         }
     }

@@ -3,6 +3,7 @@
 //! session in this process that leases jobs and answers them with the synthetic stand-in
 //! evaluation (no robot, microseconds of work), so that only the coordinator's side is loaded.
 
+use super::transport::{Link, Transport};
 use gaitfarm_coordinator::config::RunConfig;
 use gaitfarm_coordinator::run::Run;
 use gaitfarm_coordinator::service::{ServiceOptions, serve};
@@ -11,7 +12,6 @@ use gaitfarm_protocol::connect::{ConnectArgs, Mode, RpcError, call};
 use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, RunId, keys};
-use super::transport::{Link, Transport};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
@@ -83,8 +83,11 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         let options = ServiceOptions::new(run_id.clone());
         let mut clients = Vec::new();
         for _ in 0..sessions {
-            let args =
-                ConnectArgs { mode: Some(Mode::Client), cfg: link.cfg.clone(), ..ConnectArgs::connecting_to(endpoint.clone()) };
+            let args = ConnectArgs {
+                mode: Some(Mode::Client),
+                cfg: link.cfg.clone(),
+                ..ConnectArgs::connecting_to(endpoint.clone())
+            };
             clients.push(args.open().await?);
         }
         let done = Arc::new(AtomicU64::new(0));

@@ -40,8 +40,11 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let cfg: Vec<String> = args.cfg.iter().chain(&link.cfg).cloned().collect();
     let endpoint = link.endpoint()?;
     let robot_endpoint = link.endpoint()?;
-    let robot_sim_args: &[&str] =
-        if args.clients { &["--mode", "client", "--name", "rtt"] } else { &["--listen", &robot_endpoint, "--name", "rtt"] };
+    let robot_sim_args: &[&str] = if args.clients {
+        &["--mode", "client", "--name", "rtt"]
+    } else {
+        &["--listen", &robot_endpoint, "--name", "rtt"]
+    };
     let (router, _robot_sim) = router_and_robot_sim(&endpoint, &cfg, robot_sim_args).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
     let mode = args.clients.then_some(Mode::Client);

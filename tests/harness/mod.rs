@@ -79,11 +79,7 @@ impl Deployment {
     pub async fn run_alone(&self, name: &str, args: &[&str]) -> String {
         let log = std::fs::File::create(self.log_path(name)).unwrap();
         let mut command = tokio::process::Command::new(env!("CARGO_BIN_EXE_gaitfarm"));
-        command
-            .args(args)
-            .env("RUST_LOG", "info,zenoh=warn")
-            .stdin(Stdio::null())
-            .stderr(log);
+        command.args(args).env("RUST_LOG", "info,zenoh=warn").stdin(Stdio::null()).stderr(log);
         let output = command.output().await.expect("gaitfarm runs");
         let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
         if !output.status.success() {

@@ -137,8 +137,21 @@ pub fn lease_requests() -> Vec<LeaseRequest> {
 }
 
 pub fn lease_replies() -> Vec<LeaseReply> {
-    let job = Job { forward_gait: gait(), backward_gait: gait(), seed: 5, surface: Surface::HardFloor, always_run_backward: true };
-    let lease = |task| LeaseReply::Job(Box::new(Lease { job_id: "g3-f12-b17".into(), lease: 0x1234_5678_9abc_def0, deadline_s: 120.0, task }));
+    let job = Job {
+        forward_gait: gait(),
+        backward_gait: gait(),
+        seed: 5,
+        surface: Surface::HardFloor,
+        always_run_backward: true,
+    };
+    let lease = |task| {
+        LeaseReply::Job(Box::new(Lease {
+            job_id: "g3-f12-b17".into(),
+            lease: 0x1234_5678_9abc_def0,
+            deadline_s: 120.0,
+            task,
+        }))
+    };
     vec![
         lease(Task::Evaluate { job: Box::new(job), settings_json: r#"{"course":{}}"#.into() }),
         lease(Task::MeasureArc(Box::new(arc_job()))),
