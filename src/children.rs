@@ -2,6 +2,7 @@
 //! error nor Ctrl-C leaves orphans behind.
 
 use anyhow::Context;
+use gaitfarm_protocol::credentials::{CREDENTIALS_FILE_ENV, PASSWORD_ENV, USER_ENV, USERS_FILE_ENV};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -35,6 +36,12 @@ impl ChildProcess {
                     Ok(())
                 });
             }
+        }
+        // Every child joins a router that this process started and that authenticates nobody;
+        // credentials in the environment, meant for a farm over hosts, would make its sessions
+        // insist on authenticating and be refused.
+        for variable in [CREDENTIALS_FILE_ENV, USER_ENV, PASSWORD_ENV, USERS_FILE_ENV] {
+            command.env_remove(variable);
         }
         let child = command
             .args(args)

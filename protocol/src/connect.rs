@@ -57,6 +57,11 @@ pub struct ConnectArgs {
     /// Listen beyond this host without --users, so that anyone who reaches the port joins the farm
     #[arg(long)]
     pub insecure: bool,
+    /// Whether GAITFARM_USER and GAITFARM_PASSWORD count: yes for a role started from the
+    /// command line, no for the sessions a local farm, demo or benchmark opens to the router it
+    /// started itself, which authenticates nobody.
+    #[arg(skip = true)]
+    pub credentials_from_env: bool,
     /// A zenoh configuration file (JSON5); the options above override it
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
@@ -155,7 +160,8 @@ impl ConnectArgs {
     fn authenticate(&self, config: &mut Config) -> Result<(), ConnectError> {
         let presented = match &self.credentials {
             Some(path) => Some(credentials::read_credentials(path)?),
-            None => credentials::credentials_from_env()?,
+            None if self.credentials_from_env => credentials::credentials_from_env()?,
+            None => None,
         };
         if let Some(presented) = presented {
             set(config, "transport/auth/usrpwd/user", &json_string(&presented.user))?;
