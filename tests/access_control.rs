@@ -16,7 +16,7 @@ use gaitfarm_protocol::robot_to_client::Reply;
 use gaitfarm_protocol::run_stream::RunStatus;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, RunId, WalkRequest, encode, keys};
-use harness::{Deployment, Results, free_endpoint, run_results};
+use harness::{Deployment, Results, free_endpoint, repository_file, run_results, strs};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
@@ -28,7 +28,7 @@ const RUN_TIMEOUT: Duration = Duration::from_secs(180);
 const ROLES: [&str; 4] = ["coordinator", "worker", "robot-sim", "watcher"];
 
 fn deploy(file: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("deploy").join(file).display().to_string()
+    repository_file(&format!("deploy/{file}"))
 }
 
 /// The users file and one credentials file per role, readable by their owner only.
@@ -44,10 +44,6 @@ fn write_credentials(dir: &Path) -> PathBuf {
         private(&dir.join(format!("{role}.credentials")), format!("{role}:{role}-secret\n"));
     }
     dir.join("users")
-}
-
-fn as_strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
 }
 
 fn session_args(endpoint: &str, credentials: Option<PathBuf>) -> ConnectArgs {
@@ -109,9 +105,9 @@ async fn secured_farm(intruders: bool) -> (Results, Option<Intrusion>, String, S
     let mut worker = vec!["worker".to_owned()];
     worker.extend(role("worker", "worker.json5"));
     worker.extend(strings(&["--name".into(), "w0".into(), "--robot".into(), "sec-0".into()]));
-    deployment.spawn_alone("robot-sim", &as_strs(&sim));
-    deployment.spawn_alone("coordinator", &as_strs(&coordinator));
-    deployment.spawn_alone("worker", &as_strs(&worker));
+    deployment.spawn_alone("robot-sim", &strs(&sim));
+    deployment.spawn_alone("coordinator", &strs(&coordinator));
+    deployment.spawn_alone("worker", &strs(&worker));
 
     let intrusion = if intruders { Some(intrude(&endpoint, dir.path()).await) } else { None };
     assert!(

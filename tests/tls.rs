@@ -9,16 +9,12 @@
 mod harness;
 
 use gaitfarm_protocol::connect::{ConnectArgs, Mode};
-use harness::Deployment;
-use std::path::{Path, PathBuf};
+use harness::{Deployment, repository_file, strs};
+use std::path::Path;
 use std::time::Duration;
 
-fn repository(path: &str) -> String {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(path).display().to_string()
-}
-
 fn make_certificates(dir: &Path) {
-    let status = std::process::Command::new(repository("scripts/make-certificates.sh"))
+    let status = std::process::Command::new(repository_file("scripts/make-certificates.sh"))
         .arg(dir)
         .arg("127.0.0.1")
         .stdout(std::process::Stdio::null())
@@ -45,10 +41,6 @@ fn with_settings(mut args: Vec<String>, settings: &[String]) -> Vec<String> {
     args
 }
 
-fn strs(args: &[String]) -> Vec<&str> {
-    args.iter().map(String::as_str).collect()
-}
-
 /// The known gait's outcome (wall time left out), scored by a worker through a router that
 /// listens on `protocol`, everyone authenticated.
 async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> serde_json::Value {
@@ -59,14 +51,15 @@ async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> se
     std::fs::write(&users, "robot-sim:r-secret\nworker:w-secret\n").unwrap();
     std::fs::write(dir.join("robot-sim.credentials"), "robot-sim:r-secret\n").unwrap();
     std::fs::write(dir.join("worker.credentials"), "worker:w-secret\n").unwrap();
-    let router = ["router", "--zenoh-config", &repository("deploy/router.json5"), "--listen", &endpoint, "--users"];
+    let router =
+        ["router", "--zenoh-config", &repository_file("deploy/router.json5"), "--listen", &endpoint, "--users"];
     let router: Vec<String> = router.iter().map(|s| s.to_string()).chain([users.display().to_string()]).collect();
     deployment.spawn_alone(protocol, &strs(&with_settings(router, settings)));
     deployment
         .wait_for_log(protocol, Duration::from_secs(20), "the router never served", |l| l.contains("router serving"))
         .await;
     let role = |name: &str| -> Vec<String> {
-        let file = repository(&format!("deploy/{name}.json5"));
+        let file = repository_file(&format!("deploy/{name}.json5"));
         let credentials = dir.join(format!("{name}.credentials")).display().to_string();
         [name, "--zenoh-config", &file, "--connect", &endpoint, "--credentials", &credentials]
             .iter()
