@@ -222,11 +222,11 @@ async fn on_farm(args: &Args, dir: &Path, board: CalibrationBoard) -> anyhow::Re
 
 /// What a calibration starts from, kept in its store so that `--resume` starts it again.
 #[derive(serde::Serialize, serde::Deserialize)]
-struct Setup {
+pub(crate) struct Setup {
     plan: CalibrationPlan,
     start: CalibrationTable,
-    gait: GaitParams,
-    surface: Surface,
+    pub(crate) gait: GaitParams,
+    pub(crate) surface: Surface,
     seed: u64,
 }
 
@@ -262,13 +262,13 @@ impl Setup {
         Ok(Self { plan, start, gait, surface: args.surface.into(), seed: args.seed })
     }
 
-    fn calibration(&self) -> CalibrationRun {
+    pub(crate) fn calibration(&self) -> CalibrationRun {
         CalibrationRun::new(self.plan.clone(), self.start.clone(), self.gait, self.surface, self.seed)
     }
 }
 
 /// The store's file name inside a calibration's directory.
-const STORE_FILE: &str = "calibration.sqlite";
+pub(crate) const STORE_FILE: &str = "calibration.sqlite";
 
 /// The paper's figure 6a for this table: small, medium and maximum speed in the eight walk
 /// directions without turning.
@@ -338,6 +338,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             first / last.max(1e-12),
             out.display()
         );
+    }
+    match crate::report::write(&dir, &crate::report::ReportOptions::for_dir(&dir)).await {
+        Ok(written) => println!("report: {}", written.page.display()),
+        Err(error) => {
+            eprintln!("warning: the report could not be written ({error:#}); try gaitfarm report {}", dir.display())
+        }
     }
     Ok(())
 }

@@ -31,6 +31,13 @@ pub struct Args {
     /// robot would be, or inside each worker (no robot traffic; the fastest farm)
     #[arg(long, value_enum, default_value_t = Simulation::RobotSim)]
     pub simulation: Simulation,
+    /// Serve the dashboard of the run (at ADDR, by default 127.0.0.1:8047) and print its
+    /// address; the farm then keeps serving it after the run, until interrupted
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = crate::dashboard::DEFAULT_LISTEN)]
+    pub dashboard: Option<String>,
+    /// Do not write the report (the figures and report.html in RUN_DIR/report) at the end
+    #[arg(long)]
+    pub no_report: bool,
     /// Print the run as JSON lines (as `gaitfarm watch --json`) instead of a progress bar
     #[arg(long)]
     pub json: bool,
@@ -181,6 +188,20 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         }
         children.push(Supervised::start(&name, worker.clone(), worker, &logs)?);
     }
+    let dashboard = match &args.dashboard {
+        Some(listen) => {
+            let dashboard = crate::dashboard::start(session.clone(), args.run.run.clone(), listen).await?;
+            // On standard error in JSON mode, which keeps standard output for the run's lines.
+            let line = format!("dashboard at http://{}/", dashboard.address);
+            if args.json {
+                eprintln!("{line}")
+            } else {
+                println!("{line}")
+            }
+            Some(dashboard)
+        }
+        None => None,
+    };
     if !args.json {
         println!(
             "farm: coordinator on {}, {} workers, run {} in {} (logs in {})",
@@ -206,8 +227,21 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let restarts = children.restarts();
+    let report = match args.no_report {
+        true => None,
+        false => match crate::report::write(&dir, &crate::report::ReportOptions::for_dir(&dir)).await {
+            Ok(written) => Some(written.page),
+            Err(error) => {
+                eprintln!(
+                    "warning: the report could not be written ({error:#}); try gaitfarm report {}",
+                    dir.display()
+                );
+                None
+            }
+        },
+    };
     if args.json {
-        println!("{}", serde_json::json!({ "farm": { "restarts": restarts } }));
+        println!("{}", serde_json::json!({ "farm": { "restarts": restarts, "report": report } }));
     } else {
         let best: Vec<String> = status.best.iter().map(|(name, f)| format!("{name} {f:.1}")).collect();
         println!(
@@ -222,6 +256,16 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         println!("store: {}", dir.join(crate::coordinator::STORE_FILE).display());
         for (name, _) in &status.best {
             println!("best {name} parameter set: {}", dir.join(format!("best-{name}.json")).display());
+        }
+        if let Some(page) = &report {
+            println!("report: {}", page.display());
+        }
+    }
+    if let Some(dashboard) = dashboard {
+        println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
+        tokio::select! {
+            _ = dashboard.served => {}
+            () = crate::robot_sim::wait_for_stop_signal() => {}
         }
     }
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;

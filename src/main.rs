@@ -5,13 +5,17 @@ mod bench;
 mod calibrate;
 mod children;
 mod coordinator;
+mod dashboard;
 mod demo;
 mod eval;
 mod farm;
 mod input_file;
 mod logging;
+mod replay;
+mod report;
 mod robot_sim;
 mod router;
+mod run_follower;
 mod snapshot;
 mod supervisor;
 mod surface_arg;
@@ -47,12 +51,16 @@ enum Role {
     Worker(worker::Args),
     /// Follow a run live: every evaluation, each generation, the best so far
     Watch(watch::Args),
+    /// Serve a page that follows a run live in the browser and replays any of its evaluations
+    Dashboard(dashboard::Args),
     /// Print every message published on a key expression (gaitfarm/** for all)
     Tap(tap::Args),
     /// Calibrate a parameter set's odometry over the 127 boundary points, here or on a local farm
     Calibrate(calibrate::Args),
     /// Start a local robot-sim process and walk one robot through a short script, printing what it does
     Demo(demo::Args),
+    /// Draw a run's or a calibration's figures (the paper's 3, 4, 5, 6a, 6b) as SVG and PNG, and report.html
+    Report(report::Args),
     /// Run one evaluation of a gait on the course in this process and print every fitness term
     Eval(eval::Args),
     /// Measure the simulator: speed, fidelity against a fine reference, zenoh round trip
@@ -74,6 +82,7 @@ fn main() -> ExitCode {
             Role::Farm(args) => farm::run(args).await,
             Role::Coordinator(args) => coordinator::run(args).await,
             Role::Watch(args) => watch::run(args).await,
+            Role::Dashboard(args) => dashboard::run(args).await,
             Role::Tap(args) => tap::run(args).await,
             Role::Calibrate(args) => calibrate::run(args).await,
             Role::RobotSim(args) => robot_sim::run(args).await,
@@ -81,6 +90,7 @@ fn main() -> ExitCode {
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,
+            Role::Report(args) => report::run(args).await,
             Role::Worker(args) => worker::run(args).await,
         }
     });

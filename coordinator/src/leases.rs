@@ -116,6 +116,13 @@ impl Leases {
         self.waiting.len()
     }
 
+    /// Every leased job and its holder, in job order.
+    pub fn holders(&self) -> Vec<(String, ClientId)> {
+        let mut holders: Vec<_> = self.held.iter().map(|(job, h)| (job.clone(), h.worker.clone())).collect();
+        holders.sort();
+        holders
+    }
+
     pub fn held(&self) -> usize {
         self.held.len()
     }

@@ -14,7 +14,9 @@ use crate::leases::Leases;
 use crate::store::{IndividualRecord, Store, StoreError};
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
-use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, History, Rejections, RunState, RunStatus};
+use gaitfarm_protocol::run_stream::{
+    CommittedEvaluation, GenerationSummary, History, Leased, Rejections, RunState, RunStatus,
+};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -321,6 +323,7 @@ impl Run {
             worker: result.worker.to_string(),
             attempts,
             outcome: outcome.clone(),
+            job: Some(spec.job.clone()),
         };
         let Some(seq) = self.store.record_evaluation(&evaluation)? else {
             return Ok(already());
@@ -422,6 +425,12 @@ impl Run {
             summaries: (self.generation() as u64 + u64::from(self.finished)) * self.populations.len() as u64,
             best,
             rejected: self.rejected,
+            leased: self
+                .leases
+                .holders()
+                .into_iter()
+                .map(|(job_id, worker)| Leased { job_id, worker: worker.to_string() })
+                .collect(),
         }
     }
 
@@ -431,6 +440,7 @@ impl Run {
             status: self.status(run),
             evaluations: self.store.evaluations_from(from)?,
             generations: self.store.generations()?,
+            config: serde_json::to_value(&self.config).ok(),
         })
     }
 

@@ -227,7 +227,9 @@ pub async fn serve<B: Board>(
     put(&streams.status, run.status_json(id.as_str())).await;
 
     let mut stats = ServiceStats::default();
-    let mut published_rejections = *run.rejections();
+    // The last status published: the tick republishes it when anything in it changed since
+    // (rejections, leases), at most at the tick's pace however fast they change.
+    let mut published_status = run.status_json(id.as_str());
     let mut held: Vec<Held> = Vec::new();
     let mut finished_at = run.is_finished().then(Instant::now);
     let mut tick = tokio::time::interval(Duration::from_millis(200));
@@ -266,8 +268,8 @@ pub async fn serve<B: Board>(
                                     for (stream, message) in published.messages {
                                         put(streams.of(stream), message).await;
                                     }
-                                    published_rejections = *run.rejections();
-                                    put(&streams.status, run.status_json(id.as_str())).await;
+                                    published_status = run.status_json(id.as_str());
+                                    put(&streams.status, published_status.clone()).await;
                                 }
                                 ResultReply::Refused { reason } => {
                                     let refused = &mut run.rejections().refused_results;
@@ -318,10 +320,10 @@ pub async fn serve<B: Board>(
                 for h in stale {
                     reply_bincode(&h.query, &LeaseReply::NoJobYet).await;
                 }
-                // Rejections show in the status at this pace, however fast they come.
-                if *run.rejections() != published_rejections {
-                    published_rejections = *run.rejections();
-                    put(&streams.status, run.status_json(id.as_str())).await;
+                let status = run.status_json(id.as_str());
+                if status != published_status {
+                    published_status = status;
+                    put(&streams.status, published_status.clone()).await;
                 }
                 if finished_at.is_some_and(|at| now.duration_since(at) >= options.linger) {
                     tracing::info!("run finished");

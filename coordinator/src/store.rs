@@ -16,12 +16,12 @@ use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary};
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::{Path, PathBuf};
 
-/// Bumped whenever the schema changes; an older store is upgraded when opened (3: the leases),
-/// a newer one refused.
-pub const SCHEMA_VERSION: i64 = 3;
+/// Bumped whenever the schema changes; an older store is upgraded when opened (3: the leases,
+/// 4: each evaluation's job), a newer one refused.
+pub const SCHEMA_VERSION: i64 = 4;
 
 /// What upgrades a store of version `.0` to the next.
-const UPGRADES: &[(i64, &str)] = &[(2, lease_ledger::SCHEMA)];
+const UPGRADES: &[(i64, &str)] = &[(2, lease_ledger::SCHEMA), (3, "ALTER TABLE evaluations ADD COLUMN job TEXT;")];
 
 const SCHEMA: &str = "
 CREATE TABLE individuals (
@@ -46,7 +46,8 @@ CREATE TABLE evaluations (
     combined         REAL    NOT NULL,
     aborted          TEXT,             -- why, when aborted
     outcome          TEXT    NOT NULL, -- JSON: every term of both parts
-    committed_at     TEXT    NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))
+    committed_at     TEXT    NOT NULL DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now')),
+    job              TEXT              -- JSON: the job as run (gaits, seed, surface); NULL before schema 4
 );
 CREATE TABLE generations (
     population   TEXT    NOT NULL,
@@ -264,9 +265,9 @@ impl Store {
         let o = &e.outcome;
         let mut statement = self.connection.prepare_cached(
             "INSERT OR IGNORE INTO evaluations (seq, job_id, generation, forward_id, backward_id, worker, attempts,
-                 wall_s, forward_fitness, backward_fitness, combined, aborted, outcome)
+                 wall_s, forward_fitness, backward_fitness, combined, aborted, outcome, job)
              VALUES ((SELECT COALESCE(MAX(seq), 0) + 1 FROM evaluations),
-                 ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+                 ?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13)",
         )?;
         let inserted = statement.execute(params![
             e.job_id,
@@ -280,7 +281,8 @@ impl Store {
             o.backward.map(|b| b.fitness),
             o.combined,
             o.aborted.as_ref().map(|a| a.reason.clone()),
-            serde_json::to_string(o)?
+            serde_json::to_string(o)?,
+            e.job.as_ref().map(serde_json::to_string).transpose()?
         ])?;
         Ok((inserted == 1).then(|| self.connection.last_insert_rowid() as u64))
     }
@@ -318,7 +320,7 @@ impl Store {
 
     fn select_evaluations(&self, condition: &str, value: i64) -> Result<Vec<CommittedEvaluation>, StoreError> {
         let mut statement = self.connection.prepare_cached(&format!(
-            "SELECT seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome
+            "SELECT seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome, job
              FROM evaluations WHERE {condition} ORDER BY seq"
         ))?;
         let rows = statement.query_map(params![value], |row| {
@@ -331,12 +333,14 @@ impl Store {
                 row.get::<_, String>(5)?,
                 row.get::<_, u32>(6)?,
                 row.get::<_, String>(7)?,
+                row.get::<_, Option<String>>(8)?,
             ))
         })?;
         let mut evaluations = Vec::new();
         for row in rows {
-            let (seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome) = row?;
+            let (seq, job_id, generation, forward_id, backward_id, worker, attempts, outcome, job) = row?;
             let outcome: Outcome = serde_json::from_str(&outcome)?;
+            let job = job.map(|text| serde_json::from_str(&text)).transpose()?;
             evaluations.push(CommittedEvaluation {
                 seq: seq as u64,
                 job_id,
@@ -346,6 +350,7 @@ impl Store {
                 worker,
                 attempts,
                 outcome,
+                job,
             });
         }
         Ok(evaluations)
@@ -425,6 +430,7 @@ mod tests {
                 simulated_s: 4.0,
                 wall_s: 1.5,
             },
+            job: None,
         }
     }
 
@@ -442,6 +448,22 @@ mod tests {
         assert_eq!(stored.len(), 2);
         assert_eq!(stored[0], CommittedEvaluation { seq: 1, ..record("g0-j3", "worker-a") });
         assert_eq!(store.evaluations_from(2).unwrap()[0].job_id, "g0-j4");
+    }
+
+    #[test]
+    fn the_job_is_kept_with_its_evaluation() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::create(&dir.path().join("run.sqlite"), &serde_json::json!({})).unwrap();
+        let gait = gaitfarm_robot_sim::known_gait::known_gait();
+        let job = gaitfarm_protocol::evaluation::Job {
+            forward_gait: gait,
+            backward_gait: gait,
+            seed: u64::MAX,
+            surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
+            always_run_backward: true,
+        };
+        store.record_evaluation(&CommittedEvaluation { job: Some(job.clone()), ..record("g0-j1", "w") }).unwrap();
+        assert_eq!(store.evaluations_from(1).unwrap()[0].job, Some(job), "every bit of the seed and the gaits");
     }
 
     #[test]
@@ -500,14 +522,17 @@ mod tests {
         // What a store made before the lease ledger looks like.
         store
             .connection
-            .execute_batch("DROP TABLE leases; UPDATE meta SET value = '2' WHERE key = 'schema_version';")
+            .execute_batch(
+                "DROP TABLE leases; ALTER TABLE evaluations DROP COLUMN job;
+                 UPDATE meta SET value = '2' WHERE key = 'schema_version';",
+            )
             .unwrap();
         drop(store);
         let store = Store::open(&path).unwrap();
-        assert_eq!(store.evaluation_count().unwrap(), 1);
+        assert_eq!(store.evaluations_from(1).unwrap()[0].job, None, "an evaluation of before schema 4 has no job");
         let worker = ClientId::new("w1").unwrap();
         store.record_lease("g0-f3-b5", u64::MAX, &worker).unwrap();
         assert_eq!(store.leases_of("g0-f3-b5").unwrap(), vec![(u64::MAX, worker)], "all 64 bits of a lease kept");
-        assert_eq!(store.meta("schema_version").unwrap().as_deref(), Some("3"));
+        assert_eq!(store.meta("schema_version").unwrap().as_deref(), Some("4"));
     }
 }

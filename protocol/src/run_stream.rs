@@ -1,7 +1,7 @@
 //! What a coordinator publishes about its run, as JSON so that any zenoh client in any language
 //! can read it. The keys are in [`crate::keys`]; `docs/streams.md` documents the schema.
 
-use crate::evaluation::Outcome;
+use crate::evaluation::{Job, Outcome};
 use serde::{Deserialize, Serialize};
 
 /// One evaluation, as committed to the run store, on `keys::run_evaluations`.
@@ -18,6 +18,10 @@ pub struct CommittedEvaluation {
     /// How many times the job was leased before this result came in.
     pub attempts: u32,
     pub outcome: Outcome,
+    /// The job as it was run: runs are deterministic, so anyone can run it again and see
+    /// exactly this evaluation (the dashboard's replay). `None` in stores older than schema 4.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub job: Option<Job>,
 }
 
 /// One population's state once a generation is fully evaluated, on `keys::run_generations`.
@@ -64,6 +68,16 @@ pub struct RunStatus {
     /// What this coordinator turned away since it started.
     #[serde(default)]
     pub rejected: Rejections,
+    /// The jobs leased right now and to whom, in job order: what each worker is doing.
+    #[serde(default)]
+    pub leased: Vec<Leased>,
+}
+
+/// One open job in a worker's hands.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Leased {
+    pub job_id: String,
+    pub worker: String,
 }
 
 /// Requests a coordinator turned away since it started (not kept across restarts): each one
@@ -84,4 +98,7 @@ pub struct History {
     pub status: RunStatus,
     pub evaluations: Vec<CommittedEvaluation>,
     pub generations: Vec<GenerationSummary>,
+    /// The run's configuration (the coordinator's `RunConfig`): what a replay scores with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub config: Option<serde_json::Value>,
 }

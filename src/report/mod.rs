@@ -1,0 +1,205 @@
+//! `gaitfarm report RUN_DIR`: the paper's figures from a run's store and from a
+//! calibration's, as SVG and PNG, and `report.html`, one page with all of them, the
+//! configuration and the best parameter sets. `farm` and `calibrate` write it when they end.
+
+mod calibration_data;
+mod calibration_figures;
+mod course_figure;
+mod figure;
+mod fitness_figure;
+mod html;
+mod run_data;
+mod terms_figure;
+
+use anyhow::{Context, bail};
+use calibration_data::CalibrationData;
+use calibration_figures::{BoundaryFigure, ErrorFigure, SpeedsFigure};
+use course_figure::CourseFigure;
+use figure::{Rendered, render};
+use fitness_figure::FitnessFigure;
+use gaitfarm_coordinator::config::Populations;
+use gaitfarm_protocol::evaluation::{Job, Outcome};
+use html::{Section, escape, json_block, table};
+use run_data::RunData;
+use std::path::{Path, PathBuf};
+use terms_figure::TermsFigure;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A run's directory (run.sqlite) or a calibration's (calibration.sqlite)
+    pub run_dir: PathBuf,
+    /// Where the figures and report.html go [default: RUN_DIR/report]
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Another calibration's directory, drawn beside this one in the speeds figure (6a): one
+    /// parameter set against several, say
+    #[arg(long, value_name = "DIR")]
+    pub compare: Option<PathBuf>,
+    /// Leave out the course figure, which runs the best individuals' evaluations again (about
+    /// a CPU second each)
+    #[arg(long)]
+    pub no_course: bool,
+}
+
+/// What a report is made from and where it goes.
+pub struct ReportOptions {
+    pub out: PathBuf,
+    pub compare: Option<PathBuf>,
+    pub course: bool,
+}
+
+impl ReportOptions {
+    pub fn for_dir(dir: &Path) -> Self {
+        Self { out: dir.join("report"), compare: None, course: true }
+    }
+}
+
+pub struct Written {
+    pub page: PathBuf,
+    pub figures: Vec<Rendered>,
+}
+
+pub async fn run(args: Args) -> anyhow::Result<()> {
+    let options = ReportOptions {
+        out: args.out.clone().unwrap_or_else(|| args.run_dir.join("report")),
+        compare: args.compare.clone(),
+        course: !args.no_course,
+    };
+    let written = write(&args.run_dir, &options).await?;
+    for figure in &written.figures {
+        println!("{:<20} {}", figure.name, figure.files[0].display());
+    }
+    println!("report: {}", written.page.display());
+    Ok(())
+}
+
+/// Writes the report of whatever `dir` holds: a run, a calibration, or both.
+pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Written> {
+    let run_store = dir.join(crate::coordinator::STORE_FILE);
+    let calibration_store = dir.join(crate::calibrate::STORE_FILE);
+    if !run_store.exists() && !calibration_store.exists() {
+        bail!(
+            "{} holds neither a run ({}) nor a calibration ({}): give the directory of a farm, coordinator or calibrate run",
+            dir.display(),
+            crate::coordinator::STORE_FILE,
+            crate::calibrate::STORE_FILE
+        );
+    }
+    std::fs::create_dir_all(&options.out).with_context(|| format!("cannot create {}", options.out.display()))?;
+    let mut figures = Vec::new();
+    let mut sections = Vec::new();
+    if run_store.exists() {
+        let run = RunData::load(&run_store)?;
+        figures.push(render(&FitnessFigure { run: &run }, &options.out)?);
+        figures.push(render(&TermsFigure { run: &run }, &options.out)?);
+        if options.course {
+            let (course, notes) = course_replays(&run).await?;
+            figures.push(render(&course, &options.out)?);
+            sections.push(Section { heading: "Replays".into(), html: notes });
+        }
+        sections.push(Section { heading: "Best parameter sets".into(), html: best_sets(&run) });
+        sections.push(Section { heading: "Configuration".into(), html: json_block(&run.config_json) });
+    }
+    if calibration_store.exists() {
+        let calibration = CalibrationData::load(&calibration_store)?;
+        let compared = match &options.compare {
+            Some(other) => Some(CalibrationData::load(&other.join(crate::calibrate::STORE_FILE))?),
+            None => None,
+        };
+        figures.push(render(&BoundaryFigure { calibration: &calibration }, &options.out)?);
+        figures.push(render(&ErrorFigure { calibration: &calibration }, &options.out)?);
+        let mut calibrations = vec![("this calibration", &calibration)];
+        if let Some(other) = &compared {
+            calibrations.push(("compared", other));
+        }
+        figures.push(render(&SpeedsFigure { calibrations }, &options.out)?);
+        let rounds: Vec<Vec<String>> = calibration
+            .errors
+            .iter()
+            .zip(&calibration.unmeasured)
+            .enumerate()
+            .map(|(k, (error, missed))| vec![k.to_string(), format!("{error:.4}"), missed.to_string()])
+            .collect();
+        sections.push(Section {
+            heading: "Calibration rounds".into(),
+            html: table(&["iteration", "mean speed error", "points not measurable"], &rounds),
+        });
+        sections.push(Section { heading: "Calibration setup".into(), html: json_block(&calibration.setup_json) });
+    }
+    let title = format!("gaitfarm report: {}", dir.display());
+    let page = options.out.join("report.html");
+    std::fs::write(&page, html::page(&title, &figures, &sections))
+        .with_context(|| format!("cannot write {}", page.display()))?;
+    Ok(Written { page, figures })
+}
+
+/// Whether a replay gave the stored outcome (the wall time aside).
+fn same_outcome(a: &Outcome, b: &Outcome) -> bool {
+    Outcome { wall_s: 0.0, ..a.clone() } == Outcome { wall_s: 0.0, ..b.clone() }
+}
+
+/// The course figure's runs: each population's best individual, then the known gait.
+async fn course_replays(run: &RunData) -> anyhow::Result<(CourseFigure, String)> {
+    let mut runs = Vec::new();
+    let mut notes = Vec::new();
+    for population in run.populations() {
+        let Some((summary, evaluation)) = run.best(population) else { continue };
+        let Some(job) = &evaluation.job else {
+            notes.push(format!(
+                "the best {population} individual's evaluation has no job (a store older than schema 4)"
+            ));
+            continue;
+        };
+        let replay = crate::replay::replay(job, &run.config.scoring, 0).await?;
+        let same = same_outcome(&replay.outcome, &evaluation.outcome);
+        notes.push(format!(
+            "best {population} (individual {}, evaluation {}): replayed, {}",
+            summary.best_id,
+            evaluation.seq,
+            if same { "the same outcome as stored".to_owned() } else { "A DIFFERENT OUTCOME than stored".to_owned() }
+        ));
+        if !same {
+            tracing::warn!(population, seq = evaluation.seq, "a replay differs from the stored evaluation");
+        }
+        runs.push((format!("best {population} ({})", summary.best_id), replay));
+    }
+    let known = run.config.known_gait();
+    let job = Job {
+        forward_gait: known,
+        backward_gait: known,
+        seed: run.config.seed,
+        surface: run.config.surface,
+        always_run_backward: run.config.populations == Populations::Two,
+    };
+    runs.push(("known gait".to_owned(), crate::replay::replay(&job, &run.config.scoring, 0).await?));
+    let notes = format!("<ul>{}</ul>", notes.iter().map(|n| format!("<li>{}</li>", escape(n))).collect::<String>());
+    Ok((CourseFigure { runs }, notes))
+}
+
+/// Each population's best individual: its terms and its genes.
+fn best_sets(run: &RunData) -> String {
+    let mut html = String::new();
+    for population in run.populations() {
+        let Some((summary, evaluation)) = run.best(population) else { continue };
+        let Some(terms) = run.terms_in(evaluation, population) else { continue };
+        html.push_str(&format!(
+            "<h3>{population}: individual {} (generation {}), fitness {:.1}</h3>",
+            summary.best_id, summary.generation, summary.best_fitness
+        ));
+        html.push_str(&table(
+            &["x' mm/s", "dy mm", "dphi rad", "z'' (mm/s2)2", "p_blind", "F"],
+            &[vec![
+                format!("{:.1}", terms.xdot_mm_s),
+                format!("{:.1}", terms.dy_mm),
+                format!("{:.3}", terms.dphi_rad),
+                format!("{:.3e}", terms.zddot_mm2_s4),
+                format!("{:.3}", terms.p_blind),
+                format!("{:.1}", terms.fitness),
+            ]],
+        ));
+        if let Some((gait, _)) = run.individuals.get(&((*population).to_owned(), summary.best_id)) {
+            html.push_str(&json_block(&serde_json::to_value(gait).unwrap_or_default()));
+        }
+    }
+    html
+}

@@ -1,0 +1,96 @@
+//! Each fitness term of each population's best individual per generation: what the
+//! evolution improved (speed up; deviations, vibration and blindness down).
+
+use super::figure::{FONT, Figure, legend_line, padded_range};
+use super::run_data::RunData;
+use gaitfarm_protocol::evaluation::Terms;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+pub struct TermsFigure<'a> {
+    pub run: &'a RunData,
+}
+
+const COLORS: [RGBColor; 2] = [RGBColor(31, 119, 180), RGBColor(214, 39, 40)];
+
+/// (panel title, the term) for every term of F(P), and F itself.
+const TERMS: [(&str, fn(&Terms) -> f64); 6] = [
+    ("speed x' (mm/s)", |t| t.xdot_mm_s),
+    ("lateral deviation dy (mm)", |t| t.dy_mm),
+    ("heading deviation dphi (rad)", |t| t.dphi_rad),
+    ("vibration z'' ((mm/s2)2)", |t| t.zddot_mm2_s4),
+    ("blindness p_blind", |t| t.p_blind),
+    ("fitness F(P)", |t| t.fitness),
+];
+
+impl TermsFigure<'_> {
+    /// Per population: (generation, terms of that generation's best individual).
+    pub fn series(&self) -> Vec<(&'static str, Vec<(u32, Terms)>)> {
+        self.run
+            .populations()
+            .iter()
+            .map(|&population| {
+                let best = self
+                    .run
+                    .summaries(population)
+                    .into_iter()
+                    .filter_map(|s| {
+                        let e = self.run.evaluation_of(population, s.best_id, s.completed_at_seq)?;
+                        Some((s.generation, self.run.terms_in(e, population)?))
+                    })
+                    .collect();
+                (population, best)
+            })
+            .collect()
+    }
+}
+
+impl Figure for TermsFigure<'_> {
+    fn name(&self) -> &'static str {
+        "terms"
+    }
+
+    fn title(&self) -> String {
+        "The fitness terms of each generation's best individual".into()
+    }
+
+    fn size(&self) -> (u32, u32) {
+        (1000, 620)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> anyhow::Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let series = self.series();
+        let generations = self.run.config.generations.max(1) as f64;
+        for (panel, (title, term)) in root.split_evenly((2, 3)).iter().zip(TERMS) {
+            let y = padded_range(series.iter().flat_map(|(_, s)| s.iter().map(|(_, t)| term(t))));
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, (FONT, 16))
+                .margin(8)
+                .x_label_area_size(28)
+                .y_label_area_size(56)
+                .build_cartesian_2d(-0.5..generations - 0.5, y)?;
+            chart
+                .configure_mesh()
+                .x_desc("generation")
+                .x_labels(generations as usize)
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .label_style((FONT, 12))
+                .draw()?;
+            for ((population, best), color) in series.iter().zip(COLORS) {
+                let points: Vec<(f64, f64)> = best.iter().map(|(g, t)| (*g as f64, term(t))).collect();
+                chart
+                    .draw_series(LineSeries::new(points.clone(), color.stroke_width(2)))?
+                    .label(*population)
+                    .legend(legend_line(color));
+                chart.draw_series(points.into_iter().map(|xy| Circle::new(xy, 3, color.filled())))?;
+            }
+            if series.len() > 1 {
+                chart.configure_series_labels().label_font((FONT, 12)).background_style(WHITE.mix(0.85)).draw()?;
+            }
+        }
+        Ok(())
+    }
+}
