@@ -4,6 +4,7 @@
 
 use anyhow::Context;
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -93,4 +94,46 @@ pub fn legend_square<C: Color>(color: C) -> impl Fn((i32, i32)) -> Rectangle<(i3
 
 pub fn legend_line(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
     move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+}
+
+/// A panel with the generations along x (0 to `generations - 1`, one label each) and `y`.
+pub fn generation_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    caption_size: u32,
+    generations: u32,
+    y: std::ops::Range<f64>,
+    y_desc: &str,
+) -> anyhow::Result<ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>>
+where
+    DB::ErrorType: 'static,
+{
+    let generations = generations.max(1);
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, caption_size))
+        .margin(10)
+        .x_label_area_size(32)
+        .y_label_area_size(56)
+        .build_cartesian_2d(-0.5..generations as f64 - 0.5, y)?;
+    chart
+        .configure_mesh()
+        .x_desc("generation")
+        .x_labels(generations as usize)
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| compact(*v))
+        .y_desc(y_desc)
+        .label_style((FONT, 12))
+        .draw()?;
+    Ok(chart)
+}
+
+/// An axis label that fits: 4.5e6 rather than 4500000.0.
+fn compact(v: f64) -> String {
+    match v.abs() {
+        a if a >= 1e5 => format!("{v:.1e}"),
+        a if a >= 100.0 || a == 0.0 => format!("{v:.0}"),
+        a if a >= 1.0 => format!("{v:.1}"),
+        a if a >= 0.01 => format!("{v:.3}"),
+        _ => format!("{v:.1e}"),
+    }
 }

@@ -1,7 +1,7 @@
 //! The paper's figure 4: fitness over generations for each population, every evaluated
 //! individual a point coloured by the operator that made it, the best and mean as lines.
 
-use super::figure::{FONT, Figure, legend_line, legend_square, padded_range};
+use super::figure::{FONT, Figure, generation_chart, legend_line, legend_square, padded_range};
 use super::run_data::RunData;
 use gaitfarm_coordinator::generation::Origin;
 use plotters::coord::Shift;
@@ -40,27 +40,14 @@ impl Figure for FitnessFigure<'_> {
     {
         let populations = self.run.populations();
         let panels = root.split_evenly((1, populations.len()));
-        let generations = self.run.config.generations.max(1) as f64;
         for (panel, population) in panels.iter().zip(populations) {
             let points = self.run.points(population);
             let summaries = self.run.summaries(population);
             let y = padded_range(
                 points.iter().map(|p| p.fitness).chain(summaries.iter().flat_map(|s| [s.best_fitness, s.mean_fitness])),
             );
-            let mut chart = ChartBuilder::on(panel)
-                .caption(format!("{population} population"), (FONT, 22))
-                .margin(12)
-                .x_label_area_size(36)
-                .y_label_area_size(56)
-                .build_cartesian_2d(-0.5..generations - 0.5, y)?;
-            chart
-                .configure_mesh()
-                .x_desc("generation")
-                .x_labels(generations as usize)
-                .x_label_formatter(&|v| format!("{v:.0}"))
-                .y_desc("fitness F(P)")
-                .label_style((FONT, 14))
-                .draw()?;
+            let caption = format!("{population} population");
+            let mut chart = generation_chart(panel, &caption, 22, self.run.config.generations, y, "fitness F(P)")?;
             // Spread each generation's points a little so that equal fitnesses stay visible.
             let mut in_generation = std::collections::HashMap::<u32, usize>::new();
             for (label, color) in [("known set", KNOWN), ("mutation", MUTATION), ("recombination", RECOMBINATION)] {

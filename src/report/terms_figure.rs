@@ -1,7 +1,7 @@
 //! Each fitness term of each population's best individual per generation: what the
 //! evolution improved (speed up; deviations, vibration and blindness down).
 
-use super::figure::{FONT, Figure, legend_line, padded_range};
+use super::figure::{FONT, Figure, generation_chart, legend_line, padded_range};
 use super::run_data::RunData;
 use gaitfarm_protocol::evaluation::Terms;
 use plotters::coord::Shift;
@@ -63,22 +63,9 @@ impl Figure for TermsFigure<'_> {
         DB::ErrorType: 'static,
     {
         let series = self.series();
-        let generations = self.run.config.generations.max(1) as f64;
-        for (panel, (title, term)) in root.split_evenly((2, 3)).iter().zip(TERMS) {
+        for (k, (panel, (title, term))) in root.split_evenly((2, 3)).iter().zip(TERMS).enumerate() {
             let y = padded_range(series.iter().flat_map(|(_, s)| s.iter().map(|(_, t)| term(t))));
-            let mut chart = ChartBuilder::on(panel)
-                .caption(title, (FONT, 16))
-                .margin(8)
-                .x_label_area_size(28)
-                .y_label_area_size(56)
-                .build_cartesian_2d(-0.5..generations - 0.5, y)?;
-            chart
-                .configure_mesh()
-                .x_desc("generation")
-                .x_labels(generations as usize)
-                .x_label_formatter(&|v| format!("{v:.0}"))
-                .label_style((FONT, 12))
-                .draw()?;
+            let mut chart = generation_chart(panel, title, 16, self.run.config.generations, y, "")?;
             for ((population, best), color) in series.iter().zip(COLORS) {
                 let points: Vec<(f64, f64)> = best.iter().map(|(g, t)| (*g as f64, term(t))).collect();
                 chart
@@ -87,7 +74,8 @@ impl Figure for TermsFigure<'_> {
                     .legend(legend_line(color));
                 chart.draw_series(points.into_iter().map(|xy| Circle::new(xy, 3, color.filled())))?;
             }
-            if series.len() > 1 {
+            // One legend, on the first panel, says which line is which population.
+            if series.len() > 1 && k == 0 {
                 chart.configure_series_labels().label_font((FONT, 12)).background_style(WHITE.mix(0.85)).draw()?;
             }
         }
