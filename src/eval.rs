@@ -3,7 +3,7 @@
 use crate::input_file::{check, read_json};
 use anyhow::Context;
 use gaitfarm_protocol::GaitParams;
-use gaitfarm_robot_sim::known_gait::known_gait;
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Outcome, Settings, TrajectoryRow, evaluate};
 use gaitfarm_worker::fitness::Terms;

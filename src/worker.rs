@@ -58,7 +58,7 @@ pub struct Args {
 
 fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
     if path == Path::new("known") {
-        let gait = gaitfarm_robot_sim::known_gait::known_gait();
+        let gait = gaitfarm_protocol::known_gait::known_gait();
         return Ok(Job {
             forward_gait: gait,
             backward_gait: gait,

@@ -13,9 +13,9 @@
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::measurement::{ArcJob, ArcMeasurement};
 use gaitfarm_protocol::walk::WalkRequest;
 use gaitfarm_protocol::walk_polar::{BoundaryPoint, Heading, LEVELS, Normalisation, PolarRequest, headings};
-use gaitfarm_worker::arc_measurement::{ArcJob, ArcMeasurement};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -6,7 +6,7 @@ use crate::calibration_run::MeasureId;
 use crate::lease_ledger;
 use crate::store::{StoreError, create_versioned, open_versioned};
 use gaitfarm_protocol::ClientId;
-use gaitfarm_worker::arc_measurement::ArcMeasurement;
+use gaitfarm_protocol::measurement::ArcMeasurement;
 use rusqlite::{Connection, OptionalExtension, params};
 use std::path::Path;
 

@@ -4,7 +4,7 @@
 use crate::generation::GaSettings;
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_worker::evaluation::{Settings, SettingsError};
+use gaitfarm_scoring::settings::{Settings, SettingsError};
 use serde::{Deserialize, Serialize};
 
 /// One population for each part of the course (the paper's figure 4), or one for both.
@@ -88,7 +88,7 @@ impl RunConfig {
     }
 
     pub fn known_gait(&self) -> GaitParams {
-        self.known_gait.unwrap_or_else(gaitfarm_robot_sim::known_gait::known_gait)
+        self.known_gait.unwrap_or_else(gaitfarm_protocol::known_gait::known_gait)
     }
 
     /// Population names, as they appear in the store and the streams.

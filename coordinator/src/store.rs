@@ -454,7 +454,7 @@ mod tests {
     fn the_job_is_kept_with_its_evaluation() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::create(&dir.path().join("run.sqlite"), &serde_json::json!({})).unwrap();
-        let gait = gaitfarm_robot_sim::known_gait::known_gait();
+        let gait = gaitfarm_protocol::known_gait::known_gait();
         let job = gaitfarm_protocol::evaluation::Job {
             forward_gait: gait,
             backward_gait: gait,

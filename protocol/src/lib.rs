@@ -17,6 +17,7 @@ pub mod evaluation;
 pub mod gait_params;
 pub mod ids;
 pub mod keys;
+pub mod known_gait;
 pub mod measurement;
 pub mod robot_to_client;
 pub mod run_stream;

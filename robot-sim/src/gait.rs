@@ -249,7 +249,7 @@ fn blend(current: WalkRequest, target: WalkRequest, dt: f64) -> WalkRequest {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::known_gait::known_gait;
+    use gaitfarm_protocol::known_gait::known_gait;
 
     fn walking_engine(request: WalkRequest) -> GaitEngine {
         let mut engine = GaitEngine::new(known_gait(), Pose2::default());

@@ -10,15 +10,11 @@
 //! optics ([`lens`]); [`robot`] ties one robot together; [`pipeline`] steps it as a controller
 //! across a link does (targets take effect a frame later); [`server`] serves robots over zenoh.
 
+// The robot apart from its physics is a crate of its own, which the worker shares.
+pub use gaitfarm_robot::{camera, client, ers7, kinematics, lens, pattern};
+
 pub mod actuators;
-pub mod camera;
-pub mod client;
-pub mod ers7;
 pub mod gait;
-pub mod kinematics;
-pub mod known_gait;
-pub mod lens;
-pub mod pattern;
 pub mod pipeline;
 pub mod rhomboid;
 pub mod robot;

@@ -9,11 +9,11 @@
 //! own messages renew (`robot_to_client::CLAIM_LEASE`): the robot frees it when its holder has
 //! been silent that long, whatever any liveliness token elsewhere on the network does.
 
-use crate::known_gait::known_gait;
 use crate::pipeline::PipelinedRobot;
 use crate::world::SolverSettings;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, stream_publisher};
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;

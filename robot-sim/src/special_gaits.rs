@@ -16,7 +16,7 @@ pub fn fast_turning(omnidirectional: &GaitParams, closer_mm: f64) -> GaitParams 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::known_gait::known_gait;
+    use gaitfarm_protocol::known_gait::known_gait;
 
     #[test]
     fn the_feet_move_toward_the_centre() {

@@ -79,7 +79,7 @@ fn leg_fits(params: &GaitParams, leg: Leg, request: &WalkRequest) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::known_gait::known_gait;
+    use gaitfarm_protocol::known_gait::known_gait;
 
     #[test]
     fn a_modest_request_passes_unchanged() {

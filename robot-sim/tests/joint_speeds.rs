@@ -1,9 +1,9 @@
 //! The simulated ERS-7's joints turn no faster than the real robot's: a target far away is
 //! reached at the joint's top speed (Sony's figures), late, and the wait is counted.
 
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::ers7::{self, J1_MAX_SPEED, NECK_TILT, NECK_TILT_MAX_SPEED};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;

@@ -7,10 +7,10 @@
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig};
 use gaitfarm_protocol::connect::ROBOT_MESSAGE_LIMIT;
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotInfo, Stepped};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::pipeline::PipelinedRobot;
 use gaitfarm_robot_sim::server::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;

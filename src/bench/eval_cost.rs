@@ -8,10 +8,10 @@ use super::proc_counters::{context_switches, process_cpu_s, robot_sim_cpu_s, wak
 use super::robot_sim_child::{free_loopback_endpoint, router_and_robot_sim};
 use anyhow::bail;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
 use gaitfarm_worker::link::{InProcess, LinkError, Lockstep, RobotLink};

@@ -6,7 +6,7 @@
 use crate::children::{ChildProcess, Log};
 use crate::farm::Simulation;
 use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_robot_sim::known_gait::known_gait;
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
 use gaitfarm_worker::link::InProcess;

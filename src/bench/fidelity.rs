@@ -3,8 +3,8 @@
 //! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
 //! Each set is asked for more than it can step, so each walks at its own top speed.
 
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::{GaitParams, WalkRequest, gait_params::GENE_NAMES};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use rand::{Rng, SeedableRng};
 

@@ -8,8 +8,8 @@
 //! body pitches and rolls.
 
 use crate::pattern_detector::Detection;
-use gaitfarm_robot_sim::kinematics::camera_in_body;
-use gaitfarm_robot_sim::lens::Lens;
+use gaitfarm_robot::kinematics::camera_in_body;
+use gaitfarm_robot::lens::Lens;
 use nalgebra::{Unit, Vector2, Vector3};
 
 /// Bearings of A, M and B (radians, counter-clockwise from the body's level heading), and the

@@ -7,13 +7,15 @@
 //! [`course`], the [`controller`] and the [`fitness`] make one [`evaluation`] run through a
 //! robot [`link`]; [`job_loop`] takes such runs from a coordinator until the run is finished.
 
+// How a run is scored lives in its own crate, which the coordinator shares.
+pub use gaitfarm_scoring::{controller, course, fitness};
+
 pub mod arc_measurement;
 pub mod backoff;
 pub mod bearings;
-pub mod controller;
-pub mod course;
 pub mod evaluation;
-pub mod fitness;
+#[cfg(feature = "in-process")]
+pub mod in_process;
 pub mod job_loop;
 pub mod link;
 pub mod localizer;

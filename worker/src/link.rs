@@ -2,14 +2,14 @@
 //! over zenoh in lockstep, or a robot that runs in real time (simulated with `--realtime`, or
 //! a real ERS-7 behind a bridge that speaks the robot protocol).
 
+#[cfg(feature = "in-process")]
+pub use crate::in_process::InProcess;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::connect::RpcError;
 use gaitfarm_protocol::robot_to_client::RobotError;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, RobotId, WalkRequest, codec, keys};
-use gaitfarm_robot_sim::client::{ClientError, RobotClient};
-use gaitfarm_robot_sim::pipeline::PipelinedRobot;
-use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_robot::client::{ClientError, RobotClient};
 use std::future::Future;
 use std::time::Duration;
 
@@ -60,35 +60,6 @@ pub trait RobotLink {
     ) -> impl Future<Output = Result<SensorFrame, LinkError>> + Send;
     /// Back to the start (a simulated robot is put there; a real one must walk).
     fn reset(&mut self) -> impl Future<Output = Result<(), LinkError>> + Send;
-}
-
-/// A simulated robot in this process.
-pub struct InProcess {
-    settings: SolverSettings,
-    robot: Option<PipelinedRobot>,
-}
-
-impl InProcess {
-    pub fn new(settings: SolverSettings) -> Self {
-        Self { settings, robot: None }
-    }
-}
-
-impl RobotLink for InProcess {
-    async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
-        self.robot = Some(PipelinedRobot::new(config, self.settings)?);
-        Ok(())
-    }
-    async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {
-        Ok(self.robot.as_mut().ok_or(LinkError::NotConfigured)?.set_gait(gait)?)
-    }
-    async fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, LinkError> {
-        Ok(self.robot.as_mut().ok_or(LinkError::NotConfigured)?.step(walk, head))
-    }
-    async fn reset(&mut self) -> Result<(), LinkError> {
-        self.robot.as_mut().ok_or(LinkError::NotConfigured)?.reset();
-        Ok(())
-    }
 }
 
 /// A robot over zenoh in lockstep: each step is a request and its frame the reply.

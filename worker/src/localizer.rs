@@ -9,8 +9,8 @@ use crate::resection::resect;
 use crate::undistort::Undistorter;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
-use gaitfarm_robot_sim::lens::CameraModel;
-use gaitfarm_robot_sim::pattern::{A_MM, B_MM};
+use gaitfarm_robot::lens::CameraModel;
+use gaitfarm_robot::pattern::{A_MM, B_MM};
 use nalgebra::Vector3;
 use std::sync::{Arc, OnceLock};
 

@@ -10,7 +10,7 @@
 //! columns: the landmarks are vertical edges, straight lines in the image.
 
 use gaitfarm_protocol::sensors::Image;
-use gaitfarm_robot_sim::pattern::{BARS_MM, LANDMARKS_MM};
+use gaitfarm_robot::pattern::{BARS_MM, LANDMARKS_MM};
 
 /// Gray level separating the bars from the board: halfway between black (25) and white (230).
 const DARK_BELOW: f32 = 128.0;
@@ -181,8 +181,8 @@ pub fn detect(image: &Image) -> Option<Detection> {
 mod tests {
     use super::*;
     use crate::undistort::Undistorter;
-    use gaitfarm_robot_sim::camera::{Camera, CameraPose, PoseHistory, project};
-    use gaitfarm_robot_sim::lens::CameraModel;
+    use gaitfarm_robot::camera::{Camera, CameraPose, PoseHistory, project};
+    use gaitfarm_robot::lens::CameraModel;
     use nalgebra::{Point3, Translation3, UnitQuaternion};
     use rand::SeedableRng;
 

@@ -6,7 +6,7 @@
 //! from one image.
 
 use gaitfarm_protocol::sensors::{IMAGE_HEIGHT, IMAGE_WIDTH, Image};
-use gaitfarm_robot_sim::lens::{CameraModel, Lens};
+use gaitfarm_robot::lens::{CameraModel, Lens};
 
 /// One output pixel: the four raw pixels it is interpolated from (the first's index; the others
 /// are right of it and below) with their weights, and the vignetting correction.
@@ -98,7 +98,7 @@ impl Undistorter {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gaitfarm_robot_sim::camera::{Camera, CameraPose, PoseHistory, project};
+    use gaitfarm_robot::camera::{Camera, CameraPose, PoseHistory, project};
     use nalgebra::{Point3, Translation3, UnitQuaternion};
     use rand::SeedableRng;
 

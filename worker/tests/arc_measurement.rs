@@ -1,9 +1,9 @@
 //! A calibration measurement through the pattern localization agrees with the ground truth.
 
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{ArcJob, MeasureSettings, measure_arc, speeds};
 use gaitfarm_worker::link::{InProcess, LinkError, RobotLink};

@@ -3,7 +3,7 @@
 
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_robot_sim::known_gait::known_gait;
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, evaluate};
 use gaitfarm_worker::link::InProcess;

@@ -4,8 +4,8 @@
 use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, Phase};
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::walk_polar::{Heading, Normalisation};
-use gaitfarm_robot_sim::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{MeasureSettings, measure_arc};
 use gaitfarm_worker::link::InProcess;

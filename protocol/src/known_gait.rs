@@ -1,7 +1,7 @@
 //! The hand-tuned parameter set that walks well in this simulation: the paper's "known
 //! parameter set" that the evolution starts from.
 
-use gaitfarm_protocol::GaitParams;
+use crate::GaitParams;
 
 /// A trot (front left with hind right, then the other pair) in the ERS-7's walking crouch:
 /// shoulders about 110 mm and hips 135 mm above the floor (paw centres 13 mm up), body pitched

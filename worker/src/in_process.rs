@@ -1,0 +1,38 @@
+//! A robot simulated in this process: the physics engine, behind the `in-process` feature, so
+//! that a worker that drives robots over zenoh (or a real ERS-7) carries none of it.
+
+use crate::link::{LinkError, RobotLink};
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::sensors::SensorFrame;
+use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
+use gaitfarm_robot_sim::pipeline::PipelinedRobot;
+use gaitfarm_robot_sim::world::SolverSettings;
+
+/// A simulated robot in this process.
+pub struct InProcess {
+    settings: SolverSettings,
+    robot: Option<PipelinedRobot>,
+}
+
+impl InProcess {
+    pub fn new(settings: SolverSettings) -> Self {
+        Self { settings, robot: None }
+    }
+}
+
+impl RobotLink for InProcess {
+    async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
+        self.robot = Some(PipelinedRobot::new(config, self.settings)?);
+        Ok(())
+    }
+    async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {
+        Ok(self.robot.as_mut().ok_or(LinkError::NotConfigured)?.set_gait(gait)?)
+    }
+    async fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> Result<SensorFrame, LinkError> {
+        Ok(self.robot.as_mut().ok_or(LinkError::NotConfigured)?.step(walk, head))
+    }
+    async fn reset(&mut self) -> Result<(), LinkError> {
+        self.robot.as_mut().ok_or(LinkError::NotConfigured)?.reset();
+        Ok(())
+    }
+}
