@@ -74,6 +74,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
                 &args.generations.to_string(),
                 "--simulation",
                 simulation_name,
+                // The run alone, not its figures: docs/benchmarks.md times the report apart.
+                "--no-report",
             ]
             .map(String::from)
             .to_vec();
