@@ -225,8 +225,8 @@ async fn on_farm(args: &Args, dir: &Path, board: CalibrationBoard) -> anyhow::Re
 pub(crate) struct Setup {
     plan: CalibrationPlan,
     start: CalibrationTable,
-    pub(crate) gait: GaitParams,
-    pub(crate) surface: Surface,
+    gait: GaitParams,
+    surface: Surface,
     seed: u64,
 }
 
@@ -339,11 +339,8 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             out.display()
         );
     }
-    match crate::report::write(&dir, &crate::report::ReportOptions::for_dir(&dir)).await {
-        Ok(written) => println!("report: {}", written.page.display()),
-        Err(error) => {
-            eprintln!("warning: the report could not be written ({error:#}); try gaitfarm report {}", dir.display())
-        }
+    if let Some(page) = crate::report::write_at_end(&dir).await {
+        println!("report: {}", page.display());
     }
     Ok(())
 }

@@ -227,19 +227,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         tokio::time::sleep(Duration::from_millis(100)).await;
     }
     let restarts = children.restarts();
-    let report = match args.no_report {
-        true => None,
-        false => match crate::report::write(&dir, &crate::report::ReportOptions::for_dir(&dir)).await {
-            Ok(written) => Some(written.page),
-            Err(error) => {
-                eprintln!(
-                    "warning: the report could not be written ({error:#}); try gaitfarm report {}",
-                    dir.display()
-                );
-                None
-            }
-        },
-    };
+    let report = if args.no_report { None } else { crate::report::write_at_end(&dir).await };
     if args.json {
         println!("{}", serde_json::json!({ "farm": { "restarts": restarts, "report": report } }));
     } else {

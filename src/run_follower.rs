@@ -83,7 +83,7 @@ impl<V: RunView> InOrder<V> {
     }
 }
 
-pub async fn fetch_history(session: &Session, run: &RunId, from: u64) -> Option<History> {
+async fn fetch_history(session: &Session, run: &RunId, from: u64) -> Option<History> {
     let replies = session.get(keys::run_history_from(run, from)).timeout(Duration::from_secs(5)).await.ok()?;
     let reply = replies.recv_async().await.ok()?;
     let sample = reply.result().ok()?;

@@ -73,6 +73,18 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The report a farm or a calibration writes as it ends, into `DIR/report`: a failure is a
+/// warning with the command to try again, never a failed run.
+pub async fn write_at_end(dir: &Path) -> Option<PathBuf> {
+    match write(dir, &ReportOptions::for_dir(dir)).await {
+        Ok(written) => Some(written.page),
+        Err(error) => {
+            eprintln!("warning: the report could not be written ({error:#}); try gaitfarm report {}", dir.display());
+            None
+        }
+    }
+}
+
 /// Writes the report of whatever `dir` holds: a run, a calibration, or both.
 pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Written> {
     let run_store = dir.join(crate::coordinator::STORE_FILE);
