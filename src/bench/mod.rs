@@ -7,6 +7,7 @@ mod eval_cost;
 mod farm_throughput;
 mod fidelity;
 mod localization;
+mod mujoco;
 mod placement;
 mod proc_counters;
 mod rectangle;
@@ -45,6 +46,8 @@ pub enum Which {
     Rectangle(rectangle::Args),
     /// A parameter set's top speeds in the 8 walk directions and turning, beside a real ERS-7's
     Speeds(top_speeds::Args),
+    /// The robot's physics in rapier3d and in MuJoCo (pip's `mujoco`), timed side by side
+    Mujoco(mujoco::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -58,5 +61,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Farm(args) => farm_throughput::run(args).await,
         Which::Rectangle(args) => rectangle::run(args),
         Which::Speeds(args) => top_speeds::run(args),
+        Which::Mujoco(args) => mujoco::run(args),
     }
 }
