@@ -235,3 +235,31 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!("MuJoCo is {:.1} times as fast on this robot", mujoco_rate / rapier_rate);
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_model_has_every_joint_servo_and_paw_of_the_robot() {
+        let model = mjcf();
+        assert_eq!(model.matches("<position ").count(), ers7::JOINTS);
+        assert_eq!(model.matches("type=\"hinge\"").count(), ers7::JOINTS);
+        assert_eq!(model.matches("type=\"sphere\"").count(), 4);
+        assert_eq!(model.matches("<freejoint/>").count(), 1);
+    }
+
+    #[test]
+    fn the_targets_stay_within_the_joints_limits() {
+        for k in 0..1000 {
+            let t = targets(k as f64 * 0.004);
+            for leg in 0..4 {
+                let limits = [ers7::J1_LIMITS, ers7::J2_LIMITS, ers7::J3_LIMITS];
+                for (angle, (low, high)) in t[3 * leg..3 * leg + 3].iter().zip(limits) {
+                    assert!((low..=high).contains(angle), "{angle} outside {low}..{high}");
+                }
+            }
+            assert!((HEAD_PAN_RANGE.0..=HEAD_PAN_RANGE.1).contains(&t[ers7::HEAD_PAN]));
+        }
+    }
+}
