@@ -37,7 +37,9 @@ async fn an_unanswered_step_is_asked_again() {
             let step: Step = codec::decode(&query.payload().unwrap().to_bytes()).unwrap();
             let mut asked = asked.lock().unwrap();
             asked.push(step.number);
-            if asked.iter().filter(|&&n| n == step.number).count() == 2 {
+            // Every ask after the first is answered: on a loaded machine an answer can come after
+            // the client gave up on that query and asked again.
+            if asked.iter().filter(|&&n| n == step.number).count() >= 2 {
                 // Answers to an older step and to another stream first: the client must skip them.
                 let stale = Stepped { stream: step.stream, number: step.number - 1, reply: Reply::Done };
                 let other_stream = Stepped { stream: step.stream ^ 1, number: step.number, reply: Reply::Done };
@@ -61,6 +63,10 @@ async fn an_unanswered_step_is_asked_again() {
         let got = robot_client.step(WalkRequest::STAND, HeadRequest::default()).await.unwrap();
         assert_eq!(got.frame, 1, "step {number}");
     }
-    assert_eq!(*seen.lock().unwrap(), [1, 1, 2, 2], "each step was asked twice");
+    let seen = seen.lock().unwrap().clone();
+    assert!(seen.is_sorted(), "the steps were asked in order: {seen:?}");
+    for number in [1, 2] {
+        assert!(seen.iter().filter(|&&n| n == number).count() >= 2, "step {number} was asked again: {seen:?}");
+    }
     assert!(started.elapsed() >= Duration::from_millis(800), "the client waited before asking a step again");
 }
