@@ -11,7 +11,8 @@ mod html;
 mod run_data;
 mod terms_figure;
 
-use anyhow::{Context, bail};
+use crate::input_file::BadInput;
+use anyhow::Context;
 use calibration_data::CalibrationData;
 use calibration_figures::{BoundaryFigure, ErrorFigure, SpeedsFigure};
 use course_figure::CourseFigure;
@@ -90,12 +91,21 @@ pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Writte
     let run_store = dir.join(crate::coordinator::STORE_FILE);
     let calibration_store = dir.join(crate::calibrate::STORE_FILE);
     if !run_store.exists() && !calibration_store.exists() {
-        bail!(
+        return Err(BadInput(format!(
             "{} holds neither a run ({}) nor a calibration ({}): give the directory of a farm, coordinator or calibrate run",
             dir.display(),
             crate::coordinator::STORE_FILE,
             crate::calibrate::STORE_FILE
-        );
+        ))
+        .into());
+    }
+    let compared_store = options.compare.as_ref().map(|other| other.join(crate::calibrate::STORE_FILE));
+    if let Some(store) = compared_store.as_ref().filter(|store| !store.exists()) {
+        return Err(BadInput(format!(
+            "--compare wants a calibration's directory, and {} is not there",
+            store.display()
+        ))
+        .into());
     }
     std::fs::create_dir_all(&options.out).with_context(|| format!("cannot create {}", options.out.display()))?;
     let mut figures = Vec::new();
@@ -114,10 +124,7 @@ pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Writte
     }
     if calibration_store.exists() {
         let calibration = CalibrationData::load(&calibration_store)?;
-        let compared = match &options.compare {
-            Some(other) => Some(CalibrationData::load(&other.join(crate::calibrate::STORE_FILE))?),
-            None => None,
-        };
+        let compared = compared_store.as_deref().map(CalibrationData::load).transpose()?;
         figures.push(render(&BoundaryFigure { calibration: &calibration }, &options.out)?);
         figures.push(render(&ErrorFigure { calibration: &calibration }, &options.out)?);
         let mut calibrations = vec![("this calibration", &calibration)];
