@@ -1,8 +1,8 @@
 """The ERS-7's body in MuJoCo, for `gaitfarm bench mujoco`: the same model (written by gaitfarm
-from robot/src/ers7.rs), the same joint targets every 8 ms motor frame, the same physics step,
+from robot/src/ers7.rs), the same joint targets every 8 ms motor frame, the same time step,
 timed in CPU seconds. Not part of CI: it needs `pip install mujoco`.
 
-Usage: python3 mujoco_ers7.py MODEL.xml SECONDS SUBSTEPS -> one JSON line on standard output.
+Usage: python3 mujoco_ers7.py MODEL.xml SECONDS STEPS_PER_FRAME -> one JSON line on standard output.
 """
 
 import json

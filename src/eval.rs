@@ -1,10 +1,10 @@
 //! `gaitfarm eval`: one evaluation run in this process, every fitness term printed.
 
 use crate::input_file::{check, read_json};
+use crate::solver_args::SolverArgs;
 use anyhow::Context;
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::known_gait::known_gait;
-use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Outcome, Settings, TrajectoryRow, evaluate};
 use gaitfarm_worker::fitness::Terms;
 use gaitfarm_worker::link::InProcess;
@@ -40,6 +40,10 @@ pub struct Args {
     /// estimate and ground truth per frame) as CSV
     #[arg(long, value_name = "FILE", default_value = "trajectory.csv")]
     pub trajectory: PathBuf,
+    /// The physics' settings (expert: a farm's robots run the production ones; others show
+    /// what the settings do to the fitness terms)
+    #[command(flatten)]
+    pub solver: SolverArgs,
 }
 
 /// Reads a parameter set: `default`, or a JSON file, validated against the bounds.
@@ -75,7 +79,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     };
     let job =
         Job { forward_gait, backward_gait, seed: args.seed, surface: args.surface.into(), always_run_backward: false };
-    let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+    let mut robot = InProcess::new(args.solver.settings());
     let mut rows = Vec::new();
     let cpu = crate::bench::thread_cpu_time();
     let outcome = evaluate(&mut robot, &job, &settings, Some(&mut rows)).await?;

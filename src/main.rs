@@ -17,6 +17,7 @@ mod robot_sim;
 mod router;
 mod run_follower;
 mod snapshot;
+mod solver_args;
 mod supervisor;
 mod surface_arg;
 mod tap;

@@ -1,10 +1,10 @@
 //! `gaitfarm robot-sim`: serve simulated robots until Ctrl-C or SIGTERM.
 
+use crate::solver_args::SolverArgs;
 use anyhow::Context;
 use gaitfarm_protocol::connect::ConnectArgs;
 use gaitfarm_protocol::robot_to_client::Clock;
 use gaitfarm_robot_sim::server::{RobotServer, ServeOptions};
-use gaitfarm_robot_sim::world::SolverSettings;
 use std::time::Duration;
 
 #[derive(Debug, clap::Args)]
@@ -21,12 +21,8 @@ pub struct Args {
     /// real robot would
     #[arg(long)]
     pub realtime: bool,
-    /// Physics steps per 8 ms motor frame (expert: the walk depends on it)
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps, value_parser = clap::value_parser!(u32).range(1..=64))]
-    pub substeps: u32,
-    /// Solver iterations per physics step (expert: the walk depends on it)
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.iterations as u32, value_parser = clap::value_parser!(u32).range(1..=32))]
-    pub iterations: u32,
+    #[command(flatten)]
+    pub solver: SolverArgs,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -35,7 +31,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         name: args.name,
         robots: args.robots as usize,
         clock: if args.realtime { Clock::Realtime } else { Clock::Lockstep },
-        settings: SolverSettings { substeps: args.substeps, iterations: args.iterations as usize },
+        settings: args.solver.settings(),
     };
     let server = RobotServer::start(&session, &options).await.context("cannot serve the robots")?;
     let ids: Vec<String> = server.robot_ids().iter().map(|id| id.to_string()).collect();

@@ -68,9 +68,8 @@ fn leg_fits(params: &GaitParams, leg: Leg, request: &WalkRequest) -> bool {
         let (a, _) = kinematics::inverse(leg, paw);
         [a.j1, a.j2, a.j3]
     };
-    let joints: Vec<[f64; 3]> = (0..=PATH_POINTS)
-        .map(|k| angles(touch_down + (lift_off - touch_down) * (k as f64 / PATH_POINTS as f64)))
-        .collect();
+    let joints: [[f64; 3]; PATH_POINTS + 1] =
+        std::array::from_fn(|k| angles(touch_down + (lift_off - touch_down) * (k as f64 / PATH_POINTS as f64)));
     let seconds = path.ground_fraction * step_s / PATH_POINTS as f64;
     let speeds = &MAX_JOINT_SPEED[3 * leg.index()..3 * leg.index() + 3];
     joints.windows(2).all(|w| (0..3).all(|j| (w[1][j] - w[0][j]).abs() <= SPEED_SHARE * speeds[j] * seconds))

@@ -16,19 +16,46 @@ const GRAVITY: f32 = -9.81;
 
 /// Physics step and solver effort. The walk depends on them, so the production settings were
 /// chosen against a fine reference (see `docs/benchmarks.md`), not by speed alone.
+///
+/// rapier's solver splits each physics step into `iterations` substeps and rebuilds the
+/// multibody's mass matrix at each: that rebuild is most of the physics' cost, so the time
+/// resolution is `substeps * iterations` per motor frame. Friction and the servos converge in
+/// the projected Gauss-Seidel passes within a substep, which are cheap.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SolverSettings {
-    /// Physics steps per 8 ms motor frame.
+    /// Physics steps per 8 ms motor frame (collision detection runs once per step).
     pub substeps: u32,
+    /// rapier's solver substeps per physics step.
     pub iterations: usize,
+    /// Gauss-Seidel passes in each solver substep. One leaves four stance legs' friction
+    /// unconverged, and a standing robot creeps forward by 30 mm/s; two hold it still.
+    pub pgs_iterations: usize,
 }
 
 impl SolverSettings {
-    pub const PRODUCTION: SolverSettings = SolverSettings { substeps: 2, iterations: 2 };
-    pub const REFERENCE: SolverSettings = SolverSettings { substeps: 16, iterations: 4 };
+    pub const PRODUCTION: SolverSettings = SolverSettings { substeps: 1, iterations: 2, pgs_iterations: 1 };
+    pub const REFERENCE: SolverSettings = SolverSettings { substeps: 16, iterations: 4, pgs_iterations: 1 };
 
     pub fn dt(&self) -> f32 {
         (gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS / self.substeps as f64) as f32
+    }
+
+    /// The solver's time step: a physics step's share for each of its substeps.
+    pub fn solver_dt(&self) -> f64 {
+        gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS / (self.substeps as usize * self.iterations) as f64
+    }
+}
+
+impl std::fmt::Display for SolverSettings {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} physics step(s) per 8 ms frame, {} solver substep(s) of {:.2} ms each, {} Gauss-Seidel pass(es)",
+            self.substeps,
+            self.iterations,
+            self.solver_dt() * 1e3,
+            self.pgs_iterations
+        )
     }
 }
 
@@ -92,6 +119,7 @@ impl World {
         physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
         physics.integration_parameters.dt = settings.dt();
         physics.integration_parameters.num_solver_iterations = settings.iterations;
+        physics.integration_parameters.num_internal_pgs_iterations = settings.pgs_iterations;
 
         let ground = physics.insert_body(RigidBodyBuilder::fixed());
         let floor = physics.insert_collider(

@@ -76,19 +76,17 @@ impl PoseHistory {
     }
 }
 
-#[derive(Debug, Clone, Copy)]
-struct EdgeHit {
-    y: f64,
-    z: f64,
-    integral: f64,
-}
-
 /// What a camera model does to each pixel, computed once per model: the rays of the pixel
 /// edges through the lens, and the vignetting.
 struct Optics {
     /// Per row, per column edge (0..=208): the undistorted normalised coordinates (right, down)
     /// of the point of the pixel edge at the row's centre.
     edge_directions: Vec<[f64; 2]>,
+    /// The same, in single precision and one array per coordinate, for the rows that may see
+    /// the board: four edges fit in a vector register, and a fifth of a micrometre on a wall
+    /// 1.5 m away is far finer than the millimetres a pixel spans there.
+    edge_right: Vec<f32>,
+    edge_down: Vec<f32>,
     /// Per pixel: the share of the light vignetting leaves.
     vignette: Vec<f32>,
 }
@@ -96,7 +94,7 @@ struct Optics {
 impl Optics {
     fn of(model: &CameraModel) -> Self {
         let (width, height) = (IMAGE_WIDTH as usize, IMAGE_HEIGHT as usize);
-        let edge_directions = (0..height)
+        let edge_directions: Vec<[f64; 2]> = (0..height)
             .flat_map(|row| {
                 (0..EDGES).map(move |edge| {
                     let (x, y) = model.lens.normalised(edge as f64, row as f64 + 0.5);
@@ -112,7 +110,9 @@ impl Optics {
                 })
             })
             .collect();
-        Self { edge_directions, vignette }
+        let edge_right = edge_directions.iter().map(|d| d[0] as f32).collect();
+        let edge_down = edge_directions.iter().map(|d| d[1] as f32).collect();
+        Self { edge_directions, edge_right, edge_down, vignette }
     }
 
     /// The optics of `model`; the ERS-7's are computed once per process (a few milliseconds,
@@ -132,11 +132,12 @@ pub struct Camera {
     profile: Profile,
     floor_level: f32,
     optics: Arc<Optics>,
-    /// Per column edge of the current row: where the edge's ray meets the wall at the closing and
-    /// at the opening pose, and the profile's integral there. Each pixel's footprint is bounded
-    /// by four of these, so its mean level needs no search.
-    edges_close: Vec<Option<EdgeHit>>,
-    edges_open: Vec<Option<EdgeHit>>,
+    /// Where the current row's pixel edges meet the wall at the closing and at the opening
+    /// pose. Each pixel's footprint is bounded by four of these.
+    hits_close: RowHits,
+    hits_open: RowHits,
+    /// The current row's gray levels before the sensor's vignetting and noise.
+    levels: [f32; IMAGE_WIDTH as usize],
     /// Gaussian noise at the 256 quantiles (k + 0.5) / 256: a uniform random byte indexes it.
     noise_quantiles: [f32; 256],
     noise_bytes: Vec<u8>,
@@ -152,8 +153,9 @@ impl Camera {
             profile: Profile::of_pattern(),
             floor_level,
             optics: Optics::shared(&model),
-            edges_close: vec![None; EDGES],
-            edges_open: vec![None; EDGES],
+            hits_close: RowHits::default(),
+            hits_open: RowHits::default(),
+            levels: [0.0; IMAGE_WIDTH as usize],
             noise_quantiles: std::array::from_fn(|k| {
                 model.noise_sigma * normal_quantile((k as f64 + 0.5) / 256.0) as f32
             }),
@@ -180,33 +182,22 @@ impl Camera {
             let close = RowRays::new(&pose_at(close_s));
             let open = RowRays::new(&pose_at(close_s - self.model.shutter_s));
             let directions = &optics.edge_directions[row * EDGES..(row + 1) * EDGES];
+            if misses_board(&close, &open, directions) {
+                self.levels = plain_row_levels(&close, directions, self.floor_level);
+            } else {
+                let row_edges = row * EDGES..(row + 1) * EDGES;
+                let (right, down) = (&optics.edge_right[row_edges.clone()], &optics.edge_down[row_edges]);
+                close.hit_wall(right, down, &mut self.hits_close);
+                open.hit_wall(right, down, &mut self.hits_open);
+                self.board_row_levels();
+            }
             let row_pixels = &mut pixels[row * width..(row + 1) * width];
             let row_noise = &self.noise_bytes[row * width..(row + 1) * width];
             let row_vignette = &optics.vignette[row * width..(row + 1) * width];
-            if misses_board(&close, &open, directions) {
-                let levels = plain_row_levels(&close, directions, self.floor_level);
-                for (column, pixel) in row_pixels.iter_mut().enumerate() {
-                    *pixel = self.expose(levels[column], row_vignette[column], row_noise[column]);
-                }
-                continue;
-            }
-            let (mut close_segment, mut open_segment) = (0, 0);
-            for (edge, direction) in directions.iter().enumerate() {
-                let profile = &self.profile;
-                self.edges_close[edge] = close.wall(direction).map(|(y, z)| EdgeHit {
-                    y,
-                    z,
-                    integral: profile.integral_near(y, &mut close_segment),
-                });
-                self.edges_open[edge] = open.wall(direction).map(|(y, z)| EdgeHit {
-                    y,
-                    z,
-                    integral: profile.integral_near(y, &mut open_segment),
-                });
-            }
-            for (column, pixel) in row_pixels.iter_mut().enumerate() {
-                let level = self.pixel(&close, directions, column);
-                *pixel = self.expose(level, row_vignette[column], row_noise[column]);
+            for (((pixel, &level), &vignette), &random) in
+                row_pixels.iter_mut().zip(&self.levels).zip(row_vignette).zip(row_noise)
+            {
+                *pixel = self.expose(level, vignette, random);
             }
         }
         Image { width: IMAGE_WIDTH, height: IMAGE_HEIGHT, pixels }
@@ -221,27 +212,30 @@ impl Camera {
         (dimmed + self.noise_quantiles[random as usize] + 0.5).clamp(0.0, 255.0) as u8
     }
 
-    fn pixel(&self, close: &RowRays, directions: &[[f64; 2]], column: usize) -> f32 {
-        let (Some(left), Some(right)) = (self.edges_close[column], self.edges_close[column + 1]) else {
-            return close.elsewhere(directions, column, self.floor_level);
-        };
-        let centre_z = 0.5 * (left.z + right.z);
-        if centre_z < pattern::BOARD_Z_MM.0 || centre_z > pattern::BOARD_Z_MM.1 {
-            return pattern::WALL;
-        }
-        let (mut low, mut high) = if left.y <= right.y { (left, right) } else { (right, left) };
-        for corner in [self.edges_open[column], self.edges_open[column + 1]].into_iter().flatten() {
-            if corner.y < low.y {
-                low = corner;
+    /// The levels of a row that may see the board, from its edges' wall hits: each pixel's
+    /// level is the pattern's mean over the span of wall its four corners bound.
+    fn board_row_levels(&mut self) {
+        let (hits, open) = (&self.hits_close, &self.hits_open);
+        let mut cursors = [0, 0];
+        for (column, level) in self.levels.iter_mut().enumerate() {
+            let (left, right) = (hits.y[column], hits.y[column + 1]);
+            if left.is_nan() || right.is_nan() {
+                // The ray through the pixel's centre, halfway between its edges' rays, looks
+                // down at the floor or up at what lies beyond.
+                let down = hits.dz[column] + hits.dz[column + 1] < 0.0;
+                *level = if down { self.floor_level } else { pattern::BEYOND };
+                continue;
             }
-            if corner.y > high.y {
-                high = corner;
+            let centre_z = 0.5 * (hits.z[column] + hits.z[column + 1]);
+            if !(pattern::BOARD_Z_MM.0 as f32..=pattern::BOARD_Z_MM.1 as f32).contains(&centre_z) {
+                *level = pattern::WALL;
+                continue;
             }
+            // `min` and `max` pass over an opening edge that missed the wall (NaN).
+            let low = left.min(right).min(open.y[column]).min(open.y[column + 1]);
+            let high = left.max(right).max(open.y[column]).max(open.y[column + 1]);
+            *level = self.profile.mean_near(low as f64, high as f64, &mut cursors);
         }
-        if high.y - low.y < 1e-9 {
-            return self.profile.level(low.y);
-        }
-        ((high.integral - low.integral) / (high.y - low.y)) as f32
     }
 }
 
@@ -312,22 +306,38 @@ fn plain_row_levels(rays: &RowRays, directions: &[[f64; 2]], floor: f32) -> [f32
     levels
 }
 
-/// Whether a row cannot see the board: its rays meet the wall, at both poses, all above or all
-/// below the board. The height of the wall hit changes smoothly along a row (a straight line
-/// on the wall, bent a little by the lens), so five rays across the row decide.
+/// Whether a row cannot see the board: its rays meet the wall's plane, at both poses, all above
+/// or all below the board. The height where they meet changes smoothly along a row (a straight
+/// line on the wall, bent a little by the lens), so five rays across the row decide. A ray that
+/// meets the floor first meets the wall's plane below the floor, so rows of floor are decided
+/// here too; a ray that looks away from the wall leaves the row to be rendered pixel by pixel.
 fn misses_board(close: &RowRays, open: &RowRays, directions: &[[f64; 2]]) -> bool {
     let last = directions.len() - 1;
     let probes = [0, last / 4, last / 2, 3 * last / 4, last];
-    let mut heights = Vec::with_capacity(10);
+    let (mut below, mut above) = (true, true);
     for rays in [close, open] {
         for &edge in &probes {
-            match rays.wall(&directions[edge]) {
-                Some((_, z)) => heights.push(z),
-                None => return false,
-            }
+            let Some(z) = rays.wall_plane_z(&directions[edge]) else { return false };
+            below &= z < pattern::BOARD_Z_MM.0;
+            above &= z > pattern::BOARD_Z_MM.1;
         }
     }
-    heights.iter().all(|&z| z < pattern::BOARD_Z_MM.0) || heights.iter().all(|&z| z > pattern::BOARD_Z_MM.1)
+    below || above
+}
+
+/// Where a row's pixel edges meet the wall, (y, z) in mm, NaN for an edge whose ray meets the
+/// floor first or nothing; and each edge ray's upward component, which tells the floor from
+/// what lies beyond.
+struct RowHits {
+    y: [f32; EDGES],
+    z: [f32; EDGES],
+    dz: [f32; EDGES],
+}
+
+impl Default for RowHits {
+    fn default() -> Self {
+        Self { y: [f32::NAN; EDGES], z: [f32::NAN; EDGES], dz: [0.0; EDGES] }
+    }
 }
 
 /// The rays of one row at one pose, in world coordinates: the ray through the undistorted
@@ -342,7 +352,7 @@ impl RowRays {
         Self { origin: pose.translation.vector, axes: pose.rotation.to_rotation_matrix().into_inner() }
     }
 
-    #[inline]
+    #[inline(always)]
     fn direction(&self, normalised: &[f64; 2]) -> Vector3<f64> {
         self.axes.column(0) - self.axes.column(1) * normalised[0] - self.axes.column(2) * normalised[1]
     }
@@ -360,6 +370,31 @@ impl RowRays {
         }
         let to_wall = -o.x / d.x;
         Some((o.y + d.y * to_wall, o.z + d.z * to_wall))
+    }
+
+    /// The height (mm) at which the ray meets the wall's plane, floor or not, if it looks at
+    /// the wall from in front of it.
+    fn wall_plane_z(&self, normalised: &[f64; 2]) -> Option<f64> {
+        let d = self.direction(normalised);
+        let o = &self.origin;
+        (d.x > 1e-12 && o.x < 0.0).then(|| o.z + d.z * (-o.x / d.x))
+    }
+
+    /// Every pixel edge's wall hit along the row, from the edges' normalised coordinates, as
+    /// [`RowRays::wall`] finds them but in single precision and without branches, so that the
+    /// row computes four edges at a time.
+    fn hit_wall(&self, right: &[f32], down: &[f32], hits: &mut RowHits) {
+        let [fx, fy, fz] = [0, 1, 2].map(|i| self.axes[(i, 0)] as f32);
+        let [lx, ly, lz] = [0, 1, 2].map(|i| self.axes[(i, 1)] as f32);
+        let [ux, uy, uz] = [0, 1, 2].map(|i| self.axes[(i, 2)] as f32);
+        let [ox, oy, oz] = [0, 1, 2].map(|i| self.origin[i] as f32);
+        let edges = right.iter().zip(down).zip(hits.y.iter_mut().zip(hits.z.iter_mut()).zip(hits.dz.iter_mut()));
+        for ((&x, &y), ((hit_y, hit_z), up)) in edges {
+            let (dx, dy, dz) = (fx - lx * x - ux * y, fy - ly * x - uy * y, fz - lz * x - uz * y);
+            let meets = (dx > 1e-9) & (ox < 0.0) & !((dz < -1e-9) & (ox * dz > oz * dx));
+            let to_wall = if meets { -ox / dx } else { f32::NAN };
+            (*hit_y, *hit_z, *up) = (oy + dy * to_wall, oz + dz * to_wall, dz);
+        }
     }
 
     /// The level of pixel `column` in a row that does not see the board: the plain wall, the
@@ -446,6 +481,25 @@ mod tests {
         assert!(mean.abs() < 1e-4);
         assert!((sd - sigma).abs() < 0.05 * sigma, "sd {sd}");
         assert!((normal_quantile(0.975) - 1.959964).abs() < 1e-6);
+    }
+
+    #[test]
+    fn rows_of_floor_take_the_plain_path_and_show_the_floor() {
+        // 1 m from the wall, looking 60 degrees down: the bottom rows see only the floor.
+        let pose = CameraPose::from_parts(
+            Translation3::new(-1000.0, 0.0, 250.0),
+            UnitQuaternion::from_euler_angles(0.0, 60f64.to_radians(), 0.0),
+        );
+        let model = CameraModel { vignetting: None, noise_sigma: 0.0, ..CameraModel::ERS7 };
+        let optics = Optics::of(&model);
+        let rays = RowRays::new(&pose);
+        let bottom = &optics.edge_directions[(IMAGE_HEIGHT as usize - 1) * EDGES..];
+        assert!(rays.wall(&bottom[EDGES / 2]).is_none(), "the bottom row looks at the floor");
+        assert!(misses_board(&rays, &rays, bottom));
+        let image = Camera::new(model, 100.0)
+            .render(&PoseHistory::still(pose, 1.0), &mut rand_chacha::ChaCha8Rng::seed_from_u64(3));
+        let last = IMAGE_HEIGHT as usize - 1;
+        assert!((0..IMAGE_WIDTH as usize).all(|c| image.get(c, last) == Some(100)), "the floor's level, 100");
     }
 
     #[test]

@@ -72,33 +72,55 @@ impl Profile {
 
     /// Integral of the level from the board's left edge to y (negative left of it).
     pub fn integral(&self, y: f64) -> f64 {
-        let mut segment = 0;
-        self.integral_near(y, &mut segment)
+        self.integral_in(self.segment(y), y)
     }
 
-    /// [`Profile::integral`], starting the search for y's segment at `segment` and leaving the
-    /// segment found there: neighbouring pixels find theirs in a step or two.
+    /// The segment y lies in.
+    fn segment(&self, y: f64) -> usize {
+        self.starts.partition_point(|&s| s <= y).saturating_sub(1)
+    }
+
+    /// The integral up to y, which lies in `segment`.
     #[inline]
-    pub fn integral_near(&self, y: f64, segment: &mut usize) -> f64 {
+    fn integral_in(&self, segment: usize, y: f64) -> f64 {
+        if segment == 0 {
+            return (y - self.starts[1]) * self.levels[0] as f64;
+        }
+        self.cumulative[segment] + (y - self.starts[segment]) * self.levels[segment] as f64
+    }
+
+    /// The segment y lies in, searched from `cursor` on, which is left at the segment found:
+    /// neighbouring pixels find theirs in a step or two.
+    #[inline]
+    fn segment_near(&self, y: f64, cursor: &mut usize) -> usize {
         let last = self.starts.len() - 1;
-        let mut i = (*segment).min(last);
+        let mut i = (*cursor).min(last);
         while i > 0 && y < self.starts[i] {
             i -= 1;
         }
         while i < last && y >= self.starts[i + 1] {
             i += 1;
         }
-        *segment = i;
-        if i == 0 {
-            return (y - self.starts[1]) * self.levels[0] as f64;
+        *cursor = i;
+        i
+    }
+
+    /// The mean level over [low, high] (low <= high), each end's segment searched from its
+    /// cursor. A span within one segment has that segment's level, with no integral to take:
+    /// most of a pixel row lies inside a bar or between two.
+    #[inline]
+    pub fn mean_near(&self, low: f64, high: f64, cursors: &mut [usize; 2]) -> f32 {
+        let i = self.segment_near(low, &mut cursors[0]);
+        let j = self.segment_near(high, &mut cursors[1]);
+        if i == j || high - low < 1e-9 {
+            return self.levels[i];
         }
-        self.cumulative[i] + (y - self.starts[i]) * self.levels[i] as f64
+        ((self.integral_in(j, high) - self.integral_in(i, low)) / (high - low)) as f32
     }
 
     /// The level at y.
     pub fn level(&self, y: f64) -> f32 {
-        let i = self.starts.partition_point(|&s| s <= y).saturating_sub(1);
-        self.levels[i]
+        self.levels[self.segment(y)]
     }
 
     /// The mean level over [y0, y1] (in either order).
@@ -134,9 +156,11 @@ mod tests {
         assert!((p.mean(-10.0, 10.0) - 0.5 * (BLACK + WHITE)).abs() < 1e-3);
         assert!((p.mean(-310.0, -290.0) - 0.5 * (WALL + WHITE)).abs() < 1e-3);
         assert!((p.mean(10.0, 10.0) - BLACK).abs() < 1e-6);
-        let mut segment = 7;
-        for y in [-500.0, -250.0, 0.5, 99.0, 240.0, 320.0, -301.0] {
-            assert!((p.integral_near(y, &mut segment) - p.integral(y)).abs() < 1e-9);
+        // From any cursors, the same means as from scratch.
+        let mut cursors = [7, 0];
+        for (low, high) in [(-500.0, -250.0), (-250.0, 0.5), (10.0, 20.0), (99.0, 240.0), (-301.0, 320.0), (5.0, 5.0)] {
+            let near = p.mean_near(low, high, &mut cursors);
+            assert!((near - p.mean(low, high)).abs() < 1e-4, "[{low}, {high}]: {near} against {}", p.mean(low, high));
         }
     }
 }

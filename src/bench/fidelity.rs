@@ -1,11 +1,17 @@
 //! Do the production solver settings walk like a fine reference? The known gait's forward speed
 //! under both, and over perturbed parameter sets the rank correlation of their speeds: the
 //! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
-//! Each set is asked for more than it can step, so each walks at its own top speed.
+//! Each set is asked for more than it can step, so each walks at its own top speed. With
+//! `--course`, each set also races the evaluation course under both, and the rank correlation
+//! of the fitness the evolution selects by is given too.
 
+use crate::solver_args::SolverArgs;
+use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::{GaitParams, WalkRequest, gait_params::GENE_NAMES};
 use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::evaluation::{Job, Outcome, Settings, evaluate};
+use gaitfarm_worker::link::InProcess;
 use rand::{Rng, SeedableRng};
 
 #[derive(Debug, clap::Args)]
@@ -26,12 +32,60 @@ pub struct Args {
     /// the default measures each set's top speed
     #[arg(long, default_value_t = gaitfarm_protocol::walk::MAX_LINEAR_SPEED_MM_S)]
     pub request: f64,
-    /// Physics steps per motor frame of the settings under test
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps)]
-    pub substeps: u32,
-    /// Solver iterations of the settings under test
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.iterations)]
-    pub iterations: usize,
+    /// The settings under test
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Also race every set on the evaluation course (seed 1, carpet, the paper's fitness)
+    /// under both settings: about 10 s of CPU per set under the reference
+    #[arg(long)]
+    pub course: bool,
+}
+
+/// One evaluation run of `gait` (both parts) on the default course.
+fn course_outcome(gait: GaitParams, settings: SolverSettings) -> anyhow::Result<Outcome> {
+    let job =
+        Job { forward_gait: gait, backward_gait: gait, seed: 1, surface: Surface::Carpet, always_run_backward: false };
+    let mut robot = InProcess::new(settings);
+    let runtime = tokio::runtime::Builder::new_current_thread().build()?;
+    Ok(runtime.block_on(evaluate(&mut robot, &job, &Settings::default(), None))?)
+}
+
+/// The course's outcomes of every set under the tested and the reference settings, the two
+/// side by side, one per core, and their table.
+fn race_the_course(sets: &[GaitParams], tested: SolverSettings) -> anyhow::Result<()> {
+    let race = |settings: SolverSettings| -> anyhow::Result<Vec<Outcome>> {
+        sets.iter().map(|set| course_outcome(*set, settings)).collect()
+    };
+    // Threads of their own: each blocks on its evaluations, outside the command's runtime.
+    let (production, reference) = std::thread::scope(|scope| {
+        let reference = scope.spawn(|| race(SolverSettings::REFERENCE));
+        let production = scope.spawn(|| race(tested));
+        (production.join(), reference.join())
+    });
+    let panicked = |_| anyhow::anyhow!("a course run panicked");
+    let (production, reference) = (production.map_err(panicked)??, reference.map_err(panicked)??);
+    println!("on the course (seed 1): combined fitness, and forward xdot mm/s / zddot (mm/s^2)^2 / dphi rad");
+    println!("{:>4} {:>34} {:>34}", "set", "tested", "reference");
+    let describe = |o: &Outcome| {
+        format!(
+            "{:7.1}  {:5.1} / {:7.2e} / {:5.3}{}",
+            o.combined,
+            o.forward.xdot_mm_s,
+            o.forward.zddot_mm2_s4,
+            o.forward.dphi_rad,
+            if o.aborted.is_some() { " x" } else { "  " }
+        )
+    };
+    for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
+        println!("{i:>4} {:>34} {:>34}", describe(a), describe(b));
+    }
+    let fitness = |outcomes: &[Outcome]| outcomes.iter().map(|o| o.combined).collect::<Vec<_>>();
+    println!(
+        "rank correlation of the course fitness over all {} sets: {:.3} (x: aborted)",
+        sets.len(),
+        spearman(&fitness(&production), &fitness(&reference))
+    );
+    Ok(())
 }
 
 /// Forward speed (mm/s, ground truth) under a constant forward request, after a 2 s run-up;
@@ -92,23 +146,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
     };
     // The two settings run side by side, one per core.
-    let tested = SolverSettings { substeps: args.substeps, iterations: args.iterations };
+    let tested = args.solver.settings();
     let (production, reference) = std::thread::scope(|scope| {
         let reference = scope.spawn(|| measure(SolverSettings::REFERENCE));
         let production = measure(tested);
         (production, reference.join())
     });
     let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
-    let p = tested;
-    let r = SolverSettings::REFERENCE;
-    println!(
-        "request {:.0} mm/s forward; tested: dt {:.1} ms, {} iteration(s); reference: dt {:.1} ms, {} iterations",
-        args.request,
-        p.dt() * 1e3,
-        p.iterations,
-        r.dt() * 1e3,
-        r.iterations
-    );
+    println!("request {:.0} mm/s forward", args.request);
+    println!("tested:    {tested}");
+    println!("reference: {}", SolverSettings::REFERENCE);
     println!("{:>4} {:>18} {:>18}", "set", "tested mm/s", "reference mm/s");
     for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
         println!("{:>4} {a:>18.1} {b:>18.1}{}", i, if i == 0 { "   (known gait)" } else { "" });
@@ -120,6 +167,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sets.len(),
         spearman(&production, &reference)
     );
+    if args.course {
+        race_the_course(&sets, tested)?;
+    }
     // A standing robot should stay where it is; a solver that does not converge lets it creep.
     for (name, settings) in [("tested", tested), ("reference", SolverSettings::REFERENCE)] {
         let motion = super::top_speeds::measure_motion(known_gait(), settings, WalkRequest::STAND, 1.0, 3.0)?;

@@ -1,10 +1,12 @@
 //! The same robot's physics in rapier3d (gaitfarm's) and in MuJoCo, timed in one command: the
 //! ERS-7's body as gaitfarm builds it (torso, 4 legs of 3 servo joints, neck and head, paw
 //! balls on a floor), written out as MJCF from `robot/src/ers7.rs`, both driven by the same
-//! joint targets every 8 ms motor frame with the same physics step. Physics only: no camera,
-//! no walking engine. Needs Python with `pip install mujoco`; not part of CI.
+//! joint targets every 8 ms motor frame with the same time step (MuJoCo steps as often as
+//! rapier's solver substeps). Physics only: no camera, no walking engine. Needs Python with
+//! `pip install mujoco`; not part of CI.
 
 use super::cpu_time::thread_cpu_time;
+use crate::solver_args::SolverArgs;
 use anyhow::{Context, bail};
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
@@ -21,9 +23,9 @@ pub struct Args {
     /// Simulated seconds each engine runs
     #[arg(long, default_value_t = 20.0)]
     pub seconds: f64,
-    /// Physics steps per 8 ms motor frame, in both engines
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps)]
-    pub substeps: u32,
+    /// rapier's settings; MuJoCo takes one step per rapier solver substep
+    #[command(flatten)]
+    pub solver: SolverArgs,
     /// The Python that has the `mujoco` package
     #[arg(long, default_value = "python3")]
     pub python: String,
@@ -46,8 +48,7 @@ fn targets(t: f64) -> [f64; ers7::JOINTS] {
 }
 
 /// rapier3d: (CPU seconds, mean torso height in mm).
-fn run_rapier(seconds: f64, substeps: u32) -> (f64, f64) {
-    let settings = SolverSettings { substeps, iterations: SolverSettings::PRODUCTION.iterations };
+fn run_rapier(seconds: f64, settings: SolverSettings) -> (f64, f64) {
     let mut world = World::build(Surface::Carpet, Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 }, settings);
     let frames = (seconds / MOTOR_FRAME_SECONDS).round() as u64;
     let start = thread_cpu_time();
@@ -56,7 +57,7 @@ fn run_rapier(seconds: f64, substeps: u32) -> (f64, f64) {
         let commands =
             targets(frame as f64 * MOTOR_FRAME_SECONDS).map(|position| ServoCommand { position, velocity: 0.0 });
         world.set_servo_commands(&commands);
-        for _ in 0..substeps {
+        for _ in 0..settings.substeps {
             world.step();
         }
         heights += world.torso_pose().translation.z as f64;
@@ -195,7 +196,7 @@ fn run_mujoco(args: &Args) -> anyhow::Result<MujocoRun> {
         .arg(&script)
         .arg(&model)
         .arg(args.seconds.to_string())
-        .arg(args.substeps.to_string())
+        .arg(mujoco_steps_per_frame(&args.solver.settings()).to_string())
         .output()
         .with_context(|| format!("cannot run {}", args.python))?;
     if !output.status.success() {
@@ -208,20 +209,24 @@ fn run_mujoco(args: &Args) -> anyhow::Result<MujocoRun> {
     serde_json::from_slice(&output.stdout).context("the MuJoCo script printed no result")
 }
 
+/// MuJoCo's steps per motor frame: as many as rapier's solver substeps, for the same time step.
+fn mujoco_steps_per_frame(settings: &SolverSettings) -> usize {
+    settings.substeps as usize * settings.iterations
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    if !(args.seconds > 0.0 && args.seconds <= 600.0) || args.substeps == 0 {
-        bail!("--seconds must be in (0, 600] and --substeps at least 1");
+    if !(args.seconds > 0.0 && args.seconds <= 600.0) {
+        bail!("--seconds must be in (0, 600]");
     }
-    println!(
-        "the ERS-7's body, {} simulated s, {} physics steps of {:.1} ms per 8 ms frame, joint targets every frame",
-        args.seconds,
-        args.substeps,
-        MOTOR_FRAME_SECONDS * 1000.0 / args.substeps as f64
-    );
+    let settings = args.solver.settings();
+    let steps = mujoco_steps_per_frame(&settings);
+    println!("the ERS-7's body, {} simulated s, joint targets every 8 ms frame", args.seconds);
+    println!("rapier3d: {settings}");
+    println!("MuJoCo: {steps} step(s) of {:.2} ms per frame", MOTOR_FRAME_SECONDS * 1000.0 / steps as f64);
     if let Some(path) = &args.write_model {
         std::fs::write(path, mjcf()).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    let (rapier_cpu, rapier_height) = run_rapier(args.seconds, args.substeps);
+    let (rapier_cpu, rapier_height) = run_rapier(args.seconds, settings);
     let rapier_rate = args.seconds / rapier_cpu;
     println!(
         "rapier3d (gaitfarm's):   {rapier_rate:7.1} simulated s per CPU s ({rapier_cpu:.3} CPU s), mean torso height {rapier_height:.0} mm"

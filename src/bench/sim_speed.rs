@@ -3,6 +3,7 @@
 //! camera and, for comparison, with the data sheet's exact pinhole.
 
 use super::cpu_time::thread_cpu_time;
+use crate::solver_args::SolverArgs;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::camera::{Camera, CameraPose, PoseHistory};
 use gaitfarm_robot_sim::lens::CameraModel;
@@ -17,10 +18,8 @@ pub struct Args {
     /// Simulated seconds to walk
     #[arg(long, default_value_t = 20.0)]
     pub seconds: f64,
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.substeps)]
-    pub substeps: u32,
-    #[arg(long, default_value_t = SolverSettings::PRODUCTION.iterations)]
-    pub iterations: usize,
+    #[command(flatten)]
+    pub solver: SolverArgs,
 }
 
 /// One robot walking with `camera`: simulated seconds per CPU second and how far it walked.
@@ -63,13 +62,8 @@ fn render_cost(camera: CameraModel, renders: usize) -> f64 {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let settings = SolverSettings { substeps: args.substeps, iterations: args.iterations };
-    println!(
-        "settings: {} substeps per 8 ms frame (dt {:.1} ms), {} solver iteration(s)",
-        settings.substeps,
-        settings.dt() * 1000.0,
-        settings.iterations
-    );
+    let settings = args.solver.settings();
+    println!("settings: {settings}");
     let simulated = (args.seconds * 30.0).round() / 30.0;
     for (name, camera) in
         [("ERS-7 camera", CameraModel::ERS7), ("data-sheet pinhole", CameraModel::data_sheet_pinhole())]

@@ -16,10 +16,12 @@ fn robot_at(x_mm: f64, y_mm: f64, theta_rad: f64) -> SimRobot {
 
 #[test]
 fn a_standing_robot_is_localized_within_two_percent_of_its_distance() {
-    // The camera sits about 150 mm ahead of the body: 0.75 to 2.4 m from the wall. (At the
-    // production solver settings a standing robot creeps forward by about 27 mm/s,
-    // docs/benchmarks.md; near 0.6 m that takes the pattern's ends out of the image.)
-    for (x, y, theta) in [(-900.0, 0.0, 0.0), (-1500.0, 300.0, -0.2), (-2500.0, -500.0, 0.15)] {
+    // The camera sits about 170 mm ahead of the body: 0.8 to 2.3 m from the wall. (At the
+    // production solver settings a standing robot creeps forward by about 31 mm/s, turning by
+    // 0.02 rad/s, after settling 30 mm forward and 0.06 rad askew from its drop into the crouch,
+    // docs/benchmarks.md: from 0.9 m that takes the pattern's ends out of the image within a
+    // second.)
+    for (x, y, theta) in [(-1000.0, 0.0, 0.0), (-1500.0, 300.0, -0.2), (-2500.0, -500.0, 0.15)] {
         let mut robot = robot_at(x, y, theta);
         let mut localizer = Localizer::new();
         // A second to come to rest (the servos lower the body into its crouch no faster than
