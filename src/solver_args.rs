@@ -1,5 +1,5 @@
-//! The physics solver's settings on the command line, shared by `robot-sim` and the benchmarks
-//! that simulate.
+//! The physics solver's settings on the command line, shared by `robot-sim`, `eval` and the
+//! benchmarks that simulate.
 
 use gaitfarm_robot_sim::world::SolverSettings;
 

@@ -28,7 +28,8 @@ pub struct SolverSettings {
     /// rapier's solver substeps per physics step.
     pub iterations: usize,
     /// Gauss-Seidel passes in each solver substep. One leaves four stance legs' friction
-    /// unconverged, and a standing robot creeps forward by 30 mm/s; two hold it still.
+    /// unconverged, and a standing robot creeps forward by 30 mm/s; two hold it still, but
+    /// also hold up a gait that falls under the fine reference (docs/benchmarks.md, "Fidelity").
     pub pgs_iterations: usize,
 }
 

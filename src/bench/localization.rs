@@ -42,6 +42,9 @@ impl Errors {
     }
 
     fn summary(&self) -> String {
+        if self.x.is_empty() {
+            return "no frame localized, no error to give".to_owned();
+        }
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
         let median = |v: &[f64]| {
             let mut sorted = v.to_vec();
