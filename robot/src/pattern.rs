@@ -70,16 +70,6 @@ impl Profile {
         Self { starts, levels, cumulative }
     }
 
-    /// Integral of the level from the board's left edge to y (negative left of it).
-    pub fn integral(&self, y: f64) -> f64 {
-        self.integral_in(self.segment(y), y)
-    }
-
-    /// The segment y lies in.
-    fn segment(&self, y: f64) -> usize {
-        self.starts.partition_point(|&s| s <= y).saturating_sub(1)
-    }
-
     /// The integral up to y, which lies in `segment`.
     #[inline]
     fn integral_in(&self, segment: usize, y: f64) -> f64 {
@@ -117,14 +107,28 @@ impl Profile {
         }
         ((self.integral_in(j, high) - self.integral_in(i, low)) / (high - low)) as f32
     }
+}
+
+/// The profile looked up from scratch, with no cursors: the tests' reference for `mean_near`.
+#[cfg(test)]
+impl Profile {
+    /// The segment y lies in.
+    fn segment(&self, y: f64) -> usize {
+        self.starts.partition_point(|&s| s <= y).saturating_sub(1)
+    }
+
+    /// Integral of the level from the board's left edge to y (negative left of it).
+    fn integral(&self, y: f64) -> f64 {
+        self.integral_in(self.segment(y), y)
+    }
 
     /// The level at y.
-    pub fn level(&self, y: f64) -> f32 {
+    fn level(&self, y: f64) -> f32 {
         self.levels[self.segment(y)]
     }
 
     /// The mean level over [y0, y1] (in either order).
-    pub fn mean(&self, y0: f64, y1: f64) -> f32 {
+    fn mean(&self, y0: f64, y1: f64) -> f32 {
         let (low, high) = if y0 <= y1 { (y0, y1) } else { (y1, y0) };
         if high - low < 1e-9 {
             return self.level(low);

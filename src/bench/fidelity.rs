@@ -42,19 +42,26 @@ pub struct Args {
 }
 
 /// One evaluation run of `gait` (both parts) on the default course.
-fn course_outcome(gait: GaitParams, settings: SolverSettings) -> anyhow::Result<Outcome> {
+async fn course_outcome(gait: GaitParams, settings: SolverSettings) -> anyhow::Result<Outcome> {
     let job =
         Job { forward_gait: gait, backward_gait: gait, seed: 1, surface: Surface::Carpet, always_run_backward: false };
     let mut robot = InProcess::new(settings);
-    let runtime = tokio::runtime::Builder::new_current_thread().build()?;
-    Ok(runtime.block_on(evaluate(&mut robot, &job, &Settings::default(), None))?)
+    Ok(evaluate(&mut robot, &job, &Settings::default(), None).await?)
 }
 
 /// The course's outcomes of every set under the tested and the reference settings, the two
 /// side by side, one per core, and their table.
 fn race_the_course(sets: &[GaitParams], tested: SolverSettings) -> anyhow::Result<()> {
+    // One runtime per thread for all of its evaluations.
     let race = |settings: SolverSettings| -> anyhow::Result<Vec<Outcome>> {
-        sets.iter().map(|set| course_outcome(*set, settings)).collect()
+        let runtime = tokio::runtime::Builder::new_current_thread().build()?;
+        runtime.block_on(async {
+            let mut outcomes = Vec::with_capacity(sets.len());
+            for set in sets {
+                outcomes.push(course_outcome(*set, settings).await?);
+            }
+            Ok(outcomes)
+        })
     };
     // Threads of their own: each blocks on its evaluations, outside the command's runtime.
     let (production, reference) = std::thread::scope(|scope| {
