@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every figure of docs/benchmarks.md that depends on the robot or the course, measured again
-# in one go (about 15 minutes on two cores): run it after any change to the physics, the
+# in one go (about 20 minutes on two cores): run it after any change to the physics, the
 # walking engine, the camera or the course, then copy the figures into benchmarks.md.
 #
 # Usage: scripts/measure-robot.sh OUT_DIR [BASELINE_BINARY]
@@ -15,6 +15,11 @@ gaitfarm="$repo/target/release/gaitfarm"
 mkdir -p "$out" && cd "$out"
 step() { echo "== $(date +%T) $*"; }
 
+step "real ERS-7 walks on the simulated robot, the fastest of each log and every entry"
+"$gaitfarm" bench real-walks > real-walks.txt 2>&1
+"$gaitfarm" bench real-walks --curves > real-walks-curves.txt 2>&1
+"$gaitfarm" bench real-walks $(for w in 6 8 10 11 12 14 16 20; do printf -- '--no-load-speed %s ' "$w"; done) \
+  > real-walks-fit.txt 2>&1
 step "simulation speed (bench sim), alternated with the baseline when given"
 for i in 1 2 3; do
   if [ -n "$baseline" ]; then "$baseline" bench sim > "sim-baseline-$i.txt" 2>&1; fi
@@ -28,9 +33,16 @@ step "the evolution over five seeds"
 rm -rf runs/seed-*
 for s in 1 2 3 4 5; do "$gaitfarm" farm --seed "$s" --run-dir "runs/seed-$s" --no-report > "farm-$s.txt" 2>&1; done
 python3 "$repo/scripts/evolution-tables.py" runs/seed-{1,2,3,4,5} > evolution.md
+"$gaitfarm" bench reevaluate runs/seed-{1,2,3,4,5} > reevaluate.md 2>&1
+step "the vibration term under each reading of z-ddot"
+"$gaitfarm" bench vibration --params default --params runs/seed-1/best-forward.json \
+  --params runs/seed-3/best-forward.json > vibration.txt 2>&1
 step "the speed envelope"
-"$gaitfarm" bench speeds --params default --params runs/seed-4/best-forward.json \
-  --params runs/seed-4/best-backward.json --params "$repo/bench/stance-tall.json" > speeds.txt 2>&1
+each() { for s in 1 2 3 4 5; do printf -- '--params runs/seed-%s/%s ' "$s" "$1"; done; }
+# shellcheck disable=SC2046 # each() gives one word per argument
+"$gaitfarm" bench speeds --params default $(each best-forward.json) > speeds-forward.txt 2>&1
+# shellcheck disable=SC2046
+"$gaitfarm" bench speeds $(each best-backward.json) --params "$repo/bench/stance-tall.json" > speeds-backward.txt 2>&1
 step "localization, an evaluation's cost, the known gait's fitness"
 "$gaitfarm" bench localization > localization.txt 2>&1
 "$gaitfarm" bench eval --runs 6 > eval-cost.txt 2>&1

@@ -102,7 +102,7 @@ fn print_outcome(outcome: &Outcome, cpu_s: f64) {
     let line = |name: &str, t: &Terms| {
         println!(
             "{name:<9} {:>10.1} {:>8.1} {:>9.3} {:>14.3e} {:>8.3} {:>9.1}",
-            t.xdot_mm_s, t.dy_mm, t.dphi_rad, t.zddot_mm2_s4, t.p_blind, t.fitness
+            t.xdot_mm_s, t.dy_mm, t.dphi_rad, t.zddot, t.p_blind, t.fitness
         )
     };
     line("forward", &outcome.forward);

@@ -286,7 +286,7 @@ fn finite_outcome() -> Outcome {
         xdot_mm_s: 1e6,
         dy_mm: 0.0,
         dphi_rad: 0.0,
-        zddot_mm2_s4: 0.0,
+        zddot: 0.0,
         p_blind: 0.0,
         fitness: 1e6,
         frames: 1,

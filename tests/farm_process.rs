@@ -215,7 +215,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
     let fake: CommittedEvaluation = serde_json::from_value(serde_json::json!({
         "seq": 0, "job_id": "g7-f1-b1", "generation": 7, "forward_id": 1, "backward_id": 1, "worker": "x",
-        "attempts": 1, "outcome": {"forward": {"xdot_mm_s": 1.0, "dy_mm": 1.0, "dphi_rad": 0.0, "zddot_mm2_s4": 0.0,
+        "attempts": 1, "outcome": {"forward": {"xdot_mm_s": 1.0, "dy_mm": 1.0, "dphi_rad": 0.0, "zddot": 0.0,
         "p_blind": 0.0, "fitness": 1e9, "frames": 1, "seconds": 1.0}, "backward": null, "combined": 1e9,
         "aborted": null, "frames": 1, "simulated_s": 1.0, "wall_s": 1.0}
     }))

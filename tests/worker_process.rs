@@ -61,12 +61,17 @@ async fn a_worker_driving_a_realtime_robot_scores_close_to_lockstep() {
     let job_file = tempfile::NamedTempFile::new().unwrap();
     std::fs::write(job_file.path(), serde_json::to_string(&job).unwrap()).unwrap();
     let path = job_file.path().to_str().unwrap();
-    // 20 s of wall time: the robot keeps real time.
+    // As much wall time as simulated time: the robot keeps real time.
     let stdout = deployment.run("worker", &["worker", "--job", path, "--robot", robot.as_str(), "--realtime"]).await;
     let realtime: Outcome = serde_json::from_str(stdout.trim()).unwrap();
     let lockstep = in_process(&job).await;
     assert!(realtime.aborted.is_none());
-    assert!(realtime.wall_s > 19.0, "a real-time run takes the course's 20 s, took {}", realtime.wall_s);
+    assert!(
+        realtime.wall_s > 0.95 * realtime.simulated_s,
+        "a real-time run of {} simulated s took {} s",
+        realtime.simulated_s,
+        realtime.wall_s
+    );
     // The bound: a late frame makes the controller act on an older pose; within 15 fitness
     // points of lockstep (about 10 % of a good score).
     assert!(

@@ -407,7 +407,7 @@ mod tests {
             xdot_mm_s: 120.0,
             dy_mm: 30.0,
             dphi_rad: 0.1,
-            zddot_mm2_s4: 4e5,
+            zddot: 4e5,
             p_blind: 0.05,
             fitness: 95.5,
             frames: 300,

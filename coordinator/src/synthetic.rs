@@ -17,7 +17,7 @@ fn terms(fitness: f64) -> Terms {
         xdot_mm_s: fitness,
         dy_mm: 0.0,
         dphi_rad: 0.0,
-        zddot_mm2_s4: 5e5,
+        zddot: 5e5,
         p_blind: 0.0,
         fitness,
         frames: 300,

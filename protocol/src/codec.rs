@@ -11,8 +11,10 @@ use serde::{Serialize, de::DeserializeOwned};
 /// Bumped whenever any message's encoding or meaning changes (3: a lockstep `Step` answers with
 /// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps; 5: a
 /// claim is a lease renewed by its holder's messages, `Renew`; 6: a robot counts the malformed
-/// requests it refused, lease numbers are random and a result must carry its worker's).
-pub const PROTOCOL_VERSION: u16 = 6;
+/// requests it refused, lease numbers are random and a result must carry its worker's; 7: the
+/// robot's servos lag instead of being limited, `speed_clamps` counts saturated servos, and a
+/// part's `zddot` is the accelerometer's standard deviation in 1e-6 m/s^2).
+pub const PROTOCOL_VERSION: u16 = 7;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

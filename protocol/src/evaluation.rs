@@ -26,7 +26,11 @@ pub struct Terms {
     pub xdot_mm_s: f64,
     pub dy_mm: f64,
     pub dphi_rad: f64,
-    pub zddot_mm2_s4: f64,
+    /// The vertical vibration, in the unit of the scoring's `Vibration` measure (by default
+    /// the accelerometer's standard deviation in OPEN-R's 1e-6 m/s^2). Stores written before
+    /// protocol 7 call it `zddot_mm2_s4`, a variance in (mm/s^2)^2.
+    #[serde(alias = "zddot_mm2_s4")]
+    pub zddot: f64,
     pub p_blind: f64,
     pub fitness: f64,
     pub frames: u64,
@@ -66,9 +70,7 @@ impl Outcome {
     /// Whether every number in it is finite: a result with NaN in it is refused, not stored.
     pub fn is_finite(&self) -> bool {
         let terms_finite = |t: &Terms| {
-            [t.xdot_mm_s, t.dy_mm, t.dphi_rad, t.zddot_mm2_s4, t.p_blind, t.fitness, t.seconds]
-                .iter()
-                .all(|v| v.is_finite())
+            [t.xdot_mm_s, t.dy_mm, t.dphi_rad, t.zddot, t.p_blind, t.fitness, t.seconds].iter().all(|v| v.is_finite())
         };
         terms_finite(&self.forward)
             && self.backward.as_ref().is_none_or(terms_finite)

@@ -3,24 +3,25 @@
 
 use crate::GaitParams;
 
-/// A trot (front left with hind right, then the other pair) in the ERS-7's walking crouch:
-/// shoulders about 110 mm and hips 135 mm above the floor (paw centres 13 mm up), body pitched
-/// nose-down, 0.448 s per step, each foot half the step on the ground and lifted 15 mm. Tuned by
-/// hand in the simulation at the ERS-7's joint speeds: a quicker step or a higher lift needs
-/// faster knees than the robot has. A cautious walk (about 150 mm/s at most straight forward),
-/// which the evolution and the calibration are there to improve.
+/// A trot (front left with hind right, then the other pair) on the paws, body pitched nose-down
+/// by about 6 degrees: front paws 30 mm ahead of the shoulders and hind paws 25 mm behind the
+/// hips, shoulders about 125 mm and hips 138 mm above the floor (paw centres 13 mm up), 0.448 s
+/// per step, each foot half the step on the ground and lifted 24 mm. Tuned by hand on the
+/// simulated ERS-7 as a team's walk of the year before would be (docs/architecture.md, "The
+/// known gait"): about 270 mm/s straight forward, its fastest direction, 220 backward, 120
+/// sideways, 1.6 rad/s turning; the evolution and the calibration are there to improve it.
 pub fn known_gait() -> GaitParams {
     GaitParams {
-        x_f: 20.0,
-        y_f: 72.0,
-        z_f: -97.0,
-        x_h: -20.0,
-        y_h: 75.0,
-        z_h: -122.0,
-        h_f: 15.0,
-        h_h: 15.0,
-        tilt_f: 0.2,
-        tilt_h: 0.2,
+        x_f: 30.0,
+        y_f: 78.0,
+        z_f: -112.0,
+        x_h: -25.0,
+        y_h: 82.0,
+        z_h: -125.0,
+        h_f: 24.0,
+        h_h: 24.0,
+        tilt_f: -0.2,
+        tilt_h: 0.15,
         gp_f: 0.5,
         gp_h: 0.5,
         lift_phase: [0.0, 0.5, 0.5, 0.0],

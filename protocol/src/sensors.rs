@@ -92,8 +92,8 @@ pub struct SensorFrame {
     /// Foot targets the inverse kinematics had to clamp since the reset (out of reach or out of
     /// the joint limits).
     pub ik_clamps: u64,
-    /// Joint targets the servos could not reach within a motor frame since the reset, one per
-    /// joint and frame: the joint moved at its top speed and arrived late.
+    /// Joint-frames since the reset in which a servo was at full duty: its target was further
+    /// than its controller's band, so the joint turned as fast as its motor could and lagged.
     pub speed_clamps: u64,
     /// Wall-clock microseconds the robot spent producing this frame (simulation and rendering).
     pub work_us: u32,

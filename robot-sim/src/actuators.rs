@@ -1,55 +1,84 @@
-//! The ERS-7's joint servos as the motion code drives them. Every 8 ms motor frame each joint's
-//! reference moves toward its new target, but never faster than the joint can turn (Sony's
-//! figures, `ers7::MAX_JOINT_SPEED`): a target the joint cannot reach within the frame is
-//! reached late, as on the robot, and every joint and frame that had to wait is counted, as the
-//! inverse kinematics counts its clamps. Within the frame the reference moves linearly, and the
-//! servo is told that velocity too, so that its damping does not brake a joint that is on time.
+//! The ERS-7's joint servos as the motion code drives them. Every 8 ms motor frame each joint
+//! gets a new target, as OPEN-R hands one to the servo per frame, and the servo pushes toward
+//! it as its motor can ([`Servo`]): a spring within its band, full voltage beyond it, less
+//! torque the faster it turns. Nothing refuses a target that is too far: the joint gets there
+//! late, and every joint and frame whose servo was at full duty is counted (as the inverse
+//! kinematics counts its clamps).
+//!
+//! The law is applied once per physics step as one of two implicit motor settings that agree
+//! where they meet (at the edge of the band), so a stiff spring on a 40 g link stays stable.
 
-use crate::ers7::{JOINTS, MAX_JOINT_SPEED};
+use crate::ers7::{self, JOINTS, Leg, Servo};
 
-/// What one servo is told for one physics step.
+/// How one joint's motor is driven for one physics step: the torque is
+/// `stiffness * (target - angle) + damping * (velocity - speed)`, with `stiffness` zero at full
+/// duty.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ServoCommand {
-    pub position: f64,
+pub struct MotorSetting {
+    pub target: f64,
     pub velocity: f64,
+    pub stiffness: f64,
+    pub damping: f64,
+    /// The most the motor can give either way (N m).
+    pub max_torque: f64,
+}
+
+/// `servo`'s motor setting toward `reference` from `angle`, and whether it is at full duty.
+pub fn setting(servo: &Servo, reference: f64, angle: f64) -> (MotorSetting, bool) {
+    let error = reference - angle;
+    let damping = servo.damping();
+    let max_torque = 2.0 * servo.stall_torque;
+    if error.abs() <= servo.band || !error.is_finite() {
+        let target = if reference.is_finite() { reference } else { angle };
+        (MotorSetting { target, velocity: 0.0, stiffness: servo.stiffness(), damping, max_torque }, false)
+    } else {
+        // Full duty: stall_torque - damping * speed = damping * (no_load_speed - speed).
+        let velocity = error.signum() * servo.no_load_speed;
+        (MotorSetting { target: angle, velocity, stiffness: 0.0, damping, max_torque }, true)
+    }
 }
 
 #[derive(Debug, Clone)]
 pub struct Actuators {
+    servos: [Servo; JOINTS],
     references: [f64; JOINTS],
-    speed_clamps: u64,
-}
-
-/// The references' path through one motor frame.
-#[derive(Debug, Clone, Copy)]
-pub struct Ramp {
-    from: [f64; JOINTS],
-    to: [f64; JOINTS],
-    seconds: f64,
+    /// Which joints were at full duty in the current motor frame.
+    saturated: [bool; JOINTS],
+    saturations: u64,
 }
 
 impl Actuators {
-    /// Servos whose references start at `angles` (the joints' measured angles).
-    pub fn new(angles: [f64; JOINTS]) -> Self {
-        Self { references: angles, speed_clamps: 0 }
+    /// These servos, their references starting at `angles` (the joints' measured angles).
+    pub fn new(angles: [f64; JOINTS], servos: [Servo; JOINTS]) -> Self {
+        Self { servos, references: angles, saturated: [false; JOINTS], saturations: 0 }
     }
 
-    /// Takes one motor frame's targets and returns the ramp the references follow during it.
-    /// A target that is not a finite number leaves its joint's reference where it is.
-    pub fn frame(&mut self, targets: &[f64; JOINTS], seconds: f64) -> Ramp {
-        let from = self.references;
-        for ((reference, &target), max_speed) in self.references.iter_mut().zip(targets).zip(MAX_JOINT_SPEED) {
-            if !target.is_finite() {
-                continue;
+    /// Takes one motor frame's targets. A target that is not a finite number leaves its
+    /// joint's reference where it is.
+    pub fn frame(&mut self, targets: &[f64; JOINTS]) {
+        self.saturations += self.saturated.iter().filter(|&&s| s).count() as u64;
+        self.saturated = [false; JOINTS];
+        for (reference, &target) in self.references.iter_mut().zip(targets) {
+            if target.is_finite() {
+                *reference = target;
             }
-            let most = max_speed * seconds;
-            let change = target - *reference;
-            if change.abs() > most {
-                self.speed_clamps += 1;
-            }
-            *reference += change.clamp(-most, most);
         }
-        Ramp { from, to: self.references, seconds }
+        // Sony's software limits: how far a leg may turn inward depends on its swing.
+        for leg in Leg::ALL {
+            let j1 = self.references[3 * leg.index()].to_degrees();
+            let least = ers7::j2_inward_limit_deg(leg.is_front(), j1).to_radians();
+            let j2 = &mut self.references[3 * leg.index() + 1];
+            *j2 = j2.max(least);
+        }
+    }
+
+    /// Every joint's motor setting for the next physics step, from the joints' angles now.
+    pub fn settings(&mut self, angles: &[f64; JOINTS]) -> [MotorSetting; JOINTS] {
+        std::array::from_fn(|j| {
+            let (setting, saturated) = setting(&self.servos[j], self.references[j], angles[j]);
+            self.saturated[j] |= saturated;
+            setting
+        })
     }
 
     /// Where the references are now.
@@ -57,56 +86,60 @@ impl Actuators {
         self.references
     }
 
-    /// Joint-frames since the start in which a target could not be reached in time.
-    pub fn speed_clamps(&self) -> u64 {
-        self.speed_clamps
-    }
-}
-
-impl Ramp {
-    /// The commands at `fraction` (0 to 1) of the frame: where the references are then, and how
-    /// fast they move.
-    pub fn commands(&self, fraction: f64) -> [ServoCommand; JOINTS] {
-        std::array::from_fn(|j| ServoCommand {
-            position: self.from[j] + (self.to[j] - self.from[j]) * fraction,
-            velocity: (self.to[j] - self.from[j]) / self.seconds,
-        })
+    /// Joint-frames since the start, up to the last completed frame, in which a servo was at
+    /// full duty: asked for more than it could give.
+    pub fn saturations(&self) -> u64 {
+        self.saturations
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ers7::{HEAD_PAN, J1_MAX_SPEED};
+    use crate::ers7::{LEG_SERVO, ServoGains};
 
     #[test]
-    fn a_far_target_is_approached_at_the_joint_speed_and_counted() {
-        let mut servos = Actuators::new([0.0; JOINTS]);
-        let mut targets = [0.0; JOINTS];
-        targets[0] = 1.0;
-        targets[HEAD_PAN] = 0.05;
-        let ramp = servos.frame(&targets, 0.008);
-        let end = ramp.commands(1.0);
-        assert!((end[0].position - J1_MAX_SPEED * 0.008).abs() < 1e-12);
-        assert!((end[0].velocity - J1_MAX_SPEED).abs() < 1e-9);
-        assert!((ramp.commands(0.5)[0].position - J1_MAX_SPEED * 0.004).abs() < 1e-12);
-        // The pan joint (10 rad/s) reaches 0.05 rad within the frame.
-        assert_eq!(end[HEAD_PAN].position, 0.05);
-        assert_eq!(servos.speed_clamps(), 1);
-        // The reference keeps going until it arrives: 1 rad at 4.865 rad/s takes 26 frames.
-        let positions: Vec<f64> = (1..30).map(|_| servos.frame(&targets, 0.008).commands(1.0)[0].position).collect();
-        assert!((positions[23] - 25.0 * J1_MAX_SPEED * 0.008).abs() < 1e-9);
-        assert_eq!(positions[24], 1.0);
-        assert_eq!(servos.speed_clamps(), 25);
+    fn within_the_band_the_servo_is_a_spring_and_beyond_it_a_motor_at_full_voltage() {
+        let servo = LEG_SERVO;
+        let (spring, saturated) = setting(&servo, 0.02, 0.0);
+        assert!(!saturated);
+        assert_eq!((spring.target, spring.velocity), (0.02, 0.0));
+        assert!((spring.stiffness - servo.stall_torque / servo.band).abs() < 1e-12);
+        let (motor, saturated) = setting(&servo, -1.0, 0.0);
+        assert!(saturated);
+        assert_eq!((motor.stiffness, motor.velocity), (0.0, -servo.no_load_speed));
+        // At the edge of the band both give the same torque, at any speed.
+        for speed in [-3.0, 0.0, 4.0] {
+            let torque =
+                |s: MotorSetting, angle: f64| s.stiffness * (s.target - angle) + s.damping * (s.velocity - speed);
+            let angle = 0.3;
+            let (inside, _) = setting(&servo, angle + servo.band, angle);
+            let (outside, _) = setting(&servo, angle + servo.band * 1.000001, angle);
+            assert!((torque(inside, angle) - torque(outside, angle)).abs() < 1e-4, "at {speed} rad/s");
+        }
     }
 
     #[test]
-    fn a_broken_target_holds_the_joint() {
-        let mut servos = Actuators::new([0.3; JOINTS]);
+    fn a_broken_target_holds_the_joint_and_saturation_is_counted_per_frame() {
+        let mut servos = Actuators::new([0.3; JOINTS], ServoGains::Standard.servos());
         let mut targets = [0.3; JOINTS];
         targets[4] = f64::NAN;
-        let end = servos.frame(&targets, 0.008).commands(1.0);
-        assert_eq!(end[4], ServoCommand { position: 0.3, velocity: 0.0 });
-        assert_eq!(servos.speed_clamps(), 0);
+        targets[0] = 1.0;
+        servos.frame(&targets);
+        assert_eq!(servos.references()[4], 0.3);
+        let settings = servos.settings(&[0.3; JOINTS]);
+        servos.settings(&[0.3; JOINTS]);
+        assert_eq!(settings[4].target, 0.3);
+        servos.frame(&targets);
+        assert_eq!(servos.saturations(), 1, "joint 0 was at full duty in one frame");
+    }
+
+    #[test]
+    fn weak_gains_widen_the_band() {
+        let standard = ServoGains::Standard.servos();
+        let weak = ServoGains::Weak.servos();
+        assert!((weak[0].band / standard[0].band - 28.0 / 16.0).abs() < 1e-12);
+        assert!((weak[1].band / standard[1].band - 2.0).abs() < 1e-12);
+        assert_eq!(weak[crate::ers7::NECK_TILT], standard[crate::ers7::NECK_TILT]);
     }
 }

@@ -5,7 +5,7 @@
 //! is first turned into the step sizes that really walk it (and, where the table has sets of
 //! its own, into an interpolated parameter set); the odometry then believes the request.
 
-use crate::ers7::{Leg, MAX_JOINT_SPEED};
+use crate::ers7::{Leg, RECOMMENDED_JOINT_SPEED};
 use crate::kinematics::{self, IkOutcome, LegAngles};
 use crate::rhomboid::Rhomboid;
 use crate::step_limits;
@@ -182,18 +182,9 @@ pub(crate) fn neutral(params: &GaitParams, leg: Leg) -> (Vector2<f64>, Vector3<f
 }
 
 /// A leg's foot path for a request: the rhomboid whose ground stroke is the wheel model's, at
-/// `lift` (0 to 1) of the step height, its swing's time shared by what each edge needs.
+/// `lift` (0 to 1) of the step height, its swing's time shared between its edges by what each
+/// needs with the joints at Sony's recommended speeds.
 pub(crate) fn foot_path(params: &GaitParams, leg: Leg, request: &WalkRequest, lift: f64) -> Rhomboid {
-    foot_path_and_swing_need(params, leg, request, lift).0
-}
-
-/// [`foot_path`], and the time (s) its swing needs with every joint at its top speed.
-pub(crate) fn foot_path_and_swing_need(
-    params: &GaitParams,
-    leg: Leg,
-    request: &WalkRequest,
-    lift: f64,
-) -> (Rhomboid, f64) {
     let (body_position, relative) = neutral(params, leg);
     let p = params;
     let front = leg.is_front();
@@ -211,11 +202,11 @@ pub(crate) fn foot_path_and_swing_need(
     if total > 1e-12 {
         path.shares = needs.map(|need| need / total);
     }
-    (path, total)
+    path
 }
 
-/// The time (s) each edge of the swing (lift, top, lowering) needs with every joint at its top
-/// speed: the slowest joint's angle change over its speed. The top edge is measured through its
+/// The time (s) each edge of the swing (lift, top, lowering) needs with every joint at its
+/// recommended speed: the slowest joint's angle change over its speed. The top edge is measured through its
 /// midpoint, since a straight paw path is not a straight path in joint angles.
 fn edge_needs(leg: Leg, path: &Rhomboid) -> [f64; 3] {
     let [lift_off, top_start, top_end, touch_down] = path.corners();
@@ -223,7 +214,7 @@ fn edge_needs(leg: Leg, path: &Rhomboid) -> [f64; 3] {
         let (a, _) = kinematics::inverse(leg, paw);
         [a.j1, a.j2, a.j3]
     };
-    let leg_speeds = &MAX_JOINT_SPEED[3 * leg.index()..3 * leg.index() + 3];
+    let leg_speeds = &RECOMMENDED_JOINT_SPEED[3 * leg.index()..3 * leg.index() + 3];
     let time = |points: &[Vector3<f64>]| {
         let joints: Vec<[f64; 3]> = points.iter().map(|&p| angles(p)).collect();
         (0..3)

@@ -3,8 +3,9 @@
 
 use crate::actuators::Actuators;
 use crate::camera::{Camera, CameraPose, PoseHistory};
-use crate::ers7;
+use crate::ers7::{self, Servo, ServoGains};
 use crate::gait::GaitEngine;
+use crate::kinematics::LegAngles;
 use crate::lens::CameraModel;
 use crate::surface;
 use crate::world::{SolverSettings, World};
@@ -24,9 +25,23 @@ const ACCEL_NOISE: f32 = 0.05;
 /// The body has fallen when it rolls or pitches past this (cosine of 60 degrees).
 const FALLEN_UP_COSINE: f64 = 0.5;
 
+/// Where each motor frame's leg targets come from: the paper's walking engine, or another
+/// team's walk played on this body (`real_walks`).
+pub trait LegMotion {
+    /// The next 8 ms motor frame's joint targets, per leg in `Leg::ALL`'s order.
+    fn next_frame(&mut self) -> [LegAngles; 4];
+}
+
+impl LegMotion for GaitEngine {
+    fn next_frame(&mut self) -> [LegAngles; 4] {
+        GaitEngine::next_frame(self).legs
+    }
+}
+
 pub struct SimRobot {
     config: RobotConfig,
     settings: SolverSettings,
+    servos: [Servo; ers7::JOINTS],
     world: World,
     gait: GaitEngine,
     actuators: Actuators,
@@ -49,11 +64,30 @@ impl SimRobot {
 
     /// A robot whose camera forms its images as `camera` says (for comparing camera models).
     pub fn with_camera(config: RobotConfig, settings: SolverSettings, camera: CameraModel) -> Result<Self, ParamError> {
+        Self::build(config, settings, camera, ServoGains::Standard.servos())
+    }
+
+    /// A robot whose joints have these servos (the farm's run on `ServoGains::Standard`'s).
+    pub fn with_servos(
+        config: RobotConfig,
+        settings: SolverSettings,
+        servos: [Servo; ers7::JOINTS],
+    ) -> Result<Self, ParamError> {
+        Self::build(config, settings, CameraModel::ERS7, servos)
+    }
+
+    fn build(
+        config: RobotConfig,
+        settings: SolverSettings,
+        camera: CameraModel,
+        servos: [Servo; ers7::JOINTS],
+    ) -> Result<Self, ParamError> {
         config.gait.validate()?;
         let world = World::build(config.surface, config.start, settings);
         let mut robot = Self {
             gait: GaitEngine::new(config.gait, config.start).with_calibration(config.calibration.clone()),
-            actuators: Actuators::new(world.joint_positions()),
+            actuators: Actuators::new(world.joint_positions(), servos),
+            servos,
             camera: Camera::new(camera, surface::gray_level(config.surface)),
             noise: ChaCha8Rng::seed_from_u64(config.seed),
             head: HeadRequest::default(),
@@ -77,7 +111,8 @@ impl SimRobot {
     pub fn reset(&mut self) {
         let config = self.config.clone();
         let camera = *self.camera.model();
-        *self = Self::with_camera(config, self.settings, camera).unwrap_or_else(|_| unreachable!("validated before"));
+        *self = Self::build(config, self.settings, camera, self.servos)
+            .unwrap_or_else(|_| unreachable!("validated before"));
     }
 
     /// Changes the gait on the fly (not the configuration: a reset goes back to that).
@@ -94,11 +129,11 @@ impl SimRobot {
     fn settle(&mut self) {
         let frames = (SETTLE_S / MOTOR_FRAME_SECONDS).round() as u64;
         for _ in 0..frames {
-            self.motor_frame(&mut Vec::new());
+            self.motor_frame(None, &mut Vec::new());
         }
         self.motor_frames = 0;
         self.camera_history.clear();
-        self.actuators = Actuators::new(self.actuators.references());
+        self.actuators = Actuators::new(self.actuators.references(), self.servos);
         self.gait =
             GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
         self.previous_velocity = to_na(self.world.torso_velocity());
@@ -106,14 +141,27 @@ impl SimRobot {
 
     /// Walks until the next camera frame is due and returns that frame's sensor data.
     pub fn step(&mut self, walk: WalkRequest, head: HeadRequest) -> SensorFrame {
-        let started = Instant::now();
         self.gait.set_request(walk);
+        self.advance(None, head)
+    }
+
+    /// Like [`SimRobot::step`], with the leg targets of every motor frame from `legs` instead of
+    /// the walking engine (whose odometry then stands still).
+    pub fn step_with(&mut self, legs: &mut dyn LegMotion, head: HeadRequest) -> SensorFrame {
+        self.advance(Some(legs), head)
+    }
+
+    fn advance(&mut self, mut legs: Option<&mut dyn LegMotion>, head: HeadRequest) -> SensorFrame {
+        let started = Instant::now();
         self.head = head;
         self.frame += 1;
         let due = self.frame as f64 / CAMERA_FPS;
         let mut accel = Vec::with_capacity(5);
         while self.time_s() < due - 1e-9 {
-            self.motor_frame(&mut accel);
+            match legs {
+                Some(ref mut legs) => self.motor_frame(Some(&mut **legs), &mut accel),
+                None => self.motor_frame(None, &mut accel),
+            }
             self.motor_frames += 1;
         }
         let close = self.camera_pose();
@@ -128,25 +176,29 @@ impl SimRobot {
             paw_contact: self.world.paw_contacts(),
             odometry: self.gait.odometry(),
             ik_clamps: self.gait.ik_clamps(),
-            speed_clamps: self.actuators.speed_clamps(),
+            speed_clamps: self.actuators.saturations(),
             work_us: started.elapsed().as_micros().min(u32::MAX as u128) as u32,
             ground_truth: self.ground_truth(close),
         }
     }
 
     /// One 8 ms motor frame: new joint targets, the physics steps, an accelerometer sample.
-    fn motor_frame(&mut self, accel: &mut Vec<[f32; 3]>) {
-        let targets = self.gait.next_frame();
+    fn motor_frame(&mut self, legs: Option<&mut dyn LegMotion>, accel: &mut Vec<[f32; 3]>) {
+        let targets = match legs {
+            Some(legs) => legs.next_frame(),
+            None => LegMotion::next_frame(&mut self.gait),
+        };
         let mut joints = [0.0; ers7::JOINTS];
-        for (leg, angles) in targets.legs.iter().enumerate() {
+        for (leg, angles) in targets.iter().enumerate() {
             joints[3 * leg..3 * leg + 3].copy_from_slice(&[angles.j1, angles.j2, angles.j3]);
         }
         joints[ers7::NECK_TILT] = self.head.tilt_rad;
         joints[ers7::HEAD_PAN] = self.head.pan_rad;
-        let ramp = self.actuators.frame(&joints, MOTOR_FRAME_SECONDS);
+        self.actuators.frame(&joints);
         let substeps = self.settings.substeps;
         for substep in 1..=substeps {
-            self.world.set_servo_commands(&ramp.commands(substep as f64 / substeps as f64));
+            let motors = self.actuators.settings(&self.world.joint_positions());
+            self.world.set_motors(&motors);
             self.world.step();
             let time_s = (self.motor_frames as f64 + substep as f64 / substeps as f64) * MOTOR_FRAME_SECONDS;
             self.camera_history.push(time_s, self.camera_pose());
@@ -172,6 +224,11 @@ impl SimRobot {
             let p = to_na(self.world.paw_position(leg)) * 1000.0;
             body.inverse_transform_point(&p.into()).coords
         })
+    }
+
+    /// Whether each lower leg touches the floor with its shell rather than only its paw.
+    pub fn shell_contacts(&self) -> [bool; 4] {
+        self.world.shell_contacts()
     }
 
     /// Every joint's measured angular velocity (rad/s), in the order of `ers7::JOINTS`.

@@ -4,8 +4,8 @@
 //!
 //! Units here are rapier's: metres, kilograms, seconds; the world frame has z up.
 
-use crate::actuators::ServoCommand;
-use crate::ers7::{self, Leg, Servo};
+use crate::actuators::MotorSetting;
+use crate::ers7::{self, Leg, LegPoint};
 use crate::surface;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
@@ -72,6 +72,8 @@ pub struct World {
     head: RigidBodyHandle,
     legs: [LegJoints; 4],
     paws: [ColliderHandle; 4],
+    /// Each lower leg's shell beyond the paw (`lower_leg_shell`).
+    shells: [Vec<ColliderHandle>; 4],
     neck_tilt: MultibodyJointHandle,
     head_pan: MultibodyJointHandle,
 }
@@ -96,21 +98,34 @@ fn box_mass(kg: f64, half: Vector) -> MassProperties {
     MassProperties::new(Vector::ZERO, kg, inertia)
 }
 
-fn servo_joint(
-    axis: Vector,
-    anchor1: Vector,
-    anchor2: Vector,
-    limits: (f64, f64),
-    servo: Servo,
-) -> RevoluteJointBuilder {
+/// A revolute joint driven by a force-based motor (its setting comes each physics step, from
+/// `actuators`).
+fn servo_joint(axis: Vector, anchor1: Vector, anchor2: Vector, limits: (f64, f64)) -> RevoluteJointBuilder {
     RevoluteJointBuilder::new(axis)
         .local_anchor1(anchor1)
         .local_anchor2(anchor2)
         .limits([limits.0 as f32, limits.1 as f32])
         .motor_model(MotorModel::ForceBased)
-        .motor_position(0.0, servo.stiffness as f32, servo.damping as f32)
-        .motor_max_force(servo.max_torque as f32)
 }
+
+/// A point of a leg's plane (`ers7::LegPoint`) in the frame of a link of `leg` at zero angles
+/// (metres).
+pub fn leg_vector(leg: Leg, point: LegPoint) -> Vector {
+    v(leg.knee_sign() * point.bend, 0.0, -point.along)
+}
+
+/// How close a collider must be to the floor to touch it (metres).
+const TOUCH_DISTANCE: f32 = 0.001;
+
+/// The knee relative to the J1/J2 pivot, in the upper leg's frame (metres).
+pub fn knee_anchor(leg: Leg) -> Vector {
+    leg_vector(leg, ers7::KNEE) + v(0.0, leg.side() * ers7::KNEE_OUTWARD, 0.0)
+}
+
+/// Friction of the paws' rubber and of the lower legs' plastic against a floor that grips
+/// fully; the floor's own friction is the lesser (`surface`).
+const PAW_FRICTION: f32 = 1.0;
+const COWLING_FRICTION: f32 = 0.5;
 
 impl World {
     /// Builds the floor and the robot standing at `start`, legs straight, torso level and high
@@ -131,7 +146,7 @@ impl World {
             Some(ground),
         );
 
-        let leg_length = (ers7::UPPER_LEG + ers7::LOWER_LEG_HIND) as f32 * MM;
+        let leg_length = Leg::ALL.iter().map(|leg| ers7::KNEE.along + leg.paw().along).fold(0.0, f64::max) as f32 * MM;
         let height = leg_length + ers7::PAW_RADIUS as f32 * MM + 0.005;
         let rotation = Rotation::from_rotation_z(start.theta_rad as f32);
         let origin = Vector::new(start.x_mm as f32 * MM, start.y_mm as f32 * MM, height);
@@ -153,10 +168,12 @@ impl World {
 
         let mut legs = Vec::with_capacity(4);
         let mut paws = Vec::with_capacity(4);
+        let mut shells = Vec::with_capacity(4);
         for leg in Leg::ALL {
             let shoulder = leg.shoulder();
             let pivot = v(shoulder[0], shoulder[1], shoulder[2]);
-            let lower = leg.lower_leg();
+            let knee = knee_anchor(leg);
+            let paw_centre = leg_vector(leg, leg.paw());
             let hip =
                 physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
                     ers7::HIP_MASS,
@@ -166,35 +183,37 @@ impl World {
             let upper =
                 physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
                     ers7::UPPER_LEG_MASS,
-                    v(0.0, 0.0, -ers7::UPPER_LEG / 2.0),
+                    knee * 0.5,
                     0.02,
                 )));
-            let knee = v(0.0, 0.0, -ers7::UPPER_LEG);
             let shank = physics.insert_body(
                 RigidBodyBuilder::dynamic().pose(place(pivot + knee)).additional_mass_properties(mass(
                     ers7::LOWER_LEG_MASS,
-                    v(0.0, 0.0, -lower * 0.6),
+                    paw_centre * 0.6,
                     0.02,
                 )),
             );
             let paw = physics.insert_collider(
                 ColliderBuilder::ball(ers7::PAW_RADIUS as f32 * MM)
-                    .translation(v(0.0, 0.0, -lower))
+                    .translation(paw_centre)
                     .density(0.0)
-                    .friction(1.0),
+                    .friction(PAW_FRICTION),
                 Some(shank),
             );
+            let shell = lower_leg_shell(leg)
+                .into_iter()
+                .map(|(a, b, radius)| {
+                    physics.insert_collider(
+                        ColliderBuilder::capsule_from_endpoints(a, b, radius).density(0.0).friction(COWLING_FRICTION),
+                        Some(shank),
+                    )
+                })
+                .collect();
+            shells.push(shell);
             let side = leg.side() as f32;
-            let j1 = servo_joint(Vector::new(0.0, -1.0, 0.0), pivot, Vector::ZERO, ers7::J1_LIMITS, ers7::LEG_SERVO);
-            let j2 =
-                servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS, ers7::LEG_SERVO);
-            let j3 = servo_joint(
-                Vector::new(0.0, -leg.knee_sign() as f32, 0.0),
-                knee,
-                Vector::ZERO,
-                ers7::J3_LIMITS,
-                ers7::LEG_SERVO,
-            );
+            let j1 = servo_joint(Vector::new(0.0, -1.0, 0.0), pivot, Vector::ZERO, ers7::J1_LIMITS);
+            let j2 = servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS);
+            let j3 = servo_joint(Vector::new(0.0, -leg.knee_sign() as f32, 0.0), knee, Vector::ZERO, ers7::J3_LIMITS);
             let joints = [
                 physics.multibody_joints.insert(torso, hip, j1, true),
                 physics.multibody_joints.insert(hip, upper, j2, true),
@@ -224,16 +243,11 @@ impl World {
         let pan_limits = gaitfarm_protocol::walk::HEAD_PAN_RANGE;
         let neck_tilt = physics
             .multibody_joints
-            .insert(
-                torso,
-                neck,
-                servo_joint(Vector::new(0.0, -1.0, 0.0), neck_base, Vector::ZERO, tilt_limits, ers7::HEAD_SERVO),
-                true,
-            )
+            .insert(torso, neck, servo_joint(Vector::new(0.0, -1.0, 0.0), neck_base, Vector::ZERO, tilt_limits), true)
             .expect("the neck joins the multibody");
         let head_pan = physics
             .multibody_joints
-            .insert(neck, head, servo_joint(Vector::Z, pan_point, Vector::ZERO, pan_limits, ers7::HEAD_SERVO), true)
+            .insert(neck, head, servo_joint(Vector::Z, pan_point, Vector::ZERO, pan_limits), true)
             .expect("the head joins the multibody");
 
         Self {
@@ -244,6 +258,7 @@ impl World {
             head,
             legs: legs.try_into().unwrap_or_else(|_| unreachable!("four legs")),
             paws: paws.try_into().unwrap_or_else(|_| unreachable!("four paws")),
+            shells: shells.try_into().unwrap_or_else(|_| unreachable!("four shells")),
             neck_tilt,
             head_pan,
         }
@@ -253,27 +268,29 @@ impl World {
         self.physics.step();
     }
 
-    /// The servo-driven joints in the order of `ers7::JOINTS`, with their servo settings.
-    fn joints(&self) -> [(MultibodyJointHandle, Servo); ers7::JOINTS] {
+    /// The servo-driven joints in the order of `ers7::JOINTS`.
+    fn joints(&self) -> [MultibodyJointHandle; ers7::JOINTS] {
         std::array::from_fn(|j| match j {
-            ers7::NECK_TILT => (self.neck_tilt, ers7::HEAD_SERVO),
-            ers7::HEAD_PAN => (self.head_pan, ers7::HEAD_SERVO),
-            _ => (self.legs[j / 3].0[j % 3], ers7::LEG_SERVO),
+            ers7::NECK_TILT => self.neck_tilt,
+            ers7::HEAD_PAN => self.head_pan,
+            _ => self.legs[j / 3].0[j % 3],
         })
     }
 
-    /// Tells every servo where its reference is and how fast it moves.
-    pub fn set_servo_commands(&mut self, commands: &[ServoCommand; ers7::JOINTS]) {
-        for ((joint, servo), command) in self.joints().into_iter().zip(commands) {
+    /// Drives every joint's motor as `settings` say for the next physics step.
+    pub fn set_motors(&mut self, settings: &[MotorSetting; ers7::JOINTS]) {
+        for (joint, setting) in self.joints().into_iter().zip(settings) {
             if let Some((multibody, link)) = self.physics.multibody_joints.get_mut(joint) {
                 if let Some(link) = multibody.link_mut(link) {
-                    link.joint.data.set_motor(
+                    let data = &mut link.joint.data;
+                    data.set_motor(
                         JointAxis::AngX,
-                        command.position as f32,
-                        command.velocity as f32,
-                        servo.stiffness as f32,
-                        servo.damping as f32,
+                        setting.target as f32,
+                        setting.velocity as f32,
+                        setting.stiffness as f32,
+                        setting.damping as f32,
                     );
+                    data.set_motor_max_force(JointAxis::AngX, setting.max_torque as f32);
                 }
             }
         }
@@ -305,20 +322,32 @@ impl World {
 
     /// Every joint's angle (rad) in the order of `ers7::JOINTS`.
     pub fn joint_positions(&self) -> [f64; ers7::JOINTS] {
-        self.joints().map(|(joint, _)| self.angle(joint) as f64)
+        self.joints().map(|joint| self.angle(joint) as f64)
     }
 
     /// Every joint's angular velocity (rad/s) in the order of `ers7::JOINTS`.
     pub fn joint_velocities(&self) -> [f64; ers7::JOINTS] {
-        self.joints().map(|(joint, _)| self.velocity(joint) as f64)
+        self.joints().map(|joint| self.velocity(joint) as f64)
     }
 
     pub fn paw_contacts(&self) -> [bool; 4] {
         self.paws.map(|paw| self.touches_floor(paw))
     }
 
+    /// Whether `collider` touches the floor: rapier also keeps predicted contacts up to 20 mm
+    /// away, so a touch is a contact point within a millimetre.
     fn touches_floor(&self, collider: ColliderHandle) -> bool {
-        self.physics.narrow_phase.contact_pair(collider, self.floor).is_some_and(|pair| pair.has_any_active_contact())
+        self.physics
+            .narrow_phase
+            .contact_pair(collider, self.floor)
+            .and_then(|pair| pair.find_deepest_contact())
+            .is_some_and(|(_, contact)| contact.dist <= TOUCH_DISTANCE)
+    }
+
+    /// Whether each lower leg touches the floor with its shell (the front cowling, the hind toes)
+    /// rather than, or besides, its paw.
+    pub fn shell_contacts(&self) -> [bool; 4] {
+        std::array::from_fn(|leg| self.shells[leg].iter().any(|&collider| self.touches_floor(collider)))
     }
 
     pub fn torso_touches_floor(&self) -> bool {
@@ -344,5 +373,40 @@ impl World {
 
     pub fn gravity(&self) -> Vector {
         self.physics.gravity
+    }
+}
+
+/// The lower leg's shell beyond its paw ball, as capsules (end, end, radius) in the lower leg's
+/// frame: the front legs' curved cowling, on which rUNSWift's walks stand, along its arc from
+/// near the paw to near the knee; the hind legs' underside from the paw to the toes rUNSWift
+/// stands on. Each capsule's surface lies on the measured outline.
+pub fn lower_leg_shell(leg: Leg) -> Vec<(Vector, Vector, f32)> {
+    const RADIUS: f64 = 8.0;
+    let at = |p: LegPoint| leg_vector(leg, p);
+    if leg.is_front() {
+        // The arc moved inward by the capsules' radius, in short chords from 25 degrees toward
+        // the paw (where the paw ball takes over) to 25 toward the knee (0 is rUNSWift's ground
+        // point), so that the shell rolls on the floor as the cowling does.
+        let centre = ers7::FOREARM_ARC_CENTRE;
+        let inner = ers7::FOREARM_ARC_RADIUS - RADIUS;
+        let arc = |degrees: f64| {
+            let (s, c) = degrees.to_radians().sin_cos();
+            at(LegPoint { bend: centre.bend - inner * c, along: centre.along - inner * s })
+        };
+        let r = RADIUS as f32 * MM;
+        let chords = 5;
+        (0..chords)
+            .map(|k| {
+                let from = -25.0 + 50.0 * k as f64 / chords as f64;
+                (arc(from), arc(from + 50.0 / chords as f64), r)
+            })
+            .collect()
+    } else {
+        let paw = leg.paw();
+        let toes = ers7::HIND_TOES;
+        let (du, dd) = (toes.bend - paw.bend, toes.along - paw.along);
+        let length = du.hypot(dd);
+        let end = LegPoint { bend: toes.bend - du / length * RADIUS, along: toes.along - dd / length * RADIUS };
+        vec![(at(paw), at(end), RADIUS as f32 * MM)]
     }
 }

@@ -1,9 +1,13 @@
 //! The Sony Aibo ERS-7 as built here, from `shared/reference/ers7.md`. Lengths in millimetres,
 //! masses in kilograms, angles in radians.
 //!
-//! Simplifications, on purpose: J1 and J2 of a leg share one pivot; each lower leg is its
-//! straight knee-to-paw length (rUNSWift's figures), leaving out the knee's 9 mm offset; the
-//! head has two joints, neck tilt and pan (tilt2, the nod, is held at zero).
+//! A leg's geometry is Sony's (OPEN-R Model Information, as Tekkotsu's `ERS-7.kin` and
+//! rUNSWift 2005's `legsGeometry.cc` give it), in the leg's own plane: `along` the leg down from
+//! its J1 pivot, and `bend`, the way its knee swings the lower leg (forward for the front legs,
+//! backward for the hind). J1 and J2 share one pivot; the knee sits 69.5 mm down and 9 mm
+//! toward the bend, and 4.7 mm outward ([`KNEE_OUTWARD`]); the paw's 26 mm ball sits on the
+//! lower leg a little behind its line.
+//! The head has two joints, neck tilt and pan (tilt2, the nod, is held at zero).
 
 use std::f64::consts::PI;
 
@@ -14,12 +18,31 @@ pub const fn deg(d: f64) -> f64 {
 /// J1 pivots relative to the body centre: x = +-65 mm, y = +-62.5 mm.
 pub const SHOULDER_X: f64 = 65.0;
 pub const SHOULDER_Y: f64 = 62.5;
-/// J1 to knee.
-pub const UPPER_LEG: f64 = 69.5;
-/// Knee to paw centre, front and hind.
-pub const LOWER_LEG_FRONT: f64 = 77.36;
-pub const LOWER_LEG_HIND: f64 = 83.14;
+
+/// A point in a leg's plane: `bend` toward the knee's swing, `along` down the leg (mm).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LegPoint {
+    pub bend: f64,
+    pub along: f64,
+}
+
+/// The knee relative to the J1/J2 pivot (both leg kinds).
+pub const KNEE: LegPoint = LegPoint { bend: 9.0, along: 69.5 };
+/// How far outward of the pivot the knee and everything below it sit (mm).
+pub const KNEE_OUTWARD: f64 = 4.7;
+/// The paw ball's centre relative to the knee, at knee angle 0: Tekkotsu's foot frames, 65.434 mm
+/// at 4.4088 degrees (front) and 67.647 mm at 11.537 degrees (hind) behind the upper leg's line.
+pub const PAW_FRONT: LegPoint = LegPoint { bend: -5.030, along: 65.240 };
+pub const PAW_HIND: LegPoint = LegPoint { bend: -13.526, along: 66.281 };
+/// The paw ball's radius (its diameter is 26 mm).
 pub const PAW_RADIUS: f64 = 13.0;
+/// The back of the front lower leg (its plastic cowling) is an arc of this radius about this
+/// centre, relative to the knee: rUNSWift's measurement, which their walks stand on.
+pub const FOREARM_ARC_CENTRE: LegPoint = LegPoint { bend: 40.0, along: 40.0 };
+pub const FOREARM_ARC_RADIUS: f64 = 65.0;
+/// The point of the hind lower leg in front of the paw that rUNSWift's walks put on the floor
+/// (their `bbLegToesGnd`, measured 11 June 2005), relative to the knee.
+pub const HIND_TOES: LegPoint = LegPoint { bend: -35.0, along: 50.0 };
 
 /// Torso box half extents (mm); the outer width is 134.4 mm.
 pub const TORSO_HALF: [f64; 3] = [95.0, 55.0, 40.0];
@@ -44,13 +67,14 @@ pub const J1_LIMITS: (f64, f64) = (deg(-115.0), deg(130.0));
 pub const J2_LIMITS: (f64, f64) = (deg(-10.0), deg(88.0));
 pub const J3_LIMITS: (f64, f64) = (deg(-25.0), deg(122.0));
 
-/// How fast each joint can turn (rad/s): Sony's figures for the ERS-7, as Tekkotsu's ERS7Info.h
-/// gives them (ers7.md). The servos' references never move faster (see `actuators`).
-pub const J1_MAX_SPEED: f64 = 4.865;
-pub const J2_MAX_SPEED: f64 = 5.280;
-pub const J3_MAX_SPEED: f64 = 5.280;
-pub const NECK_TILT_MAX_SPEED: f64 = 3.185;
-pub const HEAD_PAN_MAX_SPEED: f64 = 10.057;
+/// Sony's recommended top speeds of the joints (rad/s), as Tekkotsu's ERS7Info.h gives them
+/// ("recommended maximum joint velocities", not enforced). The walking engine shares a swing's
+/// time between its edges by them; what a joint really does is the servo's (below).
+pub const J1_RECOMMENDED_SPEED: f64 = 4.865;
+pub const J2_RECOMMENDED_SPEED: f64 = 5.280;
+pub const J3_RECOMMENDED_SPEED: f64 = 5.280;
+pub const NECK_TILT_RECOMMENDED_SPEED: f64 = 3.185;
+pub const HEAD_PAN_RECOMMENDED_SPEED: f64 = 10.057;
 
 /// The servo-driven joints in the order every per-joint array uses: J1, J2, J3 of each leg (in
 /// [`Leg::ALL`]'s order), then neck tilt and head pan.
@@ -58,35 +82,97 @@ pub const JOINTS: usize = 14;
 pub const NECK_TILT: usize = 12;
 pub const HEAD_PAN: usize = 13;
 
-/// Each joint's speed limit, in the order of [`JOINTS`].
-pub const MAX_JOINT_SPEED: [f64; JOINTS] = {
-    let mut speeds = [0.0; JOINTS];
+/// Each joint's recommended speed, in the order of [`JOINTS`].
+pub const RECOMMENDED_JOINT_SPEED: [f64; JOINTS] = per_joint([
+    J1_RECOMMENDED_SPEED,
+    J2_RECOMMENDED_SPEED,
+    J3_RECOMMENDED_SPEED,
+    NECK_TILT_RECOMMENDED_SPEED,
+    HEAD_PAN_RECOMMENDED_SPEED,
+]);
+
+/// A value per joint from one for J1, J2 and J3 (every leg alike), neck tilt and head pan.
+pub const fn per_joint<T: Copy>(values: [T; 5]) -> [T; JOINTS] {
+    let mut out = [values[0]; JOINTS];
     let mut leg = 0;
     while leg < 4 {
-        speeds[3 * leg] = J1_MAX_SPEED;
-        speeds[3 * leg + 1] = J2_MAX_SPEED;
-        speeds[3 * leg + 2] = J3_MAX_SPEED;
+        out[3 * leg] = values[0];
+        out[3 * leg + 1] = values[1];
+        out[3 * leg + 2] = values[2];
         leg += 1;
     }
-    speeds[NECK_TILT] = NECK_TILT_MAX_SPEED;
-    speeds[HEAD_PAN] = HEAD_PAN_MAX_SPEED;
-    speeds
-};
+    out[NECK_TILT] = values[3];
+    out[HEAD_PAN] = values[4];
+    out
+}
 
-/// Position servos: stiffness (N m / rad), damping (N m s / rad) and the torque limit (N m).
-/// The stiffness holds the 1.6 kg robot in its crouch within a degree or two without the tiny
-/// links ringing. No torque figure for the ERS-7's leg motors is published; the limit is
-/// bounded from what the robot does (docs/architecture.md, "The actuators"): standing in the
-/// walking crouch takes 0.4 to 0.6 N m at J1 and J3, rising from a deep crouch 0.7 N m, and
-/// the battery could not feed twelve servos much stronger than 1.5 N m at their top speed.
-pub const LEG_SERVO: Servo = Servo { stiffness: 30.0, damping: 0.3, max_torque: 1.5 };
-pub const HEAD_SERVO: Servo = Servo { stiffness: 6.0, damping: 0.08, max_torque: 0.8 };
-
-#[derive(Debug, Clone, Copy)]
+/// A joint's servo: a geared DC motor under a proportional position controller.
+///
+/// The controller's duty is the position error over `band`, at most full: within the band the
+/// servo is a spring of `stall_torque / band`; beyond it the motor is at full voltage. The
+/// motor's torque is `stall_torque * (duty - speed / no_load_speed)`: the faster it turns, the
+/// less it pushes (its back-EMF), and it cannot turn faster than `no_load_speed` unloaded. So a
+/// joint asked to move faster than it can lags behind its target, and more so under load.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Servo {
-    pub stiffness: f64,
-    pub damping: f64,
-    pub max_torque: f64,
+    /// Torque at full duty, standing still (N m).
+    pub stall_torque: f64,
+    /// Speed at full duty with no load (rad/s).
+    pub no_load_speed: f64,
+    /// Position error at which the duty is full (rad).
+    pub band: f64,
+}
+
+impl Servo {
+    /// The spring within the band (N m / rad).
+    pub fn stiffness(&self) -> f64 {
+        self.stall_torque / self.band
+    }
+    /// The motor's own braking, from its back-EMF (N m s / rad).
+    pub fn damping(&self) -> f64 {
+        self.stall_torque / self.no_load_speed
+    }
+    /// The same servo under a controller whose gain is `factor` times this one's.
+    pub fn with_gain(self, factor: f64) -> Self {
+        Self { band: self.band / factor, ..self }
+    }
+}
+
+/// The leg servos' no-load speed (rad/s): fitted, as docs/architecture.md ("The actuators")
+/// tells, to rUNSWift 2005's fastest walk on the real robot; Sony's recommended figures are
+/// what a joint keeps up under a walking load, not its limit.
+pub const LEG_NO_LOAD_SPEED: f64 = 12.0;
+
+/// The leg servos under Sony's "standard" gains. No torque figure for the ERS-7's leg motors is
+/// published; the stall torque is bounded from what the robot does (docs/architecture.md, "The
+/// actuators"). The band gives the standard gains' stiffness, 30 N m / rad: the robot holds
+/// its crouch within a degree or two.
+pub const LEG_SERVO: Servo = Servo { stall_torque: 1.5, no_load_speed: LEG_NO_LOAD_SPEED, band: 0.05 };
+/// The head's servos: gentler motors, at Sony's recommended speeds.
+pub const NECK_TILT_SERVO: Servo =
+    Servo { stall_torque: 0.8, no_load_speed: NECK_TILT_RECOMMENDED_SPEED, band: 0.8 / 6.0 };
+pub const HEAD_PAN_SERVO: Servo =
+    Servo { stall_torque: 0.8, no_load_speed: HEAD_PAN_RECOMMENDED_SPEED, band: 0.8 / 6.0 };
+
+/// Sony's two sets of servo gains (Model Information, 2.2). "Weak" has P 0x10 against 0x1C at
+/// J1 and J3 and 0x0A against 0x14 at J2; rUNSWift walked on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ServoGains {
+    #[default]
+    Standard,
+    Weak,
+}
+
+impl ServoGains {
+    /// Every joint's servo under these gains, in the order of [`JOINTS`].
+    pub fn servos(self) -> [Servo; JOINTS] {
+        let (j1_j3, j2) = match self {
+            ServoGains::Standard => (1.0, 1.0),
+            ServoGains::Weak => (16.0 / 28.0, 10.0 / 20.0),
+        };
+        let leg = LEG_SERVO;
+        per_joint([leg.with_gain(j1_j3), leg.with_gain(j2), leg.with_gain(j1_j3), NECK_TILT_SERVO, HEAD_PAN_SERVO])
+    }
 }
 
 /// The four legs, in the order every per-leg array uses.
@@ -116,12 +202,72 @@ impl Leg {
         let x = if self.is_front() { SHOULDER_X } else { -SHOULDER_X };
         [x, self.side() * SHOULDER_Y, 0.0]
     }
-    pub fn lower_leg(self) -> f64 {
-        if self.is_front() { LOWER_LEG_FRONT } else { LOWER_LEG_HIND }
+    /// The paw ball's centre relative to the knee (at knee angle 0).
+    pub fn paw(self) -> LegPoint {
+        if self.is_front() { PAW_FRONT } else { PAW_HIND }
     }
-    /// Which way the knee bends: front knees point backward (a positive bend moves the paw
-    /// forward of the knee), hind knees point forward.
+    /// Which way along the body's x the knee swings the lower leg: front knees point backward
+    /// (a positive bend moves the paw forward), hind knees point forward.
     pub fn knee_sign(self) -> f64 {
         if self.is_front() { 1.0 } else { -1.0 }
     }
+}
+
+/// The least J2 (most inward) Sony's software limits allow at a J1 angle (both in degrees, in
+/// this crate's convention): beyond -10 degrees only with the leg near upright, since a leg
+/// swung far forward or back would strike the body (Model Information, 2.1.2).
+pub fn j2_inward_limit_deg(front: bool, j1_deg: f64) -> f64 {
+    // (J1 from, J1 to, least J2), Sony's table.
+    const FRONT: [(f64, f64, f64); 18] = [
+        (-115.0, -76.0, -1.0),
+        (-75.0, -54.0, -2.0),
+        (-55.0, -46.0, -3.0),
+        (-45.0, -36.0, -4.0),
+        (-35.0, -31.0, -5.0),
+        (-30.0, -26.0, -6.0),
+        (-25.0, -21.0, -7.0),
+        (-20.0, -16.0, -8.0),
+        (-15.0, -11.0, -9.0),
+        (-10.0, 20.0, -10.0),
+        (21.0, 25.0, -9.0),
+        (26.0, 30.0, -8.0),
+        (29.0, 40.0, -7.0),
+        (41.0, 45.0, -6.0),
+        (46.0, 50.0, -5.0),
+        (51.0, 55.0, -4.0),
+        (56.0, 65.0, -3.0),
+        (64.0, 130.0, -2.0),
+    ];
+    const REAR: [(f64, f64, f64); 21] = [
+        (71.0, 115.0, 0.0),
+        (61.0, 70.0, -1.0),
+        (51.0, 60.0, -2.0),
+        (46.0, 50.0, -3.0),
+        (41.0, 45.0, -4.0),
+        (36.0, 40.0, -5.0),
+        (31.0, 35.0, -6.0),
+        (26.0, 30.0, -7.0),
+        (21.0, 25.0, -8.0),
+        (16.0, 20.0, -9.0),
+        (-10.0, 15.0, -10.0),
+        (-15.0, -11.0, -9.0),
+        (-20.0, -16.0, -8.0),
+        (-25.0, -21.0, -7.0),
+        (-30.0, -26.0, -6.0),
+        (-35.0, -31.0, -5.0),
+        (-40.0, -36.0, -4.0),
+        (-45.0, -41.0, -3.0),
+        (-55.0, -46.0, -2.0),
+        (-70.0, -56.0, -1.0),
+        (-130.0, -71.0, 0.0),
+    ];
+    let table: &[(f64, f64, f64)] = if front { &FRONT } else { &REAR };
+    // The table's ranges are whole degrees with gaps between them: each range reaches to the
+    // next one's start.
+    table
+        .iter()
+        .filter(|(from, to, _)| j1_deg >= from.min(*to) - 1.0 && j1_deg <= from.max(*to) + 1.0)
+        .map(|&(_, _, least)| least)
+        .fold(f64::NAN, f64::max)
+        .max(-10.0)
 }

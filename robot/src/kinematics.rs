@@ -1,14 +1,18 @@
-//! Leg kinematics: paw-centre position relative to the leg's J1 pivot (body frame, mm) from and
-//! to the three joint angles.
+//! Leg kinematics: where a point of the lower leg (the paw ball's centre, usually) is relative
+//! to the leg's J1 pivot (body frame, mm), from and to the three joint angles.
 //!
-//! Convention: J1 turns about the body's -y axis (positive swings the paw forward), J2 about the
-//! leg's outward x axis (positive spreads the paw away from the body), J3 about -y times the
-//! knee sign (positive bends the knee). With all angles zero the leg hangs straight down.
+//! Convention: J1 turns the leg about the body's -y axis (positive swings the paw forward), J2
+//! about the leg's fore-aft axis (positive spreads the paw away from the body), J3 about -y
+//! times the knee sign (positive bends the knee). With all angles zero the upper leg hangs
+//! straight down. The leg's shape is `ers7`'s: the knee sits off the pivot's line, and the
+//! point is off the lower leg's line, so the knee angle that stretches the leg furthest is not
+//! zero ([`straight_knee`]).
 
-use crate::ers7::{J1_LIMITS, J2_LIMITS, J3_LIMITS, Leg, UPPER_LEG};
+use crate::ers7::{J1_LIMITS, J2_LIMITS, J3_LIMITS, KNEE, KNEE_OUTWARD, Leg, LegPoint};
 use nalgebra::Vector3;
 
-/// The least knee bend (rad) the inverse kinematics uses.
+/// The least knee bend beyond the straightest (rad) the inverse kinematics uses: a straight
+/// leg is singular, the paw could not be moved along it.
 pub const MIN_KNEE_BEND: f64 = 0.1;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -29,49 +33,99 @@ pub enum IkOutcome {
     ClampedLimits,
 }
 
-/// Paw centre relative to J1 for the given angles.
-pub fn forward(leg: Leg, angles: LegAngles) -> Vector3<f64> {
-    let (l1, l2, s) = (UPPER_LEG, leg.lower_leg(), leg.knee_sign());
-    // In the leg plane (after J2), before J1.
-    let vx = s * l2 * angles.j3.sin();
-    let vz = -l1 - l2 * angles.j3.cos();
-    // J2 spreads outward; mirrored for the right legs.
-    let y = -vz * angles.j2.sin() * leg.side();
-    let w = vz * angles.j2.cos();
-    // J1 rotates (vx, w) in the x-z plane; positive moves the paw forward.
-    let (s1, c1) = angles.j1.sin_cos();
-    Vector3::new(vx * c1 - w * s1, y, vx * s1 + w * c1)
+/// `point` (relative to the knee, at knee angle 0) turned by the knee angle, relative to the
+/// pivot, in the leg's plane.
+fn in_leg_plane(point: LegPoint, knee: f64) -> LegPoint {
+    let (s, c) = knee.sin_cos();
+    LegPoint {
+        bend: KNEE.bend + point.bend * c + point.along * s,
+        along: KNEE.along + point.along * c - point.bend * s,
+    }
 }
 
-/// Joint angles that put the paw centre at `target` (relative to J1), and what had to give.
+/// The knee angle at which `point` is furthest from the pivot.
+pub fn straight_knee(point: LegPoint) -> f64 {
+    // |knee + R(q) point|^2 = const + 2 (a sin q + c cos q): largest at q = atan2(a, c).
+    let a = KNEE.bend * point.along - KNEE.along * point.bend;
+    let c = KNEE.bend * point.bend + KNEE.along * point.along;
+    a.atan2(c)
+}
+
+/// Where `point` of the lower leg is, relative to J1, for the given angles.
+pub fn forward_point(leg: Leg, angles: LegAngles, point: LegPoint) -> Vector3<f64> {
+    let p = in_leg_plane(point, angles.j3);
+    // J2 spreads the leg's plane outward; J1 then swings it toward the bend for a positive
+    // angle at the front legs and against it at the hind legs (the bend points backward there).
+    let (s2, c2) = angles.j2.sin_cos();
+    let outward = p.along * s2 + KNEE_OUTWARD * c2;
+    let down = p.along * c2 - KNEE_OUTWARD * s2;
+    let (s1, c1) = (leg.knee_sign() * angles.j1).sin_cos();
+    let bend = p.bend * c1 + down * s1;
+    let down = down * c1 - p.bend * s1;
+    Vector3::new(leg.knee_sign() * bend, leg.side() * outward, -down)
+}
+
+/// Where the paw ball's centre is, relative to J1.
+pub fn forward(leg: Leg, angles: LegAngles) -> Vector3<f64> {
+    forward_point(leg, angles, leg.paw())
+}
+
+/// Joint angles that put the paw ball's centre at `target` (relative to J1), and what had to
+/// give.
 pub fn inverse(leg: Leg, target: Vector3<f64>) -> (LegAngles, IkOutcome) {
-    let (l1, l2, s) = (UPPER_LEG, leg.lower_leg(), leg.knee_sign());
+    inverse_point(leg, target, leg.paw())
+}
+
+/// Joint angles that put `point` of the lower leg at `target` (relative to J1), with the knee
+/// bent the way it bends, and what had to give.
+pub fn inverse_point(leg: Leg, target: Vector3<f64>, point: LegPoint) -> (LegAngles, IkOutcome) {
     let mut outcome = IkOutcome::Exact;
+    let straight = straight_knee(point);
+    let reach = |knee: f64| {
+        let p = in_leg_plane(point, knee);
+        (p.bend * p.bend + p.along * p.along + KNEE_OUTWARD * KNEE_OUTWARD).sqrt()
+    };
+    let (min_reach, max_reach) = (reach(J3_LIMITS.1), reach(straight + MIN_KNEE_BEND));
     let mut p = target;
     if !p.iter().all(|v| v.is_finite()) {
-        p = Vector3::new(0.0, 0.0, -(l1 + l2) * 0.7);
+        p = Vector3::new(0.0, 0.0, -0.8 * max_reach);
         outcome = IkOutcome::ClampedReach;
     }
-    // Reachable distances: from fully bent (J3 at its upper limit) to nearly straight (a
-    // straight knee is singular: the paw could not be moved along the leg).
-    let reach = |knee: f64| (l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * knee.cos()).sqrt();
-    let (min_reach, max_reach) = (reach(J3_LIMITS.1), reach(MIN_KNEE_BEND));
     let distance = p.norm();
     if distance > max_reach || distance < min_reach {
         let wanted = distance.clamp(min_reach, max_reach);
         p = if distance > 1e-9 { p * (wanted / distance) } else { Vector3::new(0.0, 0.0, -wanted) };
         outcome = IkOutcome::ClampedReach;
     }
-    let distance2 = p.norm_squared();
-    let cos_knee = ((distance2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)).clamp(-1.0, 1.0);
-    let j3 = cos_knee.acos();
-    let vx = s * l2 * j3.sin();
-    let vz = -l1 - l2 * j3.cos();
-    let lateral = p.y * leg.side();
-    let j2 = (lateral / -vz).clamp(-1.0, 1.0).asin();
-    let w = -(vz * vz - lateral * lateral).max(0.0).sqrt();
-    let j1 = p.z.atan2(p.x) - w.atan2(vx);
-    let j1 = wrap_angle(j1);
+    // The knee from the distance: |knee + R(q) point|^2 = k2 + p2 + 2 m cos(q - straight).
+    let k2 = KNEE.bend * KNEE.bend + KNEE.along * KNEE.along;
+    let p2 = point.bend * point.bend + point.along * point.along;
+    let a = KNEE.bend * point.along - KNEE.along * point.bend;
+    let c = KNEE.bend * point.bend + KNEE.along * point.along;
+    let m = a.hypot(c);
+    let in_plane_distance2 = p.norm_squared() - KNEE_OUTWARD * KNEE_OUTWARD;
+    let cosine = ((in_plane_distance2 - k2 - p2) / (2.0 * m)).clamp(-1.0, 1.0);
+    let j3 = straight + cosine.acos();
+    let in_plane = in_leg_plane(point, j3);
+    // J2 from the sideways part: (along, outward offset) turned by J2 must reach the target's
+    // outward coordinate. Two J2 angles do (the second spreads the leg past flat, where the
+    // knee's outward offset turns the plane's "down" up); each has its J1.
+    let outward = p.y * leg.side();
+    let radius = in_plane.along.hypot(KNEE_OUTWARD);
+    let offset = KNEE_OUTWARD.atan2(in_plane.along);
+    let spread = (outward / radius).clamp(-1.0, 1.0).asin();
+    let target_bend = leg.knee_sign() * p.x;
+    let with_j2 = |j2: f64| {
+        let down = in_plane.along * j2.cos() - KNEE_OUTWARD * j2.sin();
+        // J1 turns (bend, down) of the leg onto the target's.
+        let swing = target_bend.atan2(-p.z) - in_plane.bend.atan2(down);
+        (j2, leg.knee_sign() * wrap_angle(swing))
+    };
+    let within =
+        |(j2, j1): (f64, f64)| (J2_LIMITS.0..=J2_LIMITS.1).contains(&j2) && (J1_LIMITS.0..=J1_LIMITS.1).contains(&j1);
+    let first = with_j2(spread - offset);
+    let second = with_j2(std::f64::consts::PI - spread - offset);
+    let (j2, j1) = if !within(first) && within(second) { second } else { first };
     let clamped = LegAngles {
         j1: j1.clamp(J1_LIMITS.0, J1_LIMITS.1),
         j2: j2.clamp(J2_LIMITS.0, J2_LIMITS.1),
@@ -107,48 +161,76 @@ fn wrap_angle(a: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ers7::{FOREARM_ARC_CENTRE, HIND_TOES};
     use proptest::prelude::*;
 
     fn legs() -> impl Strategy<Value = Leg> {
         prop_oneof![Just(Leg::FrontLeft), Just(Leg::FrontRight), Just(Leg::HindLeft), Just(Leg::HindRight)]
     }
 
+    fn points() -> impl Strategy<Value = Option<LegPoint>> {
+        prop_oneof![Just(None), Just(Some(HIND_TOES)), Just(Some(FOREARM_ARC_CENTRE))]
+    }
+
     proptest! {
-        // Over the reachable workspace (every in-limit pose with a bent knee, which is the branch
-        // the IK picks), IK followed by FK lands within 0.1 mm of the target.
+        // Over the reachable workspace (every in-limit pose with the knee bent past its
+        // straightest, the branch the IK picks), IK followed by FK lands within 0.1 mm of the
+        // target, for the paw and for other points of the lower leg.
         #[test]
         fn inverse_then_forward_returns_the_target(
             leg in legs(),
+            point in points(),
             j1 in J1_LIMITS.0..J1_LIMITS.1,
             j2 in J2_LIMITS.0..J2_LIMITS.1,
-            j3 in MIN_KNEE_BEND..J3_LIMITS.1,
+            bend in 0.0..1.0f64,
         ) {
-            let target = forward(leg, LegAngles { j1, j2, j3 });
-            let (angles, outcome) = inverse(leg, target);
-            let reached = forward(leg, angles);
+            let point = point.unwrap_or(leg.paw());
+            let low = (straight_knee(point) + MIN_KNEE_BEND).max(J3_LIMITS.0);
+            let j3 = low + (J3_LIMITS.1 - low) * bend;
+            let target = forward_point(leg, LegAngles { j1, j2, j3 }, point);
+            let (angles, outcome) = inverse_point(leg, target, point);
+            let reached = forward_point(leg, angles, point);
             prop_assert!((reached - target).norm() < 0.1, "{leg:?}: {target:?} -> {reached:?}");
             prop_assert_eq!(outcome, IkOutcome::Exact);
         }
     }
 
     #[test]
-    fn straight_leg_hangs_down_and_joints_move_the_documented_way() {
+    fn the_zero_pose_hangs_down_and_joints_move_the_documented_way() {
         let zero = LegAngles { j1: 0.0, j2: 0.0, j3: 0.0 };
-        let p = forward(Leg::FrontLeft, zero);
-        assert!((p - Vector3::new(0.0, 0.0, -(UPPER_LEG + Leg::FrontLeft.lower_leg()))).norm() < 1e-9);
-        let forward_swing = forward(Leg::HindRight, LegAngles { j1: 0.3, ..zero });
-        assert!(forward_swing.x > 0.0);
+        for leg in Leg::ALL {
+            let p = forward(leg, zero);
+            let paw = leg.paw();
+            let expected = Vector3::new(
+                leg.knee_sign() * (KNEE.bend + paw.bend),
+                leg.side() * KNEE_OUTWARD,
+                -(KNEE.along + paw.along),
+            );
+            assert!((p - expected).norm() < 1e-9, "{leg:?}: {p:?}");
+            assert!(forward(leg, LegAngles { j1: 0.3, ..zero }).x > p.x, "{leg:?}: J1 swings forward");
+            let bent = forward(leg, LegAngles { j3: 0.5, ..zero }).x - p.x;
+            assert!(bent * leg.knee_sign() > 0.0, "{leg:?}: the knee bends toward its side");
+        }
         let spread_left = forward(Leg::FrontLeft, LegAngles { j2: 0.3, ..zero });
         let spread_right = forward(Leg::FrontRight, LegAngles { j2: 0.3, ..zero });
         assert!(spread_left.y > 0.0 && spread_right.y < 0.0);
     }
 
     #[test]
+    fn the_paw_is_furthest_with_the_knee_a_little_bent() {
+        // The knee's 9 mm offset and the paw's set-back make the straightest leg bend by about
+        // 12 degrees at the front and 18 at the hind.
+        let front = straight_knee(Leg::FrontLeft.paw()).to_degrees();
+        let hind = straight_knee(Leg::HindLeft.paw()).to_degrees();
+        assert!((11.0..13.0).contains(&front) && (17.0..19.5).contains(&hind), "{front}, {hind}");
+    }
+
+    #[test]
     fn out_of_reach_is_clamped_and_counted() {
         let (angles, outcome) = inverse(Leg::FrontLeft, Vector3::new(0.0, 0.0, -500.0));
         assert_eq!(outcome, IkOutcome::ClampedReach);
-        assert!(forward(Leg::FrontLeft, angles).z > -(UPPER_LEG + Leg::FrontLeft.lower_leg()));
-        assert!((angles.j3 - MIN_KNEE_BEND).abs() < 1e-9);
+        let reached = forward(Leg::FrontLeft, angles);
+        assert!(reached.z > -150.0 && reached.x.abs() < 1.0, "{reached:?}");
         let (_, outcome) = inverse(Leg::FrontLeft, Vector3::new(f64::NAN, 0.0, -100.0));
         assert_eq!(outcome, IkOutcome::ClampedReach);
         // Reachable, but only by spreading the leg inward past J2's -10 degree limit.

@@ -9,13 +9,14 @@
 //! | xdot | average speed along the course: progress along the part's path per second of the part | mm/s |
 //! | dy | mean distance of the robot from the path | mm |
 //! | dphi | mean absolute difference between the robot's heading and the course's where it is | rad |
-//! | zddot | mean square vertical vibration: variance of the accelerometer's z, averaged over each camera frame | (mm/s^2)^2 |
+//! | zddot | vertical vibration: the standard deviation of every 8 ms sample of the accelerometer's up-down axis over the part ([`Vibration`]) | 1e-6 m/s^2, OPEN-R's unit |
 //! | p_blind | fraction of camera frames in which the pattern was not recognised | 1 |
 //!
 //! So a robot that follows the path at 150 mm/s, 30 mm off it, 0.1 rad off its heading, with
-//! 0.7 m/s^2 RMS of vibration and the pattern lost in 5 % of frames scores
-//! 150 - 5 - 3.3 - (4.9 - 5) - 2 = 139.8. Everything comes from the robot's own sensors and
-//! estimates; ground truth never enters.
+//! 0.6 m/s^2 of vibration and the pattern lost in 5 % of frames scores
+//! 150 - 5 - 3.3 - (6 - 5) - 2 = 138.7. Everything comes from the robot's own sensors and
+//! estimates; ground truth never enters. Why the vibration is measured so:
+//! docs/architecture.md, "The vibration term".
 
 use crate::course::Part;
 pub use gaitfarm_protocol::evaluation::Terms;
@@ -31,6 +32,44 @@ pub struct Weights {
     pub per_vibration: f64,
     pub vibration_offset: f64,
     pub per_blind: f64,
+    /// How the accelerometer's samples make z-ddot.
+    #[serde(default)]
+    pub vibration: Vibration,
+}
+
+/// How the accelerometer's up-down samples of a part make its z-ddot. The paper does not say;
+/// its constants (`1e-5 zddot - 5`, zero for a typical walk) admit these two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Vibration {
+    /// The standard deviation of every 8 ms sample in OPEN-R's unit, 1e-6 m/s^2: the term is
+    /// 10 per m/s^2, zero at 0.5 m/s^2.
+    #[default]
+    SampleDeviation,
+    /// The variance of each camera frame's mean sample, in (mm/s^2)^2: the term is zero at
+    /// 0.71 m/s^2 and grows with its square (gaitfarm's measure before protocol 7).
+    FrameMeanVariance,
+}
+
+/// A running mean and variance (Welford's), for numbers far from zero.
+#[derive(Debug, Clone, Copy, Default)]
+struct Spread {
+    n: u64,
+    mean: f64,
+    m2: f64,
+}
+
+impl Spread {
+    fn add(&mut self, x: f64) {
+        self.n += 1;
+        let delta = x - self.mean;
+        self.mean += delta / self.n as f64;
+        self.m2 += delta * (x - self.mean);
+    }
+
+    fn variance(&self) -> f64 {
+        if self.n > 0 { self.m2 / self.n as f64 } else { 0.0 }
+    }
 }
 
 impl Default for Weights {
@@ -41,6 +80,7 @@ impl Default for Weights {
             per_vibration: 1e-5,
             vibration_offset: 5.0,
             per_blind: 40.0,
+            vibration: Vibration::default(),
         }
     }
 }
@@ -58,9 +98,9 @@ pub struct Scorer {
     poses: u64,
     frames: u64,
     blind: u64,
-    accel_n: u64,
-    accel_sum: f64,
-    accel_sum_sq: f64,
+    /// The accelerometer's up-down samples (1e-6 m/s^2), and each camera frame's mean (mm/s^2).
+    samples: Spread,
+    frame_means: Spread,
 }
 
 impl Scorer {
@@ -76,9 +116,8 @@ impl Scorer {
             poses: 0,
             frames: 0,
             blind: 0,
-            accel_n: 0,
-            accel_sum: 0.0,
-            accel_sum_sq: 0.0,
+            samples: Spread::default(),
+            frame_means: Spread::default(),
         }
     }
 
@@ -90,14 +129,14 @@ impl Scorer {
         if !seen {
             self.blind += 1;
         }
-        // The frame's samples are averaged first: the vibration is the body's motion over a
-        // camera frame (33 ms), not the spikes of single paw impacts.
-        let (count, sum) = accel_z.into_iter().fold((0u32, 0.0), |(n, s), z| (n + 1, s + z));
+        let (mut count, mut sum) = (0u32, 0.0);
+        for z in accel_z {
+            self.samples.add(z * 1e6);
+            count += 1;
+            sum += z;
+        }
         if count > 0 {
-            let mm = sum / count as f64 * 1000.0;
-            self.accel_n += 1;
-            self.accel_sum += mm;
-            self.accel_sum_sq += mm * mm;
+            self.frame_means.add(sum / count as f64 * 1000.0);
         }
         if let Some(pose) = estimate {
             let (along, off) = self.part.project(pose.x_mm, pose.y_mm);
@@ -128,11 +167,9 @@ impl Scorer {
         };
         let dy = per_pose(self.lateral_sum);
         let dphi = per_pose(self.heading_sum);
-        let zddot = if self.accel_n > 0 {
-            let mean = self.accel_sum / self.accel_n as f64;
-            (self.accel_sum_sq / self.accel_n as f64 - mean * mean).max(0.0)
-        } else {
-            0.0
+        let zddot = match w.vibration {
+            Vibration::SampleDeviation => self.samples.variance().sqrt(),
+            Vibration::FrameMeanVariance => self.frame_means.variance(),
         };
         let p_blind = if self.frames > 0 { self.blind as f64 / self.frames as f64 } else { 1.0 };
         let fitness = xdot
@@ -144,7 +181,7 @@ impl Scorer {
             xdot_mm_s: xdot,
             dy_mm: dy,
             dphi_rad: dphi,
-            zddot_mm2_s4: zddot,
+            zddot,
             p_blind,
             fitness,
             frames: self.frames,
@@ -170,7 +207,11 @@ mod tests {
     }
 
     fn run(offset_mm: f64, heading: f64, seen_every: u64, vibration: f64) -> Terms {
-        let mut scorer = Scorer::new(straight(), Weights::default());
+        run_with(Weights::default(), offset_mm, heading, seen_every, vibration)
+    }
+
+    fn run_with(weights: Weights, offset_mm: f64, heading: f64, seen_every: u64, vibration: f64) -> Terms {
+        let mut scorer = Scorer::new(straight(), weights);
         for k in 0..=300u64 {
             let t = k as f64 / 30.0;
             let pose = Pose2 { x_mm: -2000.0 + 100.0 * t, y_mm: offset_mm, theta_rad: heading };
@@ -186,7 +227,7 @@ mod tests {
         let terms = run(0.0, 0.0, 1, 0.0);
         assert!((terms.xdot_mm_s - 100.0).abs() < 1e-9);
         assert!(terms.dy_mm.abs() < 1e-9 && terms.dphi_rad.abs() < 1e-12 && terms.p_blind == 0.0);
-        assert!(terms.zddot_mm2_s4 < 1e-3);
+        assert!(terms.zddot < 1e-3, "{}", terms.zddot);
         assert!((terms.fitness - 105.0).abs() < 1e-6);
     }
 
@@ -200,10 +241,16 @@ mod tests {
         let blind = run(0.0, 0.0, 4, 0.0);
         assert!((blind.p_blind - 225.0 / 301.0).abs() < 1e-12);
         assert!((blind.fitness - (105.0 - 40.0 * 225.0 / 301.0)).abs() < 1e-6);
-        // +-1 m/s^2 of vibration from frame to frame: variance about 1e6 (mm/s^2)^2, -(10 - 5).
+        // +-1 m/s^2 of vibration from frame to frame: a deviation of 1e6 (1e-6 m/s^2), -(10 - 5).
         let shaky = run(0.0, 0.0, 1, 1.0);
-        assert!((shaky.zddot_mm2_s4 - 1e6).abs() < 1e6 / 300.0, "{}", shaky.zddot_mm2_s4);
+        assert!((shaky.zddot - 1e6).abs() < 1e6 / 300.0, "{}", shaky.zddot);
         assert!((shaky.fitness - 95.0).abs() < 0.05);
+        // The same vibration measured as the frame means' variance: 1e6 (mm/s^2)^2, the same
+        // term; twice the vibration costs twice the term in one, four times in the other.
+        let variance = Weights { vibration: Vibration::FrameMeanVariance, ..Weights::default() };
+        assert!((run_with(variance, 0.0, 0.0, 1, 1.0).fitness - 95.0).abs() < 0.05);
+        assert!((run(0.0, 0.0, 1, 2.0).fitness - 85.0).abs() < 0.1);
+        assert!((run_with(variance, 0.0, 0.0, 1, 2.0).fitness - 65.0).abs() < 0.2);
     }
 
     #[test]

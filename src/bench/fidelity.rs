@@ -71,14 +71,14 @@ fn race_the_course(sets: &[GaitParams], tested: SolverSettings) -> anyhow::Resul
     });
     let panicked = |_| anyhow::anyhow!("a course run panicked");
     let (production, reference) = (production.map_err(panicked)??, reference.map_err(panicked)??);
-    println!("on the course (seed 1): combined fitness, and forward xdot mm/s / zddot (mm/s^2)^2 / dphi rad");
+    println!("on the course (seed 1): combined fitness, and forward xdot mm/s / zddot / dphi rad");
     println!("{:>4} {:>34} {:>34}", "set", "tested", "reference");
     let describe = |o: &Outcome| {
         format!(
             "{:7.1}  {:5.1} / {:7.2e} / {:5.3}{}",
             o.combined,
             o.forward.xdot_mm_s,
-            o.forward.zddot_mm2_s4,
+            o.forward.zddot,
             o.forward.dphi_rad,
             if o.aborted.is_some() { " x" } else { "  " }
         )

@@ -10,12 +10,15 @@ mod localization;
 mod mujoco;
 mod placement;
 mod proc_counters;
+mod real_walks;
 mod rectangle;
+mod reevaluate;
 mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
 mod top_speeds;
 mod transport;
+mod vibration;
 
 pub use cpu_time::thread_cpu_time;
 
@@ -46,8 +49,16 @@ pub enum Which {
     Rectangle(rectangle::Args),
     /// A parameter set's top speeds in the 8 walk directions and turning, beside a real ERS-7's
     Speeds(top_speeds::Args),
+    /// Other teams' ERS-7 walks, commanded as their engines commanded them, beside the real
+    /// robot's speeds
+    RealWalks(real_walks::Args),
     /// The robot's physics in rapier3d and in MuJoCo (pip's `mujoco`), timed side by side
     Mujoco(mujoco::Args),
+    /// The fitness's vibration term under each reading of z-ddot, on the course
+    Vibration(vibration::Args),
+    /// Runs' best sets and the known gait raced again on fresh seeds: the evolution's result
+    /// without the winner's curse
+    Reevaluate(reevaluate::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -61,6 +72,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Farm(args) => farm_throughput::run(args).await,
         Which::Rectangle(args) => rectangle::run(args),
         Which::Speeds(args) => top_speeds::run(args),
+        Which::RealWalks(args) => real_walks::run(args),
         Which::Mujoco(args) => mujoco::run(args),
+        Which::Vibration(args) => vibration::run(args).await,
+        Which::Reevaluate(args) => reevaluate::run(args).await,
     }
 }

@@ -11,9 +11,9 @@ use anyhow::{Context, bail};
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::{HEAD_PAN_RANGE, HEAD_TILT_RANGE, MOTOR_FRAME_SECONDS};
-use gaitfarm_robot_sim::actuators::ServoCommand;
-use gaitfarm_robot_sim::ers7::{self, Leg};
-use gaitfarm_robot_sim::world::{SolverSettings, World};
+use gaitfarm_robot_sim::actuators::Actuators;
+use gaitfarm_robot_sim::ers7::{self, Leg, ServoGains};
+use gaitfarm_robot_sim::world::{SolverSettings, World, knee_anchor, leg_vector, lower_leg_shell};
 use std::fmt::Write;
 
 const SCRIPT: &str = include_str!("../../bench/mujoco_ers7.py");
@@ -53,11 +53,11 @@ fn run_rapier(seconds: f64, settings: SolverSettings) -> (f64, f64) {
     let frames = (seconds / MOTOR_FRAME_SECONDS).round() as u64;
     let start = thread_cpu_time();
     let mut heights = 0.0;
+    let mut servos = Actuators::new(world.joint_positions(), ServoGains::Standard.servos());
     for frame in 0..frames {
-        let commands =
-            targets(frame as f64 * MOTOR_FRAME_SECONDS).map(|position| ServoCommand { position, velocity: 0.0 });
-        world.set_servo_commands(&commands);
+        servos.frame(&targets(frame as f64 * MOTOR_FRAME_SECONDS));
         for _ in 0..settings.substeps {
+            world.set_motors(&servos.settings(&world.joint_positions()));
             world.step();
         }
         heights += world.torso_pose().translation.z as f64;
@@ -74,7 +74,7 @@ fn sphere_inertia(kg: f64, radius_m: f64) -> f64 {
 fn mjcf() -> String {
     let m = |mm: f64| mm / 1000.0;
     let [hx, hy, hz] = ers7::TORSO_HALF.map(m);
-    let height = m(ers7::UPPER_LEG + ers7::LOWER_LEG_HIND + ers7::PAW_RADIUS) + 0.005;
+    let height = m(ers7::KNEE.along + ers7::PAW_HIND.along + ers7::PAW_RADIUS) + 0.005;
     let torso_inertia = [hy * hy + hz * hz, hx * hx + hz * hz, hx * hx + hy * hy].map(|v| v * ers7::TORSO_MASS / 3.0);
     let range = |(low, high): (f64, f64)| format!("{low} {high}");
     let mut xml = String::new();
@@ -99,7 +99,18 @@ fn mjcf() -> String {
     let mut actuators = String::new();
     for leg in Leg::ALL {
         let [sx, sy, sz] = leg.shoulder().map(m);
-        let (upper, lower) = (m(ers7::UPPER_LEG), m(leg.lower_leg()));
+        let xyz = |v: [f32; 3]| format!("{} {} {}", v[0], v[1], v[2]);
+        let (knee, paw) = (knee_anchor(leg), leg_vector(leg, leg.paw()));
+        let shell: String = lower_leg_shell(leg)
+            .into_iter()
+            .map(|(a, b, r)| {
+                format!(
+                    "            <geom type=\"capsule\" fromto=\"{} {}\" size=\"{r}\" mass=\"0\" friction=\"1 0.005 0.0001\"/>\n",
+                    xyz(a.into()),
+                    xyz(b.into())
+                )
+            })
+            .collect();
         let name = format!("{leg:?}");
         let _ = write!(
             xml,
@@ -108,12 +119,12 @@ fn mjcf() -> String {
         <inertial pos="0 0 0" mass="{}" diaginertia="{i} {i} {i}"/>
         <body name="upper_{name}">
           <joint name="j2_{name}" type="hinge" axis="{} 0 0" range="{}"/>
-          <inertial pos="0 0 {}" mass="{}" diaginertia="{u} {u} {u}"/>
-          <body name="shank_{name}" pos="0 0 {}">
+          <inertial pos="{}" mass="{}" diaginertia="{u} {u} {u}"/>
+          <body name="shank_{name}" pos="{}">
             <joint name="j3_{name}" type="hinge" axis="0 {} 0" range="{}"/>
-            <inertial pos="0 0 {}" mass="{}" diaginertia="{u2} {u2} {u2}"/>
-            <geom type="sphere" size="{}" pos="0 0 {}" mass="0" friction="1 0.005 0.0001"/>
-          </body>
+            <inertial pos="{}" mass="{}" diaginertia="{u2} {u2} {u2}"/>
+            <geom type="sphere" size="{}" pos="{}" mass="0" friction="1 0.005 0.0001"/>
+{shell}          </body>
         </body>
       </body>
 "#,
@@ -121,26 +132,21 @@ fn mjcf() -> String {
             ers7::HIP_MASS,
             leg.side(),
             range(ers7::J2_LIMITS),
-            -upper / 2.0,
+            xyz((knee * 0.5).into()),
             ers7::UPPER_LEG_MASS,
-            -upper,
+            xyz(knee.into()),
             -leg.knee_sign(),
             range(ers7::J3_LIMITS),
-            -lower * 0.6,
+            xyz((paw * 0.6).into()),
             ers7::LOWER_LEG_MASS,
             m(ers7::PAW_RADIUS),
-            -lower,
+            xyz(paw.into()),
             i = sphere_inertia(ers7::HIP_MASS, 0.01),
             u = sphere_inertia(ers7::UPPER_LEG_MASS, 0.02),
             u2 = sphere_inertia(ers7::LOWER_LEG_MASS, 0.02),
         );
-        for joint in ["j1", "j2", "j3"] {
-            let s = ers7::LEG_SERVO;
-            let _ = writeln!(
-                actuators,
-                r#"    <position joint="{joint}_{name}" kp="{}" kv="{}" forcelimited="true" forcerange="-{} {}"/>"#,
-                s.stiffness, s.damping, s.max_torque, s.max_torque
-            );
+        for (joint, servo) in ["j1", "j2", "j3"].into_iter().zip(ServoGains::Standard.servos()) {
+            let _ = writeln!(actuators, "{}", position_actuator(&format!("{joint}_{name}"), servo));
         }
     }
     let [nx, ny, nz] = ers7::NECK_BASE.map(m);
@@ -167,16 +173,25 @@ fn mjcf() -> String {
         n = sphere_inertia(ers7::NECK_MASS, 0.02),
         h = sphere_inertia(ers7::HEAD_MASS, 0.03),
     );
-    for joint in ["neck_tilt", "head_pan"] {
-        let s = ers7::HEAD_SERVO;
-        let _ = writeln!(
-            xml,
-            r#"    <position joint="{joint}" kp="{}" kv="{}" forcelimited="true" forcerange="-{} {}"/>"#,
-            s.stiffness, s.damping, s.max_torque, s.max_torque
-        );
+    let servos = ServoGains::Standard.servos();
+    for (joint, servo) in [("neck_tilt", servos[ers7::NECK_TILT]), ("head_pan", servos[ers7::HEAD_PAN])] {
+        let _ = writeln!(xml, "{}", position_actuator(joint, servo));
     }
     xml.push_str("  </actuator>\n</mujoco>\n");
     xml
+}
+
+/// MuJoCo's nearest to gaitfarm's servo: a spring of the servo's stiffness, its back-EMF's
+/// damping, the torque clamped at the stall torque (gaitfarm's lets the back-EMF, not a clamp,
+/// bound the torque beyond the band).
+fn position_actuator(joint: &str, servo: ers7::Servo) -> String {
+    format!(
+        r#"    <position joint="{joint}" kp="{}" kv="{}" forcelimited="true" forcerange="-{} {}"/>"#,
+        servo.stiffness(),
+        servo.damping(),
+        servo.stall_torque,
+        servo.stall_torque
+    )
 }
 
 #[derive(serde::Deserialize)]

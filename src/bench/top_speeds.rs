@@ -1,11 +1,11 @@
 //! `gaitfarm bench speeds`: a parameter set's top speeds, from ground truth: straight in each of
 //! the 8 walk directions and turning on the spot either way. Each is a request no ERS-7 walk
 //! reaches (the walking engine limits it to what the set can step), a run-up, then a timed
-//! stretch; beside them the real ERS-7's figures (UNSW 2005, shared/reference/ers7.md).
+//! stretch; beside them the real ERS-7's figures (rUNSWift 2005's logs, shared/reference/ers7.md).
 
 use anyhow::Context;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
-use gaitfarm_protocol::sensors::wrap_angle;
+use gaitfarm_protocol::sensors::{SensorFrame, wrap_angle};
 use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::robot::SimRobot;
@@ -51,37 +51,45 @@ pub fn measure_motion(
 ) -> anyhow::Result<Motion> {
     let config = RobotConfig { gait, ..default_config() };
     let mut robot = SimRobot::new(config, settings).context("the parameter set is out of bounds")?;
-    let run_up = (run_up_s * 30.0).round() as usize;
+    measure(&mut robot, |robot| robot.step(request, HeadRequest::default()), run_up_s, timed_s)
+}
+
+/// The body's motion from ground truth while `step` advances `robot` one camera frame at a
+/// time, after `run_up_s` and over `timed_s`: each frame's displacement in the body's own frame
+/// then, so that a walk that also turns is measured along its own axes.
+pub fn measure(
+    robot: &mut SimRobot,
+    mut step: impl FnMut(&mut SimRobot) -> SensorFrame,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Motion> {
+    let run_up = (run_up_s * 30.0).round().max(1.0) as usize;
     let timed = (timed_s * 30.0).round().max(1.0) as usize;
-    let mut start = None;
-    let mut turned = 0.0;
-    let mut previous_theta = None;
+    let (mut forward, mut left, mut turned) = (0.0, 0.0, 0.0);
+    let mut previous: Option<(f64, gaitfarm_protocol::sensors::Pose2)> = None;
+    let mut start_s = 0.0;
     for i in 0..run_up + timed {
-        let frame = robot.step(request, HeadRequest::default());
+        let frame = step(robot);
         if frame.ground_truth.fallen {
             return Ok(Motion { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 0.0, fell: true });
         }
         let pose = frame.ground_truth.planar;
-        if i + 1 == run_up.max(1) {
-            start = Some((frame.time_s, pose));
-        } else if i + 1 > run_up {
-            turned += wrap_angle(pose.theta_rad - previous_theta.unwrap_or(pose.theta_rad));
-        }
-        previous_theta = Some(pose.theta_rad);
-        if i + 1 == run_up + timed {
-            let (t0, p0) = start.context("no run-up frame")?;
-            let seconds = frame.time_s - t0;
-            let (s, c) = p0.theta_rad.sin_cos();
+        if let Some((_, p0)) = previous.filter(|_| i >= run_up) {
+            // The displacement in the body frame halfway through the frame's turn.
+            let heading = p0.theta_rad + 0.5 * wrap_angle(pose.theta_rad - p0.theta_rad);
+            let (s, c) = heading.sin_cos();
             let (dx, dy) = (pose.x_mm - p0.x_mm, pose.y_mm - p0.y_mm);
-            return Ok(Motion {
-                forward_mm_s: (c * dx + s * dy) / seconds,
-                left_mm_s: (-s * dx + c * dy) / seconds,
-                turn_rad_s: turned / seconds,
-                fell: false,
-            });
+            forward += c * dx + s * dy;
+            left += -s * dx + c * dy;
+            turned += wrap_angle(pose.theta_rad - p0.theta_rad);
         }
+        if i + 1 == run_up {
+            start_s = frame.time_s;
+        }
+        previous = Some((frame.time_s, pose));
     }
-    anyhow::bail!("the timed stretch did not end")
+    let seconds = previous.context("no frame")?.0 - start_s;
+    Ok(Motion { forward_mm_s: forward / seconds, left_mm_s: left / seconds, turn_rad_s: turned / seconds, fell: false })
 }
 
 /// One measured direction or turn of one parameter set.
@@ -136,13 +144,16 @@ pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> an
     Ok(Envelope { params: name.to_owned(), speeds })
 }
 
-/// The real ERS-7's figures to set beside each motion (UNSW 2005's competition walk).
+/// The real ERS-7's figures to set beside each motion: rUNSWift 2005's calibration logs
+/// (`bench real-walks`), and what UNSW's step sizes planned where it is more.
 fn real_ers7(motion: &str) -> &'static str {
     match motion {
-        "0 deg" => "about 406 mm/s",
-        "180 deg" => "about 290 mm/s",
-        "90 deg" | "-90 deg" => "about 200 mm/s",
-        "turn left" | "turn right" => "3.70 to 3.86 rad/s",
+        "0 deg" => "410 mm/s (FF log)",
+        "180 deg" => "206 mm/s (PG22 log), 290 planned",
+        "90 deg" => "246 mm/s (PG22 log)",
+        "-90 deg" => "233 mm/s (PG22 log)",
+        "turn left" => "3.40 rad/s (PG22 log)",
+        "turn right" => "3.26 rad/s (PG22 log)",
         _ => "",
     }
 }
@@ -165,7 +176,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for envelope in &envelopes {
         header += &format!(" | {:>26}", shorten(&envelope.params));
     }
-    println!("{header} | real ERS-7 (UNSW 2005)");
+    println!("{header} | real ERS-7 (rUNSWift 2005)");
     println!("{:<12}{}", "", " |   measured (planned) units".repeat(envelopes.len()));
     for (i, first) in envelopes[0].speeds.iter().enumerate() {
         let unit = if first.motion.starts_with("turn") { "rad/s" } else { "mm/s" };

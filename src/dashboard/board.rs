@@ -143,7 +143,7 @@ mod tests {
             xdot_mm_s: 1.0,
             dy_mm: 0.0,
             dphi_rad: 0.0,
-            zddot_mm2_s4: 0.0,
+            zddot: 0.0,
             p_blind: 0.0,
             fitness: 1.0,
             frames: 1,

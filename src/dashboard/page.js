@@ -34,7 +34,7 @@ function addEvaluation(e) {
   const row = el("tr", { "data-seq": e.seq, "data-generation": e.generation });
   const cells = [e.seq, e.generation, e.job_id, e.worker, fixed(o.forward.fitness, 1),
     o.backward ? fixed(o.backward.fitness, 1) : "-", fixed(o.combined, 1), fixed(o.forward.xdot_mm_s, 1),
-    fixed(o.forward.dy_mm, 1), fixed(o.forward.dphi_rad, 3), Number(o.forward.zddot_mm2_s4).toExponential(2),
+    fixed(o.forward.dy_mm, 1), fixed(o.forward.dphi_rad, 3), Number(o.forward.zddot).toExponential(2),
     fixed(o.forward.p_blind, 3)];
   for (const c of cells) row.appendChild(el("td", {}, String(c)));
   if (o.aborted) row.title = "aborted: " + o.aborted.reason;

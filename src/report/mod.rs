@@ -8,7 +8,7 @@ mod course_figure;
 mod figure;
 mod fitness_figure;
 mod html;
-mod run_data;
+pub mod run_data;
 mod terms_figure;
 
 use crate::input_file::BadInput;
@@ -206,12 +206,12 @@ fn best_sets(run: &RunData) -> String {
             summary.best_id, summary.generation, summary.best_fitness
         ));
         html.push_str(&table(
-            &["x' mm/s", "dy mm", "dphi rad", "z'' (mm/s2)2", "p_blind", "F"],
+            &["x' mm/s", "dy mm", "dphi rad", "z'' (1e-6 m/s2)", "p_blind", "F"],
             &[vec![
                 format!("{:.1}", terms.xdot_mm_s),
                 format!("{:.1}", terms.dy_mm),
                 format!("{:.3}", terms.dphi_rad),
-                format!("{:.3e}", terms.zddot_mm2_s4),
+                format!("{:.3e}", terms.zddot),
                 format!("{:.3}", terms.p_blind),
                 format!("{:.1}", terms.fitness),
             ]],

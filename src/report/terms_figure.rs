@@ -18,7 +18,7 @@ const TERMS: [(&str, fn(&Terms) -> f64); 6] = [
     ("speed x' (mm/s)", |t| t.xdot_mm_s),
     ("lateral deviation dy (mm)", |t| t.dy_mm),
     ("heading deviation dphi (rad)", |t| t.dphi_rad),
-    ("vibration z'' ((mm/s2)2)", |t| t.zddot_mm2_s4),
+    ("vibration z'' (1e-6 m/s2)", |t| t.zddot),
     ("blindness p_blind", |t| t.p_blind),
     ("fitness F(P)", |t| t.fitness),
 ];

@@ -9,10 +9,14 @@ use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, evaluate};
 use gaitfarm_worker::link::InProcess;
 
 fn run(job: &Job) -> Outcome {
+    run_with(job, &Settings::default())
+}
+
+fn run_with(job: &Job, settings: &Settings) -> Outcome {
     let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
     runtime.block_on(async {
         let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-        evaluate(&mut robot, job, &Settings::default(), None).await.unwrap()
+        evaluate(&mut robot, job, settings, None).await.unwrap()
     })
 }
 
@@ -45,16 +49,21 @@ fn the_known_gait_follows_the_course() {
         backward.xdot_mm_s
     );
     assert!(forward.dphi_rad < 0.2, "dphi {}", forward.dphi_rad);
-    // Two parts of 10 s and the half second the robot stands between them.
-    assert_eq!(outcome.frames, 615);
+    // It finishes both paths before their 10 s are up, and stands half a second between them.
+    assert!(forward.seconds < 10.0 && backward.seconds < 10.0, "{} s / {} s", forward.seconds, backward.seconds);
+    assert!(
+        outcome.frames < 615 && outcome.frames >= forward.frames + backward.frames + 15,
+        "{} frames",
+        outcome.frames
+    );
 }
 
 #[test]
 fn a_gait_that_walks_faster_on_the_straight_races_the_course_faster() {
-    // The known gait with less ground time per step: the same strokes in a longer swing, so
-    // the joints allow longer strokes (see robot-sim's step_limits), and it walks faster.
+    // The known gait with a shorter step: the same strokes (the legs' reach bounds them, see
+    // robot-sim's step_limits) in less time, so it plans and walks faster.
     let known_gait = known_gait();
-    let quicker = GaitParams { gp_f: 0.42, gp_h: 0.42, ..known_gait };
+    let quicker = GaitParams { step_frames: 44.0, ..known_gait };
     let straight = |gait: GaitParams| {
         let request = gaitfarm_protocol::WalkRequest { forward_mm_s: 800.0, ..gaitfarm_protocol::WalkRequest::STAND };
         gaitfarm_robot_sim::step_limits::steppable(&gait, request).forward_mm_s
@@ -77,7 +86,9 @@ fn a_gait_that_walks_faster_on_the_straight_races_the_course_faster() {
 #[test]
 fn a_bad_gait_is_aborted_with_what_was_measured() {
     // A bound (both front legs lift together, then both hind legs) with little ground time and
-    // high steps: it cannot keep up, shakes and strays, and is aborted after 3 s.
+    // high steps: it cannot keep up, shakes and strays. With the abort threshold at zero (the
+    // default, -150, is for gaits far worse) it is aborted after 3 s; the known gait is not.
+    let settings = Settings { abort_below: 0.0, ..Settings::default() };
     let bad = GaitParams {
         lift_phase: [0.0, 0.0, 0.5, 0.5],
         gp_f: 0.3,
@@ -87,18 +98,18 @@ fn a_bad_gait_is_aborted_with_what_was_measured() {
         step_frames: 60.0,
         ..known_gait()
     };
-    let outcome = run(&Job { forward_gait: bad, ..known(1) });
+    let outcome = run_with(&Job { forward_gait: bad, ..known(1) }, &settings);
     let abort = outcome.aborted.expect("the run was aborted");
     assert_eq!(abort.part, PartName::Forward);
     assert!(outcome.backward.is_none());
-    assert!(outcome.forward.frames > 0 && outcome.forward.fitness < Settings::default().abort_below);
+    assert!(outcome.forward.frames > 0 && outcome.forward.fitness < settings.abort_below);
     assert!(outcome.frames < 300);
     // With two populations the backward individual still gets its own run.
-    let both = run(&Job { forward_gait: bad, always_run_backward: true, ..known(1) });
+    let both = run_with(&Job { forward_gait: bad, always_run_backward: true, ..known(1) }, &settings);
     assert_eq!(both.aborted.as_ref().map(|a| a.part), Some(PartName::Forward));
     assert_eq!(both.forward, outcome.forward);
     let backward = both.backward.expect("the backward part ran");
-    assert!(backward.frames >= 290 && backward.fitness > Settings::default().abort_below, "{backward:?}");
+    assert!(backward.frames >= 150 && backward.fitness > settings.abort_below, "{backward:?}");
 }
 
 #[test]

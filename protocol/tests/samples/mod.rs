@@ -102,7 +102,7 @@ fn terms(fitness: f64) -> Terms {
         xdot_mm_s: 140.0,
         dy_mm: 12.5,
         dphi_rad: 0.05,
-        zddot_mm2_s4: 3.0e6,
+        zddot: 3.0e6,
         p_blind: 0.01,
         fitness,
         frames: 900,
