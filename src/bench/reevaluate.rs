@@ -67,7 +67,7 @@ fn known_gait_of(data: &RunData, population: &str) -> anyhow::Result<GaitParams>
 }
 
 /// Mean and (population) standard deviation of every term over `terms`.
-fn statistics(terms: &[Terms]) -> (Terms, Terms) {
+pub(super) fn statistics(terms: &[Terms]) -> (Terms, Terms) {
     let n = terms.len().max(1) as f64;
     let each = |f: fn(&Terms) -> f64| {
         let mean = terms.iter().map(f).sum::<f64>() / n;

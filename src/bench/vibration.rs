@@ -35,22 +35,11 @@ async fn race(gait: gaitfarm_protocol::GaitParams, seeds: &[u64], vibration: Vib
         let mut robot = InProcess::new(SolverSettings::PRODUCTION);
         outcomes.push(evaluate(&mut robot, &job, &settings, None).await?);
     }
-    let mean = |part: fn(&Outcome) -> Option<&Terms>| {
-        let terms: Vec<&Terms> = outcomes.iter().filter_map(part).collect();
-        let n = terms.len().max(1) as f64;
-        let sum = |f: fn(&Terms) -> f64| terms.iter().map(|t| f(t)).sum::<f64>() / n;
-        Terms {
-            xdot_mm_s: sum(|t| t.xdot_mm_s),
-            dy_mm: sum(|t| t.dy_mm),
-            dphi_rad: sum(|t| t.dphi_rad),
-            zddot: sum(|t| t.zddot),
-            p_blind: sum(|t| t.p_blind),
-            fitness: sum(|t| t.fitness),
-            frames: 0,
-            seconds: sum(|t| t.seconds),
-        }
+    let mean = |part: fn(&Outcome) -> Option<Terms>| {
+        let terms: Vec<Terms> = outcomes.iter().filter_map(part).collect();
+        super::reevaluate::statistics(&terms).0
     };
-    Ok([mean(|o| Some(&o.forward)), mean(|o| o.backward.as_ref())])
+    Ok([mean(|o| Some(o.forward)), mean(|o| o.backward)])
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
