@@ -240,29 +240,39 @@ impl Skelliptical {
         }
     }
 
+    /// `step` counted from the home point either way: negative before it, in the step's second
+    /// half.
+    fn wrapped(&self, step: f64) -> f64 {
+        if step > self.period / 2.0 { step - self.period } else { step }
+    }
+
+    /// How far through the recovery `step` is, as an angle from 0 (lift-off) to pi (touch-down).
+    fn recovery_angle(&self, step: f64, timing: &Timing) -> f64 {
+        let half = self.period / 2.0;
+        if step < half {
+            (step - timing.end_lead_out) / (half - timing.end_lead_out) * PI / 2.0
+        } else {
+            PI - (timing.start_lead_in - step) / (timing.start_lead_in - half) * PI / 2.0
+        }
+    }
+
     /// The locus's position along its stroke for `length` (per half step of ground travel).
     fn along_stroke(&self, step: f64, timing: &Timing, length: f64) -> f64 {
-        let half = self.period / 2.0;
-        let wrapped = if step > half { step - self.period } else { step };
         let speed = 2.0 * length / self.period;
         if step <= timing.end_lead_out || step >= timing.start_lead_in {
-            return -wrapped * speed;
+            return -self.wrapped(step) * speed;
         }
-        let (angle, reach) = if step < half {
-            ((step - timing.end_lead_out) / (half - timing.end_lead_out) * PI / 2.0, speed * timing.end_lead_out)
+        let reach = if step < self.period / 2.0 {
+            speed * timing.end_lead_out
         } else {
-            (
-                PI - (timing.start_lead_in - step) / (timing.start_lead_in - half) * PI / 2.0,
-                speed * (self.period - timing.start_lead_in),
-            )
+            speed * (self.period - timing.start_lead_in)
         };
-        -reach * angle.cos()
+        -reach * self.recovery_angle(step, timing).cos()
     }
 
     /// The foot's height above the ground.
     fn height(&self, step: f64, timing: &Timing, lift: f64) -> f64 {
-        let half = self.period / 2.0;
-        let wrapped = if step > half { step - self.period } else { step };
+        let wrapped = self.wrapped(step);
         let share = if wrapped > 0.0 { timing.lead_up } else { timing.lead_down };
         let mut h = if step <= timing.start_lead_out || step >= timing.end_lead_in {
             0.0
@@ -274,12 +284,7 @@ impl Skelliptical {
             };
             into * lift * share
         } else {
-            let angle = if step < half {
-                (step - timing.end_lead_out) / (half - timing.end_lead_out) * PI / 2.0
-            } else {
-                PI - (timing.start_lead_in - step) / (timing.start_lead_in - half) * PI / 2.0
-            };
-            lift * share + lift * (1.0 - share) * angle.sin()
+            lift * share + lift * (1.0 - share) * self.recovery_angle(step, timing).sin()
         };
         // The thrust into the ground after touch-down, and the canter twice a step.
         if step < timing.start_lead_out {
