@@ -1,15 +1,13 @@
 //! `gaitfarm eval`: one evaluation run in this process, every fitness term printed.
 
-use crate::input_file::{check, read_json};
-use crate::solver_args::SolverArgs;
-use anyhow::Context;
-use gaitfarm_protocol::GaitParams;
-use gaitfarm_protocol::known_gait::known_gait;
-use gaitfarm_worker::evaluation::{Job, Outcome, Settings, TrajectoryRow, evaluate};
+use gaitfarm_bench::thread_cpu_time;
+use gaitfarm_cli::input_file::{load_params, load_settings};
+use gaitfarm_cli::solver_args::SolverArgs;
+use gaitfarm_cli::surface_arg::SurfaceArg;
+use gaitfarm_worker::evaluation::{Job, Outcome, Settings, evaluate};
 use gaitfarm_worker::fitness::Terms;
-use gaitfarm_worker::link::InProcess;
-use std::io::Write;
-use std::path::{Path, PathBuf};
+use gaitfarm_worker::in_process::InProcess;
+use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -24,8 +22,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Floor the robot walks on
-    #[arg(long, value_enum, default_value_t = crate::surface_arg::SurfaceArg::Carpet)]
-    pub surface: crate::surface_arg::SurfaceArg,
+    #[arg(long, value_enum, default_value_t = SurfaceArg::Carpet)]
+    pub surface: SurfaceArg,
     /// Print the outcome as JSON instead of a table
     #[arg(long)]
     pub json: bool,
@@ -46,26 +44,6 @@ pub struct Args {
     pub solver: SolverArgs,
 }
 
-/// Reads a parameter set: `default`, or a JSON file, validated against the bounds.
-pub fn load_params(source: &str) -> anyhow::Result<GaitParams> {
-    if source == "default" {
-        return Ok(known_gait());
-    }
-    let path = Path::new(source);
-    let hint = ": expected JSON with the fields of Table 1 (x_f, y_f, ... step_frames)";
-    let params: GaitParams = read_json(path, "a parameter set", hint)?;
-    check(path, params.validate())?;
-    Ok(params)
-}
-
-/// Reads scoring settings from JSON, or the defaults.
-pub fn load_settings(path: Option<&Path>) -> anyhow::Result<Settings> {
-    let Some(path) = path else { return Ok(Settings::default()) };
-    let settings: Settings = read_json(path, "a settings file", " (gaitfarm eval --print-settings shows one)")?;
-    check(path, settings.validate())?;
-    Ok(settings)
-}
-
 pub async fn run(args: Args) -> anyhow::Result<()> {
     if args.print_settings {
         println!("{}", serde_json::to_string_pretty(&Settings::default())?);
@@ -81,10 +59,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Job { forward_gait, backward_gait, seed: args.seed, surface: args.surface.into(), always_run_backward: false };
     let mut robot = InProcess::new(args.solver.settings());
     let mut rows = Vec::new();
-    let cpu = crate::bench::thread_cpu_time();
+    let cpu = thread_cpu_time();
     let outcome = evaluate(&mut robot, &job, &settings, Some(&mut rows)).await?;
-    let cpu_s = (crate::bench::thread_cpu_time() - cpu).as_secs_f64();
-    write_trajectory(&args.trajectory, &rows)?;
+    let cpu_s = (thread_cpu_time() - cpu).as_secs_f64();
+    gaitfarm_report::trajectory_csv::write(&args.trajectory, &rows)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&outcome)?);
     } else {
@@ -118,36 +96,4 @@ fn print_outcome(outcome: &Outcome, cpu_s: f64) {
         "{} frames, {:.1} simulated s in {:.2} s of wall time ({:.2} CPU s of this thread)",
         outcome.frames, outcome.simulated_s, outcome.wall_s, cpu_s
     );
-}
-
-fn write_trajectory(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
-    let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
-    let mut out = std::io::BufWriter::new(file);
-    writeln!(
-        out,
-        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,path_x_mm,path_y_mm,path_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad"
-    )?;
-    for r in rows {
-        let e = r
-            .estimate
-            .map(|p| format!("{:.1},{:.1},{:.4}", p.x_mm, p.y_mm, p.theta_rad))
-            .unwrap_or_else(|| ",,".into());
-        writeln!(
-            out,
-            "{:?},{:.4},{:.1},{:.1},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4}",
-            r.part,
-            r.t_s,
-            r.target.x_mm,
-            r.target.y_mm,
-            r.target.theta_rad,
-            r.on_path.x_mm,
-            r.on_path.y_mm,
-            r.on_path.theta_rad,
-            r.truth.x_mm,
-            r.truth.y_mm,
-            r.truth.theta_rad
-        )?;
-    }
-    out.flush()?;
-    Ok(())
 }

@@ -1,25 +1,15 @@
-//! `gaitfarm`: one command, a subcommand per role. Only argument parsing and glue live here;
-//! the work is in the library crates.
+//! `gaitfarm`: one command with a subcommand per role, each parsed here and handed to the
+//! library crate that does its work.
 
-mod bench;
 mod calibrate;
-mod children;
 mod coordinator;
 mod dashboard;
 mod demo;
 mod eval;
 mod farm;
-mod input_file;
-mod logging;
-mod replay;
 mod report;
 mod robot_sim;
 mod router;
-mod run_follower;
-mod snapshot;
-mod solver_args;
-mod supervisor;
-mod surface_arg;
 mod tap;
 mod watch;
 mod worker;
@@ -65,11 +55,11 @@ enum Role {
     /// Run one evaluation of a gait on the course in this process and print every fitness term
     Eval(eval::Args),
     /// Measure the simulator: speed, fidelity against a fine reference, zenoh round trip
-    Bench(bench::Args),
+    Bench(gaitfarm_bench::Args),
 }
 
 fn main() -> ExitCode {
-    logging::init();
+    gaitfarm_cli::logging::init();
     let cli = Cli::parse();
     let runtime = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
         Ok(runtime) => runtime,
@@ -89,7 +79,7 @@ fn main() -> ExitCode {
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Router(args) => router::run(args).await,
             Role::Demo(args) => demo::run(args).await,
-            Role::Bench(args) => bench::run(args).await,
+            Role::Bench(args) => gaitfarm_bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,
             Role::Report(args) => report::run(args).await,
             Role::Worker(args) => worker::run(args).await,
@@ -99,7 +89,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(error) => {
             eprintln!("error: {error:#}");
-            input_file::exit_code(&error)
+            gaitfarm_cli::input_file::exit_code(&error)
         }
     }
 }

@@ -1,8 +1,9 @@
 //! `gaitfarm robot-sim`: serve simulated robots until Ctrl-C or SIGTERM.
 
-use crate::solver_args::SolverArgs;
 use anyhow::Context;
-use gaitfarm_protocol::connect::ConnectArgs;
+use gaitfarm_cli::solver_args::SolverArgs;
+use gaitfarm_cli::stop_signal::wait_for_stop_signal;
+use gaitfarm_net::connect::ConnectArgs;
 use gaitfarm_protocol::robot_to_client::Clock;
 use gaitfarm_robot_sim::server::{RobotServer, ServeOptions};
 use std::time::Duration;
@@ -43,27 +44,4 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         tracing::warn!("the zenoh session did not close within 3 s");
     }
     Ok(())
-}
-
-/// Ctrl-C, or SIGTERM from a supervisor.
-pub async fn wait_for_stop_signal() {
-    #[cfg(unix)]
-    {
-        use tokio::signal::unix::{SignalKind, signal};
-        match signal(SignalKind::terminate()) {
-            Ok(mut term) => {
-                tokio::select! {
-                    _ = tokio::signal::ctrl_c() => {}
-                    _ = term.recv() => {}
-                }
-            }
-            Err(_) => {
-                let _ = tokio::signal::ctrl_c().await;
-            }
-        }
-    }
-    #[cfg(not(unix))]
-    {
-        let _ = tokio::signal::ctrl_c().await;
-    }
 }

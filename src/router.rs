@@ -3,7 +3,7 @@
 //! it, and routers of several sites connect to each other with `--connect`.
 
 use anyhow::{Context, bail};
-use gaitfarm_protocol::connect::{ConnectArgs, ConnectError, DEFAULT_ROUTER, Mode};
+use gaitfarm_net::connect::{ConnectArgs, ConnectError, DEFAULT_ROUTER, Mode};
 use std::time::Duration;
 
 #[derive(Debug, clap::Args)]
@@ -33,7 +33,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Err(error) => return Err(error.into()),
     };
     tracing::info!(listen, zid = %session.zid(), "router serving");
-    crate::robot_sim::wait_for_stop_signal().await;
+    gaitfarm_cli::stop_signal::wait_for_stop_signal().await;
     tracing::info!("router stopping");
     if tokio::time::timeout(Duration::from_secs(3), session.close()).await.is_err() {
         tracing::warn!("the zenoh session did not close within 3 s");

@@ -4,7 +4,7 @@
 //! (every gaitfarm stream is published with congestion control `Drop`; docs/reliability.md).
 
 use anyhow::Context;
-use gaitfarm_protocol::connect::ConnectArgs;
+use gaitfarm_net::connect::ConnectArgs;
 use std::io::Write;
 use std::time::Duration;
 
@@ -43,7 +43,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
                 Ok(sample) => sample,
                 Err(_) => break,
             },
-            () = crate::robot_sim::wait_for_stop_signal() => break,
+            () = gaitfarm_cli::stop_signal::wait_for_stop_signal() => break,
         };
         let bytes = sample.payload().to_bytes();
         let mut line = format!("{} {} bytes", sample.key_expr(), bytes.len());

@@ -7,9 +7,9 @@
 
 mod harness;
 
+use gaitfarm_net::connect::{ConnectArgs, Mode, ROBOT_MESSAGE_LIMIT, RpcError, call, call_within};
 use gaitfarm_protocol::client_to_robot::{Command, Request, Step};
 use gaitfarm_protocol::codec::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
-use gaitfarm_protocol::connect::{ConnectArgs, Mode, ROBOT_MESSAGE_LIMIT, RpcError, call, call_within};
 use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
 use gaitfarm_protocol::evaluation::{Outcome, Terms};
 use gaitfarm_protocol::robot_to_client::Reply;
@@ -158,7 +158,7 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     let rogue_watcher = session_args(endpoint, credentials("watcher")).open().await.unwrap();
     let me = ClientId::new("intruder").unwrap();
     let short = Duration::from_secs(2);
-    let lease: Result<LeaseReply, RpcError> =
+    let lease: Result<LeaseReply<gaitfarm_worker::evaluation::Settings>, RpcError> =
         call(&rogue_watcher, &keys::run_lease(&run), &LeaseRequest { worker: me.clone() }, short).await;
     assert!(matches!(lease, Err(RpcError::NoReply { .. })), "a watcher leased a job: {lease:?}");
     let result = JobResult {

@@ -1,10 +1,10 @@
 //! `gaitfarm calibrate` as a process: killed part-way, `--resume` ends with exactly the table
 //! an uninterrupted calibration makes, and so does a calibration whose measurements are jobs
-//! on a farm of worker processes.
+//! on a farm of worker processes, even one whose robot-sim and a worker are killed part-way.
 
 mod harness;
 
-use gaitfarm_coordinator::calibration_store::CalibrationStore;
+use gaitfarm_coordinator::calibration::store::CalibrationStore;
 use harness::Deployment;
 use std::time::Duration;
 
@@ -67,4 +67,28 @@ async fn a_killed_calibration_resumes_to_the_same_table() {
         line.split_whitespace().nth(5).unwrap().parse().unwrap()
     };
     assert!(error("1") < 0.8 * error("0"), "round 0 {} -> round 1 {}", error("0"), error("1"));
+
+    // And a farm that loses its robot-sim and a worker part-way heals as `gaitfarm farm`
+    // does: both are started again, and the calibration ends with the same table.
+    let healed = dir.path().join("healed");
+    let mut heal_args = args(&healed);
+    heal_args.extend(["--farm".into(), "--workers".into(), "2".into(), "--listen".into(), harness::free_endpoint()]);
+    deployment.spawn_alone("healed", &heal_args.iter().map(String::as_str).collect::<Vec<_>>());
+    let store = healed.join("calibration.sqlite");
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(240);
+    while CalibrationStore::open(&store).and_then(|s| s.measurements()).map_or(0, |m| m.len()) < 4 {
+        assert!(tokio::time::Instant::now() < deadline, "the farm measured nothing");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    for child in ["robot-sim", "worker-0"] {
+        let pid = std::fs::read_to_string(healed.join("logs").join(format!("{child}.pid"))).unwrap();
+        let pid: i32 = pid.trim().parse().unwrap();
+        // SAFETY: kill(2) on a process of this test's own farm.
+        assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "{child} ({pid}) is killed");
+    }
+    assert!(deployment.wait("healed", Duration::from_secs(240)).await, "the healed calibration failed");
+    assert!(deployment.log("healed").contains("children restarted: "), "{}", deployment.log("healed"));
+    assert_eq!(table(&healed), table(&whole), "a farm that lost two children measures what threads measure");
+    let measured = CalibrationStore::open(&store).unwrap().measurements().unwrap();
+    assert_eq!(measured.len(), 18, "every measurement once");
 }

@@ -1,14 +1,14 @@
 //! A calibration of a few boundary points, with real simulated measurements, reduces their
 //! speed error.
 
-use gaitfarm_coordinator::calibration_run::{CalibrationPlan, CalibrationRun, Phase};
+use gaitfarm_coordinator::calibration::run::{CalibrationPlan, CalibrationRun, Phase};
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::walk_polar::{Heading, Normalisation};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{MeasureSettings, measure_arc};
-use gaitfarm_worker::link::InProcess;
+use gaitfarm_worker::in_process::InProcess;
 
 #[test]
 fn calibrating_a_few_points_reduces_their_error() {

@@ -8,7 +8,7 @@ mod browser;
 mod harness;
 
 use browser::Browser;
-use gaitfarm_coordinator::store::Store;
+use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, strs};
 use serde_json::json;
 use std::path::PathBuf;

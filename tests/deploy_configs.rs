@@ -1,7 +1,7 @@
 //! The shipped zenoh configurations load, the command-line overrides apply on top of them, and a
 //! peer opens links to other peers only when its id is the greater.
 
-use gaitfarm_protocol::connect::ConnectArgs;
+use gaitfarm_net::connect::ConnectArgs;
 use std::path::PathBuf;
 
 fn deploy(file: &str) -> PathBuf {
@@ -84,7 +84,7 @@ fn peers_open_links_only_to_peers_of_smaller_id_and_keep_the_ordinary_transport(
     // The low-latency transport writes from the sender's thread without zenoh's congestion
     // control: a frozen peer would block that thread for good.
     assert_eq!(config.get_json("transport/unicast/lowlatency").unwrap(), "false");
-    let client = ConnectArgs { mode: Some(gaitfarm_protocol::connect::Mode::Client), ..ConnectArgs::default() };
+    let client = ConnectArgs { mode: Some(gaitfarm_net::connect::Mode::Client), ..ConnectArgs::default() };
     let strategy = client.to_config().unwrap().get_json("scouting/gossip/autoconnect_strategy").unwrap();
     assert!(!strategy.contains("greater-zid"), "a client opens no peer links: {strategy}");
 }

@@ -4,7 +4,7 @@
 
 mod harness;
 
-use gaitfarm_coordinator::store::Store;
+use gaitfarm_coordinator::evolution::store::Store;
 use gaitfarm_protocol::run_stream::CommittedEvaluation;
 use harness::{Deployment, run_results as results};
 use std::path::PathBuf;
@@ -227,7 +227,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
         outcome: TaskOutcome::Evaluated(fake.outcome.clone()),
     };
     let reply: ResultReply =
-        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &result, Duration::from_secs(5))
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result", &result, Duration::from_secs(5))
             .await
             .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("not a job")), "{reply:?}");
@@ -235,8 +235,8 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
     use gaitfarm_protocol::worker_to_coordinator::LeaseRequest;
     let request = LeaseRequest { worker: result.worker.clone() };
-    let lease: LeaseReply =
-        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/lease", &request, Duration::from_secs(10))
+    let lease: LeaseReply<gaitfarm_worker::evaluation::Settings> =
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/lease", &request, Duration::from_secs(10))
             .await
             .unwrap();
     let LeaseReply::Job(lease) = lease else { panic!("no job leased: {lease:?}") };
@@ -247,7 +247,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     outcome.forward.dy_mm = f64::NAN;
     nan.outcome = TaskOutcome::Evaluated(outcome);
     let reply: ResultReply =
-        gaitfarm_protocol::connect::call(&client.session, "gaitfarm/run/main/result", &nan, Duration::from_secs(5))
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result", &nan, Duration::from_secs(5))
             .await
             .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("NaN")), "{reply:?}");

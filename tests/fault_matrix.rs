@@ -6,7 +6,7 @@
 
 mod harness;
 
-use gaitfarm_coordinator::store::Store;
+use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, Results, free_endpoint, run_results};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};

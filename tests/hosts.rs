@@ -13,7 +13,7 @@
 
 mod harness;
 
-use gaitfarm_coordinator::store::Store;
+use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, run_results};
 use std::os::fd::AsFd;
 use std::path::Path;
@@ -203,8 +203,8 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     let run_dir = run.display().to_string();
     coordinator.extend([run_dir.as_str(), "--seed", "23"]);
     deployment.spawn_in_netns(&hosts.router, "coordinator", &coordinator);
-    for i in 0..2 {
-        let endpoint = format!("tcp/{}:{}", router_address(i), port[i]);
+    for (i, port) in port.iter().enumerate() {
+        let endpoint = format!("tcp/{}:{}", router_address(i), port);
         let (sim, robot, worker) = (format!("host{i}"), format!("host{i}-0"), format!("w{i}"));
         let sim_args = ["robot-sim", "--name", &sim, "--robots", "1", "--connect", &endpoint];
         deployment.spawn_in_netns(&hosts.workers[i], &sim, &sim_args);

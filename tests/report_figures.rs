@@ -4,9 +4,9 @@
 
 mod harness;
 
-use gaitfarm_coordinator::calibration_run::MeasureId;
-use gaitfarm_coordinator::calibration_store::CalibrationStore;
-use gaitfarm_coordinator::store::Store;
+use gaitfarm_coordinator::calibration::run::MeasureId;
+use gaitfarm_coordinator::calibration::store::CalibrationStore;
+use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, strs};
 use std::path::Path;
 use std::time::Duration;

@@ -2,16 +2,16 @@
 
 mod harness;
 
+use gaitfarm_net::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call};
 use gaitfarm_protocol::calibration::{Boundary, CalibrationTable};
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
 use gaitfarm_protocol::codec::CodecError;
-use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call};
 use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, Stepped};
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::ClientError;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use harness::Deployment;
 use std::time::Duration;
 use zenoh::query::ConsolidationMode;

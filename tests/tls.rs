@@ -1,5 +1,5 @@
 //! zenoh's TLS transport between a farm's processes, with certificates made by the shipped
-//! scripts/make-certificates.sh: a robot-sim and a worker with their credentials reach an
+//! deploy/make-certificates.sh: a robot-sim and a worker with their credentials reach an
 //! authenticating router over tls and score a gait exactly as they do over tcp, and a session
 //! that does not trust the farm's certificate authority cannot connect. Built with the `tls`
 //! feature only: `cargo test --release --features tls --test tls`.
@@ -8,19 +8,19 @@
 
 mod harness;
 
-use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use gaitfarm_net::connect::{ConnectArgs, Mode};
 use harness::{Deployment, repository_file, strs};
 use std::path::Path;
 use std::time::Duration;
 
 fn make_certificates(dir: &Path) {
-    let status = std::process::Command::new(repository_file("scripts/make-certificates.sh"))
+    let status = std::process::Command::new(repository_file("deploy/make-certificates.sh"))
         .arg(dir)
         .arg("127.0.0.1")
         .stdout(std::process::Stdio::null())
         .status()
-        .expect("scripts/make-certificates.sh runs");
-    assert!(status.success(), "scripts/make-certificates.sh failed (it needs openssl)");
+        .expect("deploy/make-certificates.sh runs");
+    assert!(status.success(), "deploy/make-certificates.sh failed (it needs openssl)");
 }
 
 /// The TLS settings of every session: trust the farm's authority, and where listening, show

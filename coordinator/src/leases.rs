@@ -128,6 +128,14 @@ impl Leases {
     }
 }
 
+/// Why a result from a worker that holds no lease on its job is refused.
+pub fn not_a_lease_holder(result: &gaitfarm_protocol::worker_to_coordinator::JobResult) -> String {
+    format!(
+        "{} holds no lease {} on {}: only a worker that leased a job may hand it in",
+        result.worker, result.lease, result.job_id
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

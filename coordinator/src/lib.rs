@@ -1,19 +1,14 @@
-//! The coordinator: the genetic algorithm of the paper's section 2.4 ([`operators`],
-//! [`generation`]), a run's [`config`], the evaluation [`jobs`] of each generation and their
-//! [`leases`] (kept in the [`lease_ledger`]), the SQLite [`store`] each run keeps, the [`run`] that ties them together as a
-//! resumable state machine, and the [`service`] that puts it on zenoh. [`synthetic`] is a
-//! stand-in evaluation for measuring and testing the coordinator without robots.
+//! The coordinator of a run: the paper's evolution and the odometry calibration, each leased
+//! as jobs to workers over zenoh and kept durably in SQLite.
+//!
+//! [`evolution`] is the genetic algorithm of the paper's section 2.4 as a resumable run and
+//! its store; [`calibration`] is the calibration over the 127 boundary points with its store.
+//! Under both: [`sqlite`] (the versioned file and its meta values), the [`lease_ledger`] and
+//! the [`leases`] of open jobs, and the [`service`] that serves either kind of run on zenoh.
 
-pub mod calibration_board;
-pub mod calibration_run;
-pub mod calibration_store;
-pub mod config;
-pub mod generation;
-pub mod jobs;
+pub mod calibration;
+pub mod evolution;
 pub mod lease_ledger;
 pub mod leases;
-pub mod operators;
-pub mod run;
 pub mod service;
-pub mod store;
-pub mod synthetic;
+pub mod sqlite;

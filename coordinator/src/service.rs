@@ -6,14 +6,14 @@
 //! Workers pull: a lease request finding no open job is held (up to `hold`) and answered as
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
 
-use crate::run::{Run, RunError, Submitted};
+use gaitfarm_net::connect::stream_publisher;
 use gaitfarm_protocol::codec::worth_a_warning;
-use gaitfarm_protocol::connect::stream_publisher;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
 use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::run_stream::Rejections;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{ClientId, RunId, codec, keys};
+use gaitfarm_scoring::settings::Settings;
 use std::future::Future;
 use std::time::{Duration, Instant};
 use tokio::sync::mpsc;
@@ -27,7 +27,7 @@ pub enum ServiceError {
     #[error("cannot declare {key} on zenoh: {reason}")]
     Declare { key: String, reason: String },
     #[error(transparent)]
-    Run(#[from] RunError),
+    Board(Box<dyn std::error::Error + Send + Sync>),
 }
 
 #[derive(Debug, Clone)]
@@ -64,12 +64,14 @@ pub struct ServiceStats {
 
 /// What the event loop serves: jobs to lease, results to take, and what to publish.
 pub trait Board {
+    /// What fails: the store, for both kinds of run.
+    type Error: std::error::Error + Send + Sync + 'static;
     /// The next job for `worker`, its lease kept in the store; an error (the store failed)
     /// hands out nothing.
-    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError>;
+    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply<Settings>, Self::Error>;
     /// Takes a result; returns the reply for the worker (sent after the commit) and what to
     /// publish about it, the status aside (the loop publishes it after every commit).
-    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, RunError>;
+    fn submit(&mut self, run: &str, result: &JobResult) -> Result<Published, Self::Error>;
     /// A worker's liveliness ended: its jobs go back to the queue; returns them.
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String>;
     /// Leases past their deadline go back to the queue; returns them.
@@ -80,7 +82,7 @@ pub trait Board {
     /// The status, as published on `keys::run_status` (JSON).
     fn status_json(&self, run: &str) -> Vec<u8>;
     /// Everything committed from sequence number `from` on (JSON).
-    fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, RunError>;
+    fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, Self::Error>;
 }
 
 /// The publications of one result, with the reply to send first.
@@ -96,41 +98,8 @@ pub enum Stream {
     Measurements,
 }
 
-fn json(value: &impl serde::Serialize) -> Vec<u8> {
+pub(crate) fn json(value: &impl serde::Serialize) -> Vec<u8> {
     serde_json::to_vec(value).unwrap_or_default()
-}
-
-impl Board for Run {
-    fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply, RunError> {
-        Run::lease(self, worker, now)
-    }
-    fn submit(&mut self, _run: &str, result: &JobResult) -> Result<Published, RunError> {
-        let Submitted { reply, committed, generation } = Run::submit(self, result)?;
-        let mut messages = Vec::new();
-        if let Some(evaluation) = &committed {
-            messages.push((Stream::Evaluations, json(evaluation)));
-        }
-        messages.extend(generation.iter().map(|summary| (Stream::Generations, json(summary))));
-        Ok(Published { reply, messages })
-    }
-    fn rejections(&mut self) -> &mut Rejections {
-        &mut self.rejected
-    }
-    fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
-        Run::worker_gone(self, worker)
-    }
-    fn expire(&mut self, now: Instant) -> Vec<String> {
-        Run::expire(self, now)
-    }
-    fn is_finished(&self) -> bool {
-        Run::is_finished(self)
-    }
-    fn status_json(&self, run: &str) -> Vec<u8> {
-        json(&self.status(run))
-    }
-    fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, RunError> {
-        Ok(json(&self.history(run, from)?))
-    }
 }
 
 pub struct Served<B> {
@@ -261,7 +230,7 @@ pub async fn serve<B: Board>(
                     let started = Instant::now();
                     match decode::<JobResult>(&query) {
                         Ok(result) => {
-                            let published = run.submit(id.as_str(), &result)?;
+                            let published = run.submit(id.as_str(), &result).map_err(|e| ServiceError::Board(Box::new(e)))?;
                             reply_bincode(&query, &published.reply).await;
                             match &published.reply {
                                 ResultReply::Committed { .. } => {
@@ -318,7 +287,7 @@ pub async fn serve<B: Board>(
                     held.drain(..).partition(|h| now.duration_since(h.since) >= options.hold);
                 held = fresh;
                 for h in stale {
-                    reply_bincode(&h.query, &LeaseReply::NoJobYet).await;
+                    reply_bincode(&h.query, &LeaseReply::<Settings>::NoJobYet).await;
                 }
                 let status = run.status_json(id.as_str());
                 if status != published_status {

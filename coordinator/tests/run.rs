@@ -2,14 +2,15 @@
 //! point, taking results in any order, re-evaluating survivors and the single population all
 //! give what they must.
 
-use gaitfarm_coordinator::config::{Populations, RunConfig};
-use gaitfarm_coordinator::generation::Population;
-use gaitfarm_coordinator::run::Run;
-use gaitfarm_coordinator::synthetic::synthetic_outcome;
+use gaitfarm_coordinator::evolution::config::{Populations, RunConfig};
+use gaitfarm_coordinator::evolution::generation::Population;
+use gaitfarm_coordinator::evolution::run::Run;
+use gaitfarm_coordinator::evolution::synthetic::synthetic_outcome;
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::evaluation::Job;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
+use gaitfarm_scoring::settings::Settings;
 use std::path::Path;
 use std::time::Instant;
 
@@ -24,14 +25,14 @@ fn worker() -> ClientId {
     ClientId::new("w").unwrap()
 }
 
-fn job(lease: &Lease) -> &Job {
+fn job(lease: &Lease<Settings>) -> &Job {
     match &lease.task {
         Task::Evaluate { job, .. } => job,
         Task::MeasureArc(_) => panic!("an evolution leases evaluations"),
     }
 }
 
-fn result(lease: &Lease) -> JobResult {
+fn result(lease: &Lease<Settings>) -> JobResult {
     JobResult {
         worker: worker(),
         job_id: lease.job_id.clone(),

@@ -8,13 +8,19 @@
 use bincode::Options;
 use serde::{Serialize, de::DeserializeOwned};
 
+/// The largest request the robot protocol carries: zenoh's batch (64 KiB) less room for its own
+/// headers, so that every robot message travels unfragmented. The largest real one (a
+/// calibration table with a parameter set at each of the 127 points) is a third of it.
+pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
+
 /// Bumped whenever any message's encoding or meaning changes (3: a lockstep `Step` answers with
 /// the frame its targets did not yet act on; 4: a frame counts the servos' speed clamps; 5: a
 /// claim is a lease renewed by its holder's messages, `Renew`; 6: a robot counts the malformed
 /// requests it refused, lease numbers are random and a result must carry its worker's; 7: the
 /// robot's servos lag instead of being limited, `speed_clamps` counts saturated servos, and a
-/// part's `zddot` is the accelerometer's standard deviation in 1e-6 m/s^2).
-pub const PROTOCOL_VERSION: u16 = 7;
+/// part's `zddot` is the accelerometer's standard deviation in 1e-6 m/s^2; 8: a job's scoring
+/// settings travel typed, not as JSON text).
+pub const PROTOCOL_VERSION: u16 = 8;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.
@@ -73,7 +79,7 @@ pub fn worth_a_warning(n: u64) -> bool {
 }
 
 /// [`decode`] for a protocol whose messages are at most `limit` bytes long, header included
-/// (the robot protocol's `connect::ROBOT_MESSAGE_LIMIT`).
+/// (the robot protocol's [`ROBOT_MESSAGE_LIMIT`]).
 pub fn decode_within<T: DeserializeOwned>(bytes: &[u8], limit: usize) -> Result<T, CodecError> {
     if bytes.len() > limit {
         return Err(CodecError::TooLarge { len: bytes.len(), limit: limit as u64 });

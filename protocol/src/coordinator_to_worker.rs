@@ -1,12 +1,16 @@
 //! The coordinator's answers to a worker's requests.
+//!
+//! A job carries the run's scoring settings, typed as the scoring crate defines them
+//! (`gaitfarm_scoring::settings::Settings`): this crate fixes the messages' shape with
+//! `Scoring` as a parameter, so that it needs no scoring of its own.
 
 use crate::evaluation::Job;
 use crate::measurement::ArcJob;
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum LeaseReply {
-    Job(Box<Lease>),
+pub enum LeaseReply<Scoring> {
+    Job(Box<Lease<Scoring>>),
     /// Nothing to hand out now (every open job is leased); ask again.
     NoJobYet,
     /// The run has ended: the worker may stop.
@@ -15,22 +19,22 @@ pub enum LeaseReply {
 
 /// One evaluation job, leased to one worker until a deadline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Lease {
+pub struct Lease<Scoring> {
     /// Names the evaluation within its run, e.g. `g3-f12-b17`; a result is recorded once per id.
     pub job_id: String,
     /// Unique per lease: the same job leased again after a timeout gets a new number.
     pub lease: u64,
     /// Seconds the worker has to hand in the result before the job is leased to another.
     pub deadline_s: f64,
-    pub task: Task,
+    pub task: Task<Scoring>,
 }
 
 /// What a job asks of a worker.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Task {
-    /// An evaluation run, with the run's scoring settings (course, weights, controller) as
-    /// JSON as for `gaitfarm eval --settings`, so that a worker needs no configuration.
-    Evaluate { job: Box<Job>, settings_json: String },
+pub enum Task<Scoring> {
+    /// An evaluation run, with the run's scoring settings (course, weights, controller), so
+    /// that a worker needs no configuration.
+    Evaluate { job: Box<Job>, scoring: Box<Scoring> },
     /// A calibration measurement of one arc.
     MeasureArc(Box<ArcJob>),
 }

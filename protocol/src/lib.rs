@@ -1,6 +1,5 @@
-//! Everything that crosses a gaitfarm process boundary: the messages, the zenoh key expressions
-//! they travel on, the one codec that turns them into bytes, and the connection arguments every
-//! role shares.
+//! What gaitfarm's processes say to each other: the messages, the zenoh keys they travel on, and
+//! the one codec that turns them into bytes.
 //!
 //! Messages are grouped by direction (`client_to_robot`, `robot_to_client`,
 //! `worker_to_coordinator`, `coordinator_to_worker`); the types they carry (gait parameters,
@@ -10,9 +9,7 @@
 pub mod calibration;
 pub mod client_to_robot;
 pub mod codec;
-pub mod connect;
 pub mod coordinator_to_worker;
-pub mod credentials;
 pub mod evaluation;
 pub mod gait_params;
 pub mod ids;

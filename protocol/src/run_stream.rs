@@ -92,13 +92,14 @@ pub struct Rejections {
     pub refused_results: u64,
 }
 
-/// The answer of `keys::run_history`: everything committed from a sequence number on.
+/// The answer of `keys::run_history`: everything committed from a sequence number on. `Config`
+/// is the run's configuration as the coordinator defines it (its `RunConfig`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct History {
+pub struct History<Config> {
     pub status: RunStatus,
     pub evaluations: Vec<CommittedEvaluation>,
     pub generations: Vec<GenerationSummary>,
-    /// The run's configuration (the coordinator's `RunConfig`): what a replay scores with.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub config: Option<serde_json::Value>,
+    /// The run's configuration: what a replay scores with.
+    #[serde(default = "Option::default", skip_serializing_if = "Option::is_none")]
+    pub config: Option<Config>,
 }

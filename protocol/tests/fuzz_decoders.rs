@@ -9,7 +9,7 @@ mod samples;
 
 use gaitfarm_protocol::client_to_robot::{Request, Step};
 use gaitfarm_protocol::codec::{MAX_MESSAGE_BYTES, PROTOCOL_VERSION};
-use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
+use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::robot_to_client::{Reply, Stepped};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{CodecError, decode, encode};
@@ -91,7 +91,7 @@ fn decode_as_everything(bytes: &[u8]) {
     decode_checked::<Reply>(bytes);
     decode_checked::<Stepped>(bytes);
     decode_checked::<LeaseRequest>(bytes);
-    decode_checked::<LeaseReply>(bytes);
+    decode_checked::<samples::SampleLeaseReply>(bytes);
     decode_checked::<JobResult>(bytes);
     decode_checked::<ResultReply>(bytes);
 }
@@ -227,7 +227,7 @@ fn a_message_at_the_limit_is_read_and_one_over_it_is_not() {
     assert!(matches!(decode::<serde_bytes::ByteBuf>(&over), Err(CodecError::TooLarge { .. })));
     decode_as_everything(&over);
     // The robot protocol's own limit.
-    let limit = gaitfarm_protocol::connect::ROBOT_MESSAGE_LIMIT;
+    let limit = gaitfarm_protocol::codec::ROBOT_MESSAGE_LIMIT;
     let big = vec![0u8; limit + 1];
     assert!(matches!(
         gaitfarm_protocol::codec::decode_within::<Request>(&big, limit),

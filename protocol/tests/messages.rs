@@ -3,7 +3,7 @@
 mod samples;
 
 use gaitfarm_protocol::client_to_robot::{Request, Step};
-use gaitfarm_protocol::coordinator_to_worker::{LeaseReply, ResultReply};
+use gaitfarm_protocol::coordinator_to_worker::ResultReply;
 use gaitfarm_protocol::robot_to_client::{Reply, Stepped};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest};
 use gaitfarm_protocol::{decode, encode};
@@ -26,7 +26,7 @@ fn every_message_round_trips() {
         assert_eq!(decode::<LeaseRequest>(&encode(&request).unwrap()).unwrap(), request);
     }
     for reply in samples::lease_replies() {
-        assert_eq!(decode::<LeaseReply>(&encode(&reply).unwrap()).unwrap(), reply);
+        assert_eq!(decode::<samples::SampleLeaseReply>(&encode(&reply).unwrap()).unwrap(), reply);
     }
     for result in samples::job_results() {
         assert_eq!(decode::<JobResult>(&encode(&result).unwrap()).unwrap(), result);
@@ -102,7 +102,7 @@ proptest! {
         let _ = decode::<Step>(&bytes);
         let _ = decode::<Stepped>(&bytes);
         let _ = decode::<LeaseRequest>(&bytes);
-        let _ = decode::<LeaseReply>(&bytes);
+        let _ = decode::<samples::SampleLeaseReply>(&bytes);
         let _ = decode::<JobResult>(&bytes);
         let _ = decode::<ResultReply>(&bytes);
         let _ = decode::<Request>(&body);

@@ -1,7 +1,5 @@
-//! A simulated Sony Aibo ERS-7: the parametric walking engine of Duffert and Hoffmann (wheel
-//! model, rhomboid foot paths, inverse kinematics), a rapier3d body with servo-driven joints,
-//! the head camera looking at the localization pattern, and a zenoh server that lets workers
-//! drive many such robots.
+//! A simulated Sony Aibo ERS-7 served over zenoh: the paper's walking engine driving a rapier3d
+//! body that carries the head camera.
 //!
 //! Data flows top-down: a walk request enters the [`gait`] engine, which limits it to what the
 //! legs can reach ([`step_limits`]) and uses [`wheel`], [`rhomboid`] and [`kinematics`] to make
@@ -15,6 +13,7 @@
 pub use gaitfarm_robot::{camera, client, ers7, kinematics, lens, pattern};
 
 pub mod actuators;
+pub mod foot_path;
 pub mod gait;
 pub mod pipeline;
 pub mod real_walks;

@@ -87,7 +87,7 @@ impl PipelinedRobot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::server::default_config;
+    use crate::robot::default_config;
 
     fn walk(i: usize) -> WalkRequest {
         WalkRequest { forward_mm_s: 10.0 * i as f64, left_mm_s: 0.0, turn_rad_s: 0.02 * i as f64 }

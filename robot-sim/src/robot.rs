@@ -9,7 +9,8 @@ use crate::kinematics::LegAngles;
 use crate::lens::CameraModel;
 use crate::surface;
 use crate::world::{SolverSettings, World};
-use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::sensors::{GroundTruth, JointAngles, Pose2, Pose3, SensorFrame};
 use gaitfarm_protocol::walk::{CAMERA_FPS, MOTOR_FRAME_SECONDS};
 use gaitfarm_protocol::{HeadRequest, ParamError, WalkRequest};
@@ -17,6 +18,18 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::time::Instant;
+
+/// The configuration a robot has until a client configures it: the known gait on carpet,
+/// seed 0, starting 1.5 m in front of the pattern and facing it.
+pub fn default_config() -> RobotConfig {
+    RobotConfig {
+        gait: known_gait(),
+        surface: Surface::Carpet,
+        seed: 0,
+        start: Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 },
+        calibration: None,
+    }
+}
 
 /// Simulated time the robot stands before frame 0, to settle from its drop into the crouch.
 const SETTLE_S: f64 = 0.6;

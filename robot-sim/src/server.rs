@@ -10,10 +10,10 @@
 //! been silent that long, whatever any liveliness token elsewhere on the network does.
 
 use crate::pipeline::PipelinedRobot;
+use crate::robot::default_config;
 use crate::world::SolverSettings;
-use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step, Surface};
-use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, stream_publisher};
-use gaitfarm_protocol::known_gait::known_gait;
+use gaitfarm_net::connect::{ROBOT_MESSAGE_LIMIT, stream_publisher};
+use gaitfarm_protocol::client_to_robot::{Command, Request, Step};
 use gaitfarm_protocol::robot_to_client::{CLAIM_LEASE, Clock, Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::CAMERA_FPS;
@@ -41,17 +41,6 @@ pub enum ServeError {
     Id(#[from] gaitfarm_protocol::IdError),
     #[error("zenoh refused to declare {key}: {reason}")]
     Declare { key: String, reason: String },
-}
-
-/// The configuration a robot has until a client configures it.
-pub fn default_config() -> RobotConfig {
-    RobotConfig {
-        gait: known_gait(),
-        surface: Surface::Carpet,
-        seed: 0,
-        start: Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 },
-        calibration: None,
-    }
 }
 
 enum Input {

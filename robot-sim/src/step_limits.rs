@@ -11,7 +11,7 @@
 //! rest.
 
 use crate::ers7::Leg;
-use crate::gait::foot_path;
+use crate::foot_path::foot_path;
 use crate::kinematics::{self, IkOutcome};
 use gaitfarm_protocol::{GaitParams, WalkRequest};
 

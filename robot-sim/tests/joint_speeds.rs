@@ -6,7 +6,7 @@ use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::ers7::{self, LEG_NO_LOAD_SPEED, NECK_TILT, NECK_TILT_SERVO};
 use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 
 /// Records one joint's angle at every camera frame for `frames` frames.

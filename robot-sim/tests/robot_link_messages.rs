@@ -6,13 +6,13 @@
 
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig};
-use gaitfarm_protocol::connect::ROBOT_MESSAGE_LIMIT;
+use gaitfarm_protocol::codec::ROBOT_MESSAGE_LIMIT;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::robot_to_client::{Clock, Reply, RobotInfo, Stepped};
 use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec};
 use gaitfarm_robot_sim::pipeline::PipelinedRobot;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 
 /// The longest names ids may have (64 characters).

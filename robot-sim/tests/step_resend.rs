@@ -2,13 +2,13 @@
 //! robot here is a bare zenoh queryable over a real loopback session that leaves the first
 //! query of each step unanswered, as a robot frozen for a moment would.
 
+use gaitfarm_net::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::client_to_robot::Step;
-use gaitfarm_protocol::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::robot_to_client::{Reply, Stepped};
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};
 use gaitfarm_robot_sim::client::{Presence, RobotClient};
 use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

@@ -7,7 +7,7 @@ use gaitfarm_protocol::sensors::{Pose2, SensorFrame};
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::ers7::Leg;
 use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 
 fn walk_for(walk: WalkRequest, seconds: f64) -> Vec<SensorFrame> {

@@ -1,8 +1,8 @@
 //! A typed client of one robot over zenoh: what a worker uses to claim and drive a robot,
 //! simulated or real, through the robot protocol.
 
+use gaitfarm_net::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call_within};
 use gaitfarm_protocol::client_to_robot::{Command, Request, RobotConfig, Step};
-use gaitfarm_protocol::connect::{ROBOT_MESSAGE_LIMIT, RpcError, call_within};
 use gaitfarm_protocol::robot_to_client::{Reply, RobotError, RobotInfo, Stepped};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{ClientId, HeadRequest, RobotId, WalkRequest, codec, keys};

@@ -138,14 +138,14 @@ impl Servo {
     }
 }
 
-/// The leg servos' no-load speed (rad/s): fitted, as docs/architecture.md ("The actuators")
+/// The leg servos' no-load speed (rad/s): fitted, as docs/robot-model.md ("The body and its servos")
 /// tells, to rUNSWift 2005's fastest walk on the real robot; Sony's recommended figures are
 /// what a joint keeps up under a walking load, not its limit.
 pub const LEG_NO_LOAD_SPEED: f64 = 12.0;
 
 /// The leg servos under Sony's "standard" gains. No torque figure for the ERS-7's leg motors is
-/// published; the stall torque is bounded from what the robot does (docs/architecture.md, "The
-/// actuators"). The band gives the standard gains' stiffness, 30 N m / rad: the robot holds
+/// published; the stall torque is bounded from what the robot does (docs/robot-model.md, "The
+/// body and its servos"). The band gives the standard gains' stiffness, 30 N m / rad: the robot holds
 /// its crouch within a degree or two.
 pub const LEG_SERVO: Servo = Servo { stall_torque: 1.5, no_load_speed: LEG_NO_LOAD_SPEED, band: 0.05 };
 /// The head's servos: gentler motors, at Sony's recommended speeds.

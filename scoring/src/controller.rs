@@ -6,7 +6,7 @@
 //! The target races: its place on the path is ahead of the robot's own progress by what the
 //! race pace covers in the lookahead time, a pace no ERS-7 walk reaches, so the request always
 //! asks for more than the gait can step and the walking engine's own limit decides the speed
-//! (docs/architecture.md, "The course"). The orientation asked for is the course's where the
+//! (docs/robot-model.md, "The course"). The orientation asked for is the course's where the
 //! robot will be after the lookahead time at its own pace, so that a fast target does not make
 //! the robot turn early.
 

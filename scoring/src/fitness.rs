@@ -16,7 +16,7 @@
 //! 0.6 m/s^2 of vibration and the pattern lost in 5 % of frames scores
 //! 150 - 5 - 3.3 - (6 - 5) - 2 = 138.7. Everything comes from the robot's own sensors and
 //! estimates; ground truth never enters. Why the vibration is measured so:
-//! docs/architecture.md, "The vibration term".
+//! docs/robot-model.md, "The vibration term".
 
 use crate::course::Part;
 pub use gaitfarm_protocol::evaluation::Terms;

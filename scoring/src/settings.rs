@@ -1,6 +1,6 @@
 //! How runs are scored, as one setting: the course, the fitness weights, the controller, how
 //! the two parts combine and when a run is aborted. A run's configuration holds it, and it
-//! travels to the workers (as JSON) with every job.
+//! travels to the workers with every job.
 
 use crate::controller::Controller;
 use crate::course::Course;

@@ -5,8 +5,8 @@
 
 #![allow(dead_code)]
 
-use gaitfarm_coordinator::store::Store;
-use gaitfarm_protocol::connect::{ConnectArgs, Mode};
+use gaitfarm_coordinator::evolution::store::Store;
+use gaitfarm_net::connect::{ConnectArgs, Mode};
 use gaitfarm_protocol::{ClientId, RobotId};
 use gaitfarm_robot_sim::client::{Presence, RobotClient, wait_for_robot};
 use std::collections::BTreeMap;
@@ -207,7 +207,7 @@ pub type Results = (serde_json::Value, BTreeMap<String, serde_json::Value>);
 /// without what may differ between runs of the same seed (wall times, workers, attempts).
 pub fn run_results(run: &Path) -> Results {
     let store = Store::open(&run.join("run.sqlite")).unwrap();
-    let state: serde_json::Value = serde_json::from_str(&store.meta("state").unwrap().unwrap()).unwrap();
+    let state: serde_json::Value = serde_json::from_str(&store.database().meta("state").unwrap().unwrap()).unwrap();
     let outcomes = store
         .evaluations_from(0)
         .unwrap()

@@ -13,7 +13,7 @@ use crate::arc_measurement::{MeasureError, MeasureSettings, measure_arc};
 use crate::backoff::Backoff;
 use crate::evaluation::{Job, Outcome, Settings, evaluate};
 use crate::link::{LinkError, RobotLink};
-use gaitfarm_protocol::connect::{RpcError, call};
+use gaitfarm_net::connect::{RpcError, call};
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, RunId, keys};
@@ -53,7 +53,7 @@ pub struct Progress {
     /// Jobs whose results were handed in.
     pub done: u64,
     /// A job whose robot went away during it, to be run again from its start.
-    pub interrupted: Option<Lease>,
+    pub interrupted: Option<Lease<Settings>>,
 }
 
 /// Works until the coordinator says the run is finished. A job interrupted by a robot that
@@ -68,7 +68,7 @@ pub async fn work_for_run(
 ) -> Result<(), JobLoopError> {
     let request = LeaseRequest { worker: worker.clone() };
     let lease_key = keys::run_lease(run);
-    let mut settings_cache: Option<(String, Settings)> = None;
+    let mut checked: Option<Settings> = None;
     loop {
         let lease = match progress.interrupted.take() {
             Some(lease) => {
@@ -81,7 +81,7 @@ pub async fn work_for_run(
             },
         };
         let leased_at = Instant::now();
-        let outcome = match run_task(robot, &lease, fitness, &mut settings_cache).await {
+        let outcome = match run_task(robot, &lease, fitness, &mut checked).await {
             Ok(outcome) => outcome,
             Err(JobLoopError::RobotLost { job_id, source }) => {
                 progress.interrupted = Some(lease);
@@ -101,10 +101,10 @@ async fn ask_for_job(
     run: &RunId,
     lease_key: &str,
     request: &LeaseRequest,
-) -> Result<Option<Lease>, JobLoopError> {
+) -> Result<Option<Lease<Settings>>, JobLoopError> {
     let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
-        match call::<_, LeaseReply>(session, lease_key, request, LEASE_TIMEOUT).await {
+        match call::<_, LeaseReply<Settings>>(session, lease_key, request, LEASE_TIMEOUT).await {
             Ok(LeaseReply::Job(lease)) => return Ok(Some(*lease)),
             Ok(LeaseReply::NoJobYet) => backoff.reset(),
             Ok(LeaseReply::Finished) => return Ok(None),
@@ -120,17 +120,18 @@ async fn ask_for_job(
 /// refused the job.
 async fn run_task(
     robot: &mut impl RobotLink,
-    lease: &Lease,
+    lease: &Lease<Settings>,
     fitness: &Publisher<'_>,
-    settings_cache: &mut Option<(String, Settings)>,
+    checked: &mut Option<Settings>,
 ) -> Result<TaskOutcome, JobLoopError> {
     let robot_failed = |source: LinkError| match source.is_robot_lost() {
         true => JobLoopError::RobotLost { job_id: lease.job_id.clone(), source },
         false => JobLoopError::Robot { job_id: lease.job_id.clone(), source },
     };
     match &lease.task {
-        Task::Evaluate { job, settings_json } => {
-            let settings = settings_for(&lease.job_id, job, settings_json, settings_cache)?;
+        Task::Evaluate { job, scoring } => {
+            check_task(&lease.job_id, job, scoring, checked)?;
+            let settings = scoring.as_ref();
             tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
             let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
             publish_fitness(fitness, &outcome).await;
@@ -161,23 +162,17 @@ async fn publish_fitness(fitness: &Publisher<'_>, outcome: &Outcome) {
     }
 }
 
-/// The lease's settings, parsed once per distinct settings text.
-fn settings_for<'a>(
-    job_id: &str,
-    job: &Job,
-    settings_json: &str,
-    cache: &'a mut Option<(String, Settings)>,
-) -> Result<&'a Settings, JobLoopError> {
+/// Checks a job and its scoring settings before running it: the gaits within their bounds,
+/// the settings valid (checked once per distinct settings, the last kept in `checked`).
+fn check_task(job_id: &str, job: &Job, scoring: &Settings, checked: &mut Option<Settings>) -> Result<(), JobLoopError> {
     let bad = |reason: String| JobLoopError::Settings { job_id: job_id.to_owned(), reason };
     job.forward_gait.validate().map_err(|e| bad(format!("forward gait: {e}")))?;
     job.backward_gait.validate().map_err(|e| bad(format!("backward gait: {e}")))?;
-    if cache.as_ref().is_none_or(|(text, _)| text != settings_json) {
-        let settings: Settings = serde_json::from_str(settings_json).map_err(|e| bad(e.to_string()))?;
-        settings.validate().map_err(|e| bad(e.to_string()))?;
-        *cache = Some((settings_json.to_owned(), settings));
+    if checked.as_ref() != Some(scoring) {
+        scoring.validate().map_err(|e| bad(e.to_string()))?;
+        *checked = Some(scoring.clone());
     }
-    let Some((_, settings)) = cache.as_ref() else { unreachable!("filled above") };
-    Ok(settings)
+    Ok(())
 }
 
 /// Sends the result until the coordinator answers, however long that takes: a coordinator
@@ -187,7 +182,7 @@ async fn hand_in(
     session: &Session,
     worker: &ClientId,
     run: &RunId,
-    lease: &Lease,
+    lease: &Lease<Settings>,
     outcome: TaskOutcome,
     leased_at: Instant,
 ) -> Result<(), JobLoopError> {

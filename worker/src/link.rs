@@ -2,10 +2,9 @@
 //! over zenoh in lockstep, or a robot that runs in real time (simulated with `--realtime`, or
 //! a real ERS-7 behind a bridge that speaks the robot protocol).
 
+use gaitfarm_net::connect::RpcError;
 #[cfg(feature = "in-process")]
-pub use crate::in_process::InProcess;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
-use gaitfarm_protocol::connect::RpcError;
 use gaitfarm_protocol::robot_to_client::RobotError;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, RobotId, WalkRequest, codec, keys};

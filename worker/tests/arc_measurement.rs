@@ -6,7 +6,8 @@ use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::arc_measurement::{ArcJob, MeasureSettings, measure_arc, speeds};
-use gaitfarm_worker::link::{InProcess, LinkError, RobotLink};
+use gaitfarm_worker::in_process::InProcess;
+use gaitfarm_worker::link::{LinkError, RobotLink};
 
 /// Remembers the true pose of every frame, for the test only.
 struct Recording {

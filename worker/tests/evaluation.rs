@@ -6,7 +6,7 @@ use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, evaluate};
-use gaitfarm_worker::link::InProcess;
+use gaitfarm_worker::in_process::InProcess;
 
 fn run(job: &Job) -> Outcome {
     run_with(job, &Settings::default())

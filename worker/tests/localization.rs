@@ -5,7 +5,7 @@ use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::server::default_config;
+use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::localizer::Localizer;
 

@@ -14,6 +14,16 @@ use gaitfarm_protocol::walk_polar::Normalisation;
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
 use gaitfarm_protocol::{ClientId, GaitParams, HeadRequest, RobotId, WalkRequest};
 
+/// Scoring settings as a job carries them: the protocol leaves their type to the scoring crate,
+/// so its tests carry one of their own, with a list and a text as the real one has.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Scoring {
+    pub weights: Vec<f64>,
+    pub course: String,
+}
+
+pub type SampleLeaseReply = LeaseReply<Scoring>;
+
 pub const WALK: WalkRequest = WalkRequest { forward_mm_s: 120.0, left_mm_s: -30.0, turn_rad_s: 0.4 };
 pub const HEAD: HeadRequest = HeadRequest { tilt_rad: -0.3, pan_rad: 0.2 };
 
@@ -136,7 +146,7 @@ pub fn lease_requests() -> Vec<LeaseRequest> {
     vec![LeaseRequest { worker: worker() }]
 }
 
-pub fn lease_replies() -> Vec<LeaseReply> {
+pub fn lease_replies() -> Vec<SampleLeaseReply> {
     let job = Job {
         forward_gait: gait(),
         backward_gait: gait(),
@@ -153,7 +163,10 @@ pub fn lease_replies() -> Vec<LeaseReply> {
         }))
     };
     vec![
-        lease(Task::Evaluate { job: Box::new(job), settings_json: r#"{"course":{}}"#.into() }),
+        lease(Task::Evaluate {
+            job: Box::new(job),
+            scoring: Box::new(Scoring { weights: vec![0.5, 2.0, 1e-5], course: "paper".into() }),
+        }),
         lease(Task::MeasureArc(Box::new(arc_job()))),
         LeaseReply::NoJobYet,
         LeaseReply::Finished,

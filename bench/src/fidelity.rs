@@ -1,0 +1,200 @@
+//! Do the production solver settings walk like a fine reference? The known gait's forward speed
+//! under both, and over perturbed parameter sets the rank correlation of their speeds: the
+//! evolution ranks parameter sets, so ranks are what must survive the coarser settings.
+//! Each set is asked for more than it can step, so each walks at its own top speed. With
+//! `--course`, each set also races the evaluation course under both, and the rank correlation
+//! of the fitness the evolution selects by is given too.
+
+use gaitfarm_cli::solver_args::SolverArgs;
+use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_protocol::known_gait::known_gait;
+use gaitfarm_protocol::{GaitParams, WalkRequest, gait_params::GENE_NAMES};
+use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::evaluation::{Job, Outcome, Settings, evaluate};
+use gaitfarm_worker::in_process::InProcess;
+use rand::{Rng, SeedableRng};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// How many perturbed parameter sets besides the known gait
+    #[arg(long, default_value_t = 10)]
+    pub sets: usize,
+    /// Largest relative change of each gene in a perturbed set
+    #[arg(long, default_value_t = 0.2)]
+    pub spread: f64,
+    /// Seed of the perturbations
+    #[arg(long, default_value_t = 7)]
+    pub seed: u64,
+    /// Simulated seconds per walk; the speed is measured over all but the first two
+    #[arg(long, default_value_t = 8.0)]
+    pub seconds: f64,
+    /// Forward speed requested (mm/s); the gait engine limits it to what each set can step, so
+    /// the default measures each set's top speed
+    #[arg(long, default_value_t = gaitfarm_protocol::walk::MAX_LINEAR_SPEED_MM_S)]
+    pub request: f64,
+    /// The settings under test
+    #[command(flatten)]
+    pub solver: SolverArgs,
+    /// Also race every set on the evaluation course (seed 1, carpet, the paper's fitness)
+    /// under both settings: about 10 s of CPU per set under the reference
+    #[arg(long)]
+    pub course: bool,
+}
+
+/// One evaluation run of `gait` (both parts) on the default course.
+async fn course_outcome(gait: GaitParams, settings: SolverSettings) -> anyhow::Result<Outcome> {
+    let job =
+        Job { forward_gait: gait, backward_gait: gait, seed: 1, surface: Surface::Carpet, always_run_backward: false };
+    let mut robot = InProcess::new(settings);
+    Ok(evaluate(&mut robot, &job, &Settings::default(), None).await?)
+}
+
+/// The course's outcomes of every set under the tested and the reference settings, the two
+/// side by side, one per core, and their table.
+fn race_the_course(sets: &[GaitParams], tested: SolverSettings) -> anyhow::Result<()> {
+    // One runtime per thread for all of its evaluations.
+    let race = |settings: SolverSettings| -> anyhow::Result<Vec<Outcome>> {
+        let runtime = tokio::runtime::Builder::new_current_thread().build()?;
+        runtime.block_on(async {
+            let mut outcomes = Vec::with_capacity(sets.len());
+            for set in sets {
+                outcomes.push(course_outcome(*set, settings).await?);
+            }
+            Ok(outcomes)
+        })
+    };
+    // Threads of their own: each blocks on its evaluations, outside the command's runtime.
+    let (production, reference) = std::thread::scope(|scope| {
+        let reference = scope.spawn(|| race(SolverSettings::REFERENCE));
+        let production = scope.spawn(|| race(tested));
+        (production.join(), reference.join())
+    });
+    let panicked = |_| anyhow::anyhow!("a course run panicked");
+    let (production, reference) = (production.map_err(panicked)??, reference.map_err(panicked)??);
+    println!("on the course (seed 1): combined fitness, and forward xdot mm/s / zddot / dphi rad");
+    println!("{:>4} {:>34} {:>34}", "set", "tested", "reference");
+    let describe = |o: &Outcome| {
+        format!(
+            "{:7.1}  {:5.1} / {:7.2e} / {:5.3}{}",
+            o.combined,
+            o.forward.xdot_mm_s,
+            o.forward.zddot,
+            o.forward.dphi_rad,
+            if o.aborted.is_some() { " x" } else { "  " }
+        )
+    };
+    for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
+        println!("{i:>4} {:>34} {:>34}", describe(a), describe(b));
+    }
+    let fitness = |outcomes: &[Outcome]| outcomes.iter().map(|o| o.combined).collect::<Vec<_>>();
+    println!(
+        "rank correlation of the course fitness over all {} sets: {:.3} (x: aborted)",
+        sets.len(),
+        spearman(&fitness(&production), &fitness(&reference))
+    );
+    Ok(())
+}
+
+/// Forward speed (mm/s, ground truth) under a constant forward request, after a 2 s run-up;
+/// 0 for a set that falls, NaN for one out of bounds.
+pub fn forward_speed(gait: GaitParams, settings: SolverSettings, seconds: f64, request: f64) -> f64 {
+    let walk = WalkRequest { forward_mm_s: request, ..WalkRequest::STAND };
+    match super::top_speeds::measure_motion(gait, settings, walk, 2.0, seconds - 2.0) {
+        Ok(motion) if motion.fell => 0.0,
+        Ok(motion) => motion.forward_mm_s,
+        Err(_) => f64::NAN,
+    }
+}
+
+fn perturbed(rng: &mut impl Rng, spread: f64) -> GaitParams {
+    let mut genes = known_gait().genes();
+    for (gene, name) in genes.iter_mut().zip(GENE_NAMES) {
+        // The leg phases define the trot; perturbing them makes a different gait, not a variant.
+        if !name.starts_with("l_") {
+            *gene *= 1.0 + rng.random_range(-spread..=spread);
+        }
+    }
+    GaitParams::from_genes_clamped(genes)
+}
+
+/// Spearman's rank correlation (ties get their mean rank).
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    fn ranks(values: &[f64]) -> Vec<f64> {
+        let mut order: Vec<usize> = (0..values.len()).collect();
+        order.sort_by(|&i, &j| values[i].total_cmp(&values[j]));
+        let mut ranks = vec![0.0; values.len()];
+        let mut i = 0;
+        while i < order.len() {
+            let mut j = i;
+            while j + 1 < order.len() && values[order[j + 1]] == values[order[i]] {
+                j += 1;
+            }
+            for k in i..=j {
+                ranks[order[k]] = (i + j) as f64 / 2.0;
+            }
+            i = j + 1;
+        }
+        ranks
+    }
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = a.len() as f64;
+    let mean = (n - 1.0) / 2.0;
+    let cov: f64 = ra.iter().zip(&rb).map(|(x, y)| (x - mean) * (y - mean)).sum();
+    let var_a: f64 = ra.iter().map(|x| (x - mean).powi(2)).sum();
+    let var_b: f64 = rb.iter().map(|y| (y - mean).powi(2)).sum();
+    cov / (var_a * var_b).sqrt()
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
+    let mut sets = vec![known_gait()];
+    sets.extend((0..args.sets).map(|_| perturbed(&mut rng, args.spread)));
+    let measure = |settings: SolverSettings| -> Vec<f64> {
+        sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
+    };
+    // The two settings run side by side, one per core.
+    let tested = args.solver.settings();
+    let (production, reference) = std::thread::scope(|scope| {
+        let reference = scope.spawn(|| measure(SolverSettings::REFERENCE));
+        let production = measure(tested);
+        (production, reference.join())
+    });
+    let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
+    println!("request {:.0} mm/s forward", args.request);
+    println!("tested:    {tested}");
+    println!("reference: {}", SolverSettings::REFERENCE);
+    println!("{:>4} {:>18} {:>18}", "set", "tested mm/s", "reference mm/s");
+    for (i, (a, b)) in production.iter().zip(&reference).enumerate() {
+        println!("{:>4} {a:>18.1} {b:>18.1}{}", i, if i == 0 { "   (known gait)" } else { "" });
+    }
+    let deviation = (production[0] - reference[0]) / reference[0] * 100.0;
+    println!("known gait: the tested settings are {deviation:+.1} % off the reference (goal within 10 %)");
+    println!(
+        "rank correlation over all {} sets: {:.3} (goal at least 0.8)",
+        sets.len(),
+        spearman(&production, &reference)
+    );
+    if args.course {
+        race_the_course(&sets, tested)?;
+    }
+    // A standing robot should stay where it is; a solver that does not converge lets it creep.
+    for (name, settings) in [("tested", tested), ("reference", SolverSettings::REFERENCE)] {
+        let motion = super::top_speeds::measure_motion(known_gait(), settings, WalkRequest::STAND, 1.0, 3.0)?;
+        println!(
+            "the known gait standing, {name} settings: drifts {:.1} mm/s forward, {:.1} mm/s left, {:.3} rad/s",
+            motion.forward_mm_s, motion.left_mm_s, motion.turn_rad_s
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::spearman;
+
+    #[test]
+    fn spearman_of_monotone_and_reversed() {
+        assert!((spearman(&[1.0, 2.0, 3.0], &[10.0, 20.0, 35.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&[1.0, 2.0, 3.0], &[3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+    }
+}

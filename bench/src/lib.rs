@@ -1,0 +1,82 @@
+//! The measurements behind `docs/benchmarks.md`, run as `gaitfarm bench NAME`.
+//!
+//! Each prints its figures with the settings it ran under; `examples/` and `scripts/` beside
+//! it measure too.
+
+mod coordinator_cost;
+mod cpu_time;
+mod eval_cost;
+mod farm_throughput;
+mod fidelity;
+mod localization;
+mod mujoco;
+mod placement;
+mod proc_counters;
+mod real_walks;
+mod rectangle;
+mod reevaluate;
+mod robot_sim_child;
+mod roundtrip;
+mod sim_speed;
+mod top_speeds;
+mod transport;
+mod vibration;
+
+pub use cpu_time::thread_cpu_time;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub which: Which,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub enum Which {
+    /// Simulated seconds per CPU second for one robot walking with its camera
+    Sim(sim_speed::Args),
+    /// The production solver settings against a fine reference: forward speeds and their ranks
+    Fidelity(fidelity::Args),
+    /// CPU cost of one evaluation run, in this process and through a robot-sim process, with
+    /// both processes on one CPU and spread over all
+    Eval(eval_cost::Args),
+    /// Localization from the pattern while walking, against ground truth, from 0.6 to 2.6 m
+    Localization(localization::Args),
+    /// Lockstep step to sensor frame over zenoh on loopback: with the frame ready, and step after step
+    Roundtrip(roundtrip::Args),
+    /// The coordinator's cost per job with 1, 10 and 100 worker sessions (synthetic jobs)
+    Coordinator(coordinator_cost::Args),
+    /// A whole farm's throughput on this machine against twice one core's in-process rate
+    Farm(farm_throughput::Args),
+    /// Walking a rectangle on odometry alone, uncalibrated and with a calibration table
+    Rectangle(rectangle::Args),
+    /// A parameter set's top speeds in the 8 walk directions and turning, beside a real ERS-7's
+    Speeds(top_speeds::Args),
+    /// Other teams' ERS-7 walks, commanded as their engines commanded them, beside the real
+    /// robot's speeds
+    RealWalks(real_walks::Args),
+    /// The robot's physics in rapier3d and in MuJoCo (pip's `mujoco`), timed side by side
+    Mujoco(mujoco::Args),
+    /// The fitness's vibration term under each reading of z-ddot, on the course
+    Vibration(vibration::Args),
+    /// Runs' best sets and the known gait raced again on fresh seeds: the evolution's result
+    /// without the winner's curse
+    Reevaluate(reevaluate::Args),
+}
+
+pub async fn run(args: Args) -> anyhow::Result<()> {
+    match args.which {
+        Which::Sim(args) => sim_speed::run(args),
+        Which::Fidelity(args) => fidelity::run(args),
+        Which::Roundtrip(args) => roundtrip::run(args).await,
+        Which::Localization(args) => localization::run(args),
+        Which::Eval(args) => eval_cost::run(args).await,
+        Which::Coordinator(args) => coordinator_cost::run(args).await,
+        Which::Farm(args) => farm_throughput::run(args).await,
+        Which::Rectangle(args) => rectangle::run(args),
+        Which::Speeds(args) => top_speeds::run(args),
+        Which::RealWalks(args) => real_walks::run(args),
+        Which::Mujoco(args) => mujoco::run(args),
+        Which::Vibration(args) => vibration::run(args).await,
+        Which::Reevaluate(args) => reevaluate::run(args).await,
+    }
+}

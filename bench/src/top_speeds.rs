@@ -1,0 +1,197 @@
+//! `gaitfarm bench speeds`: a parameter set's top speeds, from ground truth: straight in each of
+//! the 8 walk directions and turning on the spot either way. Each is a request no ERS-7 walk
+//! reaches (the walking engine limits it to what the set can step), a run-up, then a timed
+//! stretch; beside them the real ERS-7's figures (rUNSWift 2005's logs, shared/reference/ers7.md).
+
+use anyhow::Context;
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::sensors::{SensorFrame, wrap_angle};
+use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
+use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
+use gaitfarm_robot_sim::robot::SimRobot;
+use gaitfarm_robot_sim::robot::default_config;
+use gaitfarm_robot_sim::step_limits::steppable;
+use gaitfarm_robot_sim::world::SolverSettings;
+use serde::Serialize;
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Parameter sets to measure: `default` for the known gait, or JSON files; repeat to
+    /// compare several side by side
+    #[arg(long, default_value = "default")]
+    pub params: Vec<String>,
+    /// Simulated seconds of run-up before the timed stretch
+    #[arg(long, default_value_t = 2.0)]
+    pub run_up: f64,
+    /// Simulated seconds of the timed stretch
+    #[arg(long, default_value_t = 3.0)]
+    pub timed: f64,
+    /// Print the speeds as JSON instead of a table
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// What the body did over the timed stretch, in the body frame at its start.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Motion {
+    pub forward_mm_s: f64,
+    pub left_mm_s: f64,
+    pub turn_rad_s: f64,
+    pub fell: bool,
+}
+
+/// Walks `gait` with a constant request and measures the body's motion from ground truth after
+/// `run_up_s`, over `timed_s`.
+pub fn measure_motion(
+    gait: GaitParams,
+    settings: SolverSettings,
+    request: WalkRequest,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Motion> {
+    let config = RobotConfig { gait, ..default_config() };
+    let mut robot = SimRobot::new(config, settings).context("the parameter set is out of bounds")?;
+    measure(&mut robot, |robot| robot.step(request, HeadRequest::default()), run_up_s, timed_s)
+}
+
+/// The body's motion from ground truth while `step` advances `robot` one camera frame at a
+/// time, after `run_up_s` and over `timed_s`: each frame's displacement in the body's own frame
+/// then, so that a walk that also turns is measured along its own axes.
+pub fn measure(
+    robot: &mut SimRobot,
+    mut step: impl FnMut(&mut SimRobot) -> SensorFrame,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Motion> {
+    let run_up = (run_up_s * 30.0).round().max(1.0) as usize;
+    let timed = (timed_s * 30.0).round().max(1.0) as usize;
+    let (mut forward, mut left, mut turned) = (0.0, 0.0, 0.0);
+    let mut previous: Option<(f64, gaitfarm_protocol::sensors::Pose2)> = None;
+    let mut start_s = 0.0;
+    for i in 0..run_up + timed {
+        let frame = step(robot);
+        if frame.ground_truth.fallen {
+            return Ok(Motion { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 0.0, fell: true });
+        }
+        let pose = frame.ground_truth.planar;
+        if let Some((_, p0)) = previous.filter(|_| i >= run_up) {
+            // The displacement in the body frame halfway through the frame's turn.
+            let heading = p0.theta_rad + 0.5 * wrap_angle(pose.theta_rad - p0.theta_rad);
+            let (s, c) = heading.sin_cos();
+            let (dx, dy) = (pose.x_mm - p0.x_mm, pose.y_mm - p0.y_mm);
+            forward += c * dx + s * dy;
+            left += -s * dx + c * dy;
+            turned += wrap_angle(pose.theta_rad - p0.theta_rad);
+        }
+        if i + 1 == run_up {
+            start_s = frame.time_s;
+        }
+        previous = Some((frame.time_s, pose));
+    }
+    let seconds = previous.context("no frame")?.0 - start_s;
+    Ok(Motion { forward_mm_s: forward / seconds, left_mm_s: left / seconds, turn_rad_s: turned / seconds, fell: false })
+}
+
+/// One measured direction or turn of one parameter set.
+#[derive(Debug, Clone, Serialize)]
+pub struct TopSpeed {
+    /// "0 deg" (forward) to "-45 deg", "turn left", "turn right".
+    pub motion: String,
+    /// The speed in the requested direction (mm/s), or the turning rate (rad/s).
+    pub speed: f64,
+    /// What the walking engine planned to step for the request (same units).
+    pub planned: f64,
+    pub measured: Motion,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Envelope {
+    pub params: String,
+    pub speeds: Vec<TopSpeed>,
+}
+
+/// The 8 walk directions (degrees, counter-clockwise from forward) and the two turns.
+const DIRECTIONS: [f64; 8] = [0.0, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0, -45.0];
+
+pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> anyhow::Result<Envelope> {
+    let mut speeds = Vec::new();
+    for degrees in DIRECTIONS {
+        let (s, c) = degrees.to_radians().sin_cos();
+        let request = WalkRequest {
+            forward_mm_s: c * MAX_LINEAR_SPEED_MM_S,
+            left_mm_s: s * MAX_LINEAR_SPEED_MM_S,
+            turn_rad_s: 0.0,
+        };
+        let measured = measure_motion(gait, SolverSettings::PRODUCTION, request, run_up_s, timed_s)?;
+        let planned = steppable(&gait, request);
+        speeds.push(TopSpeed {
+            motion: format!("{degrees:.0} deg"),
+            speed: c * measured.forward_mm_s + s * measured.left_mm_s,
+            planned: planned.forward_mm_s.hypot(planned.left_mm_s),
+            measured,
+        });
+    }
+    for (motion, sign) in [("turn left", 1.0), ("turn right", -1.0)] {
+        let request = WalkRequest { turn_rad_s: sign * MAX_TURN_SPEED_RAD_S, ..WalkRequest::STAND };
+        let measured = measure_motion(gait, SolverSettings::PRODUCTION, request, run_up_s, timed_s)?;
+        speeds.push(TopSpeed {
+            motion: motion.to_owned(),
+            speed: sign * measured.turn_rad_s,
+            planned: sign * steppable(&gait, request).turn_rad_s,
+            measured,
+        });
+    }
+    Ok(Envelope { params: name.to_owned(), speeds })
+}
+
+/// The real ERS-7's figures to set beside each motion: rUNSWift 2005's calibration logs
+/// (`bench real-walks`), and what UNSW's step sizes planned where it is more.
+fn real_ers7(motion: &str) -> &'static str {
+    match motion {
+        "0 deg" => "410 mm/s (FF log)",
+        "180 deg" => "206 mm/s (PG22 log), 290 planned",
+        "90 deg" => "246 mm/s (PG22 log)",
+        "-90 deg" => "233 mm/s (PG22 log)",
+        "turn left" => "3.40 rad/s (PG22 log)",
+        "turn right" => "3.26 rad/s (PG22 log)",
+        _ => "",
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let mut envelopes = Vec::new();
+    for source in &args.params {
+        let gait = gaitfarm_cli::input_file::load_params(source)?;
+        envelopes.push(envelope(source, gait, args.run_up, args.timed)?);
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&envelopes)?);
+        return Ok(());
+    }
+    println!(
+        "top speeds from ground truth: requests of {MAX_LINEAR_SPEED_MM_S:.0} mm/s or {MAX_TURN_SPEED_RAD_S:.0} rad/s, {} s run-up, {} s timed",
+        args.run_up, args.timed
+    );
+    let mut header = format!("{:<12}", "motion");
+    for envelope in &envelopes {
+        header += &format!(" | {:>26}", shorten(&envelope.params));
+    }
+    println!("{header} | real ERS-7 (rUNSWift 2005)");
+    println!("{:<12}{}", "", " |   measured (planned) units".repeat(envelopes.len()));
+    for (i, first) in envelopes[0].speeds.iter().enumerate() {
+        let unit = if first.motion.starts_with("turn") { "rad/s" } else { "mm/s" };
+        let mut line = format!("{:<12}", first.motion);
+        for envelope in &envelopes {
+            let s = &envelope.speeds[i];
+            let value = if s.measured.fell { "fell".to_owned() } else { format!("{:.2}", s.speed) };
+            line += &format!(" | {value:>10} ({:>7.2}) {unit:<5}", s.planned);
+        }
+        println!("{line} | {}", real_ers7(&first.motion));
+    }
+    Ok(())
+}
+
+fn shorten(name: &str) -> String {
+    let tail: String = name.chars().rev().take(26).collect::<Vec<_>>().into_iter().rev().collect();
+    tail
+}

@@ -1,0 +1,138 @@
+//! A run's configuration: the paper's values as default, every one of them overridable from a
+//! JSON file, checked before anything starts.
+
+use super::generation::GaSettings;
+use gaitfarm_protocol::GaitParams;
+use gaitfarm_protocol::client_to_robot::Surface;
+use gaitfarm_scoring::settings::{Settings, SettingsError};
+use serde::{Deserialize, Serialize};
+
+/// One population for each part of the course (the paper's figure 4), or one for both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Populations {
+    /// A forward and a backward population; each run pairs one individual of each and scores
+    /// each on its own part.
+    Two,
+    /// One population scored on the whole run, the forward part weighted more.
+    Single,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    pub seed: u64,
+    /// Generations evaluated, the first (initial) population included.
+    pub generations: u32,
+    pub populations: Populations,
+    pub ga: GaSettings,
+    /// Evaluate the survivors again every generation and average their fitness (for noisy
+    /// evaluations; off in the paper).
+    pub reevaluate_survivors: bool,
+    pub surface: Surface,
+    /// Seconds a worker has for one job before it is leased to another.
+    pub lease_s: f64,
+    /// How the runs are scored: course, fitness weights, controller, abort threshold.
+    pub scoring: Settings,
+    /// The parameter set the first population is made from [default: the robot's known gait].
+    pub known_gait: Option<GaitParams>,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            generations: 10,
+            populations: Populations::Two,
+            ga: GaSettings::default(),
+            reevaluate_survivors: false,
+            surface: Surface::Carpet,
+            lease_s: 120.0,
+            scoring: Settings::default(),
+            known_gait: None,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{name} = {value} must be {rule}")]
+    Value { name: &'static str, value: f64, rule: &'static str },
+    #[error("scoring: {0}")]
+    Scoring(#[from] SettingsError),
+    #[error("known_gait: {0}")]
+    KnownGait(#[from] gaitfarm_protocol::ParamError),
+}
+
+impl RunConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let check = |name: &'static str, value: f64, ok: bool, rule: &'static str| {
+            if value.is_finite() && ok { Ok(()) } else { Err(ConfigError::Value { name, value, rule }) }
+        };
+        check("generations", self.generations as f64, (1..=10_000).contains(&self.generations), "1 to 10000")?;
+        let size = self.ga.population;
+        check("ga.population", size as f64, (4..=1000).contains(&size), "4 to 1000")?;
+        let share = self.ga.mutation_share;
+        check("ga.mutation_share", share, (0.0..=1.0).contains(&share), "between 0 and 1")?;
+        let ops = &self.ga.operators;
+        check("ga.operators.gene_rate", ops.gene_rate, (0.0..=1.0).contains(&ops.gene_rate), "between 0 and 1")?;
+        check("ga.operators.range", ops.range, (0.0..1.0).contains(&ops.range), "at least 0 and below 1")?;
+        let extrapolation = ops.extrapolation;
+        check("ga.operators.extrapolation", extrapolation, (0.0..=10.0).contains(&extrapolation), "0 to 10")?;
+        check("lease_s", self.lease_s, (1.0..=86_400.0).contains(&self.lease_s), "1 to 86400 seconds")?;
+        self.scoring.validate()?;
+        if let Some(gait) = &self.known_gait {
+            gait.validate()?;
+        }
+        Ok(())
+    }
+
+    pub fn known_gait(&self) -> GaitParams {
+        self.known_gait.unwrap_or_else(gaitfarm_protocol::known_gait::known_gait)
+    }
+
+    /// Population names, as they appear in the store and the streams.
+    pub fn population_names(&self) -> &'static [&'static str] {
+        match self.populations {
+            Populations::Two => &["forward", "backward"],
+            Populations::Single => &["single"],
+        }
+    }
+
+    /// Jobs of one generation after the first.
+    pub fn jobs_per_generation(&self) -> u64 {
+        let size = self.ga.population as u64;
+        if self.reevaluate_survivors { size } else { size / 2 }
+    }
+
+    /// Evaluations the whole run makes.
+    pub fn expected_evaluations(&self) -> u64 {
+        self.ga.population as u64 + (self.generations as u64 - 1) * self.jobs_per_generation()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_paper_run_makes_fifty_five_evaluations() {
+        let config = RunConfig::default();
+        config.validate().unwrap();
+        // Ten individuals, then five offspring a generation for nine more: 55 parameter sets
+        // per population, as the paper's 50 to 60.
+        assert_eq!(config.expected_evaluations(), 55);
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let mut config = RunConfig::default();
+        config.ga.operators.gene_rate = f64::NAN;
+        assert!(config.validate().unwrap_err().to_string().contains("gene_rate"));
+        let config = RunConfig { lease_s: 0.0, ..RunConfig::default() };
+        assert!(config.validate().unwrap_err().to_string().contains("lease_s"));
+        assert!(serde_json::from_str::<RunConfig>(r#"{"generatoins": 3}"#).is_err(), "a typo is refused");
+        let partial: RunConfig = serde_json::from_str(r#"{"generations": 3}"#).unwrap();
+        assert_eq!(partial.ga, GaSettings::default());
+    }
+}

@@ -1,0 +1,83 @@
+//! The evaluation jobs of a generation: which individuals run together, what the job is
+//! called, and its seed. A job's seed comes from the run's seed, the generation and the
+//! individuals alone, so that its result does not depend on which worker ran it or how often
+//! it was retried.
+
+use super::config::{Populations, RunConfig};
+use super::generation::{Individual, Population};
+use gaitfarm_protocol::evaluation::Job;
+
+/// One job of a generation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobSpec {
+    pub job_id: String,
+    pub generation: u32,
+    pub forward_id: u64,
+    /// The same as `forward_id` with a single population.
+    pub backward_id: u64,
+    pub job: Job,
+}
+
+/// splitmix64's finaliser: a bijective mix of 64 bits.
+fn mix(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+pub fn job_seed(run_seed: u64, generation: u32, forward_id: u64, backward_id: u64) -> u64 {
+    [generation as u64, forward_id, backward_id]
+        .iter()
+        .fold(mix(run_seed), |seed, part| mix(seed ^ mix(part.wrapping_add(0x9e37_79b9_7f4a_7c15))))
+}
+
+/// Who needs evaluating this generation: the unevaluated (the offspring, or everyone in the
+/// first generation), or everyone when survivors are evaluated again.
+fn to_evaluate<'a>(population: &'a Population, config: &RunConfig) -> Vec<&'a Individual> {
+    let everyone = config.reevaluate_survivors;
+    population.individuals.iter().filter(|i| everyone || i.fitness.is_none()).collect()
+}
+
+/// The jobs of the populations' current generation, in a fixed order. With two populations
+/// the k-th individual to evaluate of each is paired with the k-th of the other.
+pub fn generation_jobs(populations: &[Population], config: &RunConfig) -> Vec<JobSpec> {
+    let generation = populations[0].generation;
+    let make = |forward: &Individual, backward: &Individual, job_id: String| JobSpec {
+        job_id,
+        generation,
+        forward_id: forward.id,
+        backward_id: backward.id,
+        job: Job {
+            forward_gait: forward.gait,
+            backward_gait: backward.gait,
+            seed: job_seed(config.seed, generation, forward.id, backward.id),
+            surface: config.surface,
+            always_run_backward: config.populations == Populations::Two,
+        },
+    };
+    match config.populations {
+        Populations::Two => to_evaluate(&populations[0], config)
+            .into_iter()
+            .zip(to_evaluate(&populations[1], config))
+            .map(|(f, b)| make(f, b, format!("g{generation}-f{}-b{}", f.id, b.id)))
+            .collect(),
+        Populations::Single => to_evaluate(&populations[0], config)
+            .into_iter()
+            .map(|i| make(i, i, format!("g{generation}-i{}", i.id)))
+            .collect(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_differ_for_every_part_of_the_key() {
+        let base = job_seed(1, 0, 3, 4);
+        assert_eq!(base, job_seed(1, 0, 3, 4));
+        for other in [job_seed(2, 0, 3, 4), job_seed(1, 1, 3, 4), job_seed(1, 0, 4, 3), job_seed(1, 0, 3, 5)] {
+            assert_ne!(base, other);
+        }
+    }
+}

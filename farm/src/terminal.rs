@@ -1,0 +1,108 @@
+//! A run on the terminal, live: every committed evaluation, each generation's summary, a
+//! progress bar and the best fitness so far, or the same as JSON lines (the follower gets them
+//! in order, each once).
+
+use gaitfarm_coordinator::evolution::follower::{self as run_follower, RunView};
+use gaitfarm_coordinator::evolution::run::RunHistory;
+use gaitfarm_protocol::RunId;
+use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, RunStatus};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use zenoh::Session;
+
+/// What `--json` prints, one per line.
+#[derive(Serialize)]
+#[serde(rename_all = "snake_case")]
+enum Line<'a> {
+    Evaluation(&'a CommittedEvaluation),
+    Generation(&'a GenerationSummary),
+    Status(&'a RunStatus),
+}
+
+/// The terminal's view of a run: a line per evaluation and generation, a progress bar.
+struct View {
+    json: bool,
+    bar: ProgressBar,
+}
+
+impl View {
+    fn new(json: bool) -> Self {
+        let bar = if json { ProgressBar::hidden() } else { ProgressBar::new(0) };
+        bar.set_style(
+            ProgressStyle::with_template("{bar:30} {pos}/{len} evaluations, {elapsed} {msg}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self { json, bar }
+    }
+
+    fn line(&self, text: String) {
+        if self.bar.is_hidden() { println!("{text}") } else { self.bar.println(text) }
+    }
+}
+
+impl RunView for View {
+    fn evaluation(&mut self, e: &CommittedEvaluation) {
+        if self.json {
+            print_json(&Line::Evaluation(e));
+            return;
+        }
+        let o = &e.outcome;
+        let backward = o.backward.map(|b| format!("{:7.1}", b.fitness)).unwrap_or_else(|| "      -".into());
+        let aborted = o.aborted.as_ref().map(|a| format!("  aborted: {}", a.reason)).unwrap_or_default();
+        self.line(format!(
+            "gen {:>3}  {:<16} forward {:7.1}  backward {backward}  combined {:7.1}  {:5.1} s  {}{aborted}",
+            e.generation, e.job_id, o.forward.fitness, o.combined, o.wall_s, e.worker
+        ));
+        self.bar.inc(1);
+    }
+
+    fn generation(&mut self, s: &GenerationSummary) {
+        if self.json {
+            print_json(&Line::Generation(s));
+            return;
+        }
+        self.line(format!(
+            "generation {} of the {} population done: best {:.1} (individual {}), mean {:.1}",
+            s.generation, s.population, s.best_fitness, s.best_id, s.mean_fitness
+        ));
+    }
+
+    fn status(&mut self, status: &RunStatus) {
+        self.bar.set_length(status.expected_evaluations);
+        let best: Vec<String> = status.best.iter().map(|(name, f)| format!("{name} {f:.1}")).collect();
+        self.bar.set_message(format!(
+            "generation {}/{}, best: {}",
+            status.generation + 1,
+            status.generations,
+            if best.is_empty() { "-".into() } else { best.join(", ") }
+        ));
+    }
+
+    /// A remark that is not part of the run's data: never on standard output in JSON mode.
+    fn waiting(&mut self, run: &RunId) {
+        let text = format!("waiting for the coordinator of run {run}");
+        if self.json { eprintln!("{text}") } else { self.line(text) }
+    }
+}
+
+fn print_json(line: &Line) {
+    if let Ok(text) = serde_json::to_string(line) {
+        println!("{text}");
+    }
+}
+
+/// Follows `run` on the terminal until it is finished and everything is shown; returns the
+/// final status. `ended` is as for [`run_follower::follow`].
+pub async fn follow(
+    session: &Session,
+    run: &RunId,
+    json: bool,
+    ended: impl std::future::Future<Output = RunHistory>,
+) -> anyhow::Result<RunStatus> {
+    let (view, status) = run_follower::follow(session, run, View::new(json), ended).await?;
+    view.bar.finish_and_clear();
+    if json {
+        print_json(&Line::Status(&status));
+    }
+    Ok(status)
+}

@@ -1,0 +1,9 @@
+//! How a gaitfarm process joins a farm's zenoh network: the connection arguments every role
+//! takes, its credentials, and the request/reply calls and streams it uses.
+//!
+//! [`connect`] opens a session (multicast scouting off, a peer on loopback unless told, a
+//! listener beyond it only with authentication) and holds `call` and `stream_publisher`;
+//! [`credentials`] reads who this process is and who may connect to it.
+
+pub mod connect;
+pub mod credentials;
