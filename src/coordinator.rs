@@ -5,7 +5,7 @@ use anyhow::bail;
 use gaitfarm_cli::run_args::RunArgs;
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
 use gaitfarm_coordinator::evolution::config::RunConfig;
-use gaitfarm_coordinator::evolution::run_dir::{resume_run, start_run, write_best};
+use gaitfarm_coordinator::evolution::run_dir::{lock_run_dir, resume_run, start_run, write_best};
 use gaitfarm_coordinator::service::{Ending, Served, ServiceOptions, serve};
 use gaitfarm_net::connect::ConnectArgs;
 use std::time::Duration;
@@ -26,7 +26,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let Some(dir) = args.run.run_dir.clone() else {
         bail!("--run-dir is required: the directory where the run's store is kept");
     };
-    let run = if args.run.resume { resume_run(&dir)? } else { start_run(args.run.load_config()?, &dir)? };
+    let config = if args.run.resume { None } else { Some(args.run.load_config()?) };
+    let _served = lock_run_dir(&dir)?;
+    let run = match config {
+        Some(config) => start_run(config, &dir)?,
+        None => resume_run(&dir)?,
+    };
     let session = args.connect.open().await?;
     let options = ServiceOptions::new(args.run.run.clone());
     let Served { board: run, ending, .. } = serve(&session, run, &options, wait_for_stop_signal()).await?;

@@ -2,17 +2,24 @@
 //! peer opens links to other peers only when its id is the greater.
 
 use gaitfarm_net::connect::ConnectArgs;
+use std::os::unix::fs::PermissionsExt;
 use std::path::PathBuf;
 
 fn deploy(file: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("deploy").join(file)
 }
 
+/// Writes a file only its owner may read, as files of passwords must be.
+fn private(path: &std::path::Path, text: &str) {
+    std::fs::write(path, text).unwrap();
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
+}
+
 #[test]
 fn shipped_configurations_load() {
     let dir = tempfile::tempdir().unwrap();
     let users = dir.path().join("users");
-    std::fs::write(&users, "coordinator:c\nworker:w\n").unwrap();
+    private(&users, "coordinator:c\nworker:w\n");
     for (file, mode) in [
         ("router.json5", "router"),
         ("coordinator.json5", "client"),
@@ -46,12 +53,16 @@ fn a_peer_listens_on_this_host_only_unless_told() {
 fn credentials_come_from_files_and_reach_zenoh() {
     let dir = tempfile::tempdir().unwrap();
     let credentials = dir.path().join("worker.credentials");
-    std::fs::write(&credentials, "worker:s3cret\n").unwrap();
-    let args = ConnectArgs { credentials: Some(credentials), ..ConnectArgs::default() };
+    private(&credentials, "worker:s3cret\n");
+    let args = ConnectArgs { credentials: Some(credentials.clone()), ..ConnectArgs::default() };
     let config = args.to_config().unwrap();
     assert_eq!(config.get_json("transport/auth/usrpwd/user").unwrap(), r#""worker""#);
+    // Readable by its group: refused, a mistake in the input (exit code 2), with the fix.
+    std::fs::set_permissions(&credentials, std::fs::Permissions::from_mode(0o640)).unwrap();
+    let error = args.to_config().unwrap_err();
+    assert!(error.is_bad_input() && error.to_string().contains("chmod 600"), "{error}");
     let bad = dir.path().join("bad");
-    std::fs::write(&bad, "no colon\n").unwrap();
+    private(&bad, "no colon\n");
     let error = ConnectArgs { users: Some(bad), ..ConnectArgs::default() }.to_config().unwrap_err();
     assert!(error.is_bad_input() && error.to_string().contains("line 1"), "{error}");
 }

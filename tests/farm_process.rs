@@ -100,6 +100,7 @@ async fn a_worker_killed_mid_evaluation_has_its_job_reissued() {
     // 4 + 2 evaluations, none missing, none twice, and the killed worker's job done again.
     assert_eq!(stored.len(), 6);
     let mut jobs: Vec<&str> = stored.iter().map(|e| e.job_id.as_str()).collect();
+    jobs.sort();
     jobs.dedup();
     assert_eq!(jobs.len(), 6);
     assert!(stored.iter().any(|e| e.attempts == 2 && e.worker == "w1"), "{stored:#?}");

@@ -130,9 +130,12 @@ async fn survives(child: &str, fault: Fault) {
     jobs.dedup();
     assert_eq!((stored.len(), jobs.len()), (EVALUATIONS, EVALUATIONS), "every evaluation once: {jobs:?}");
     assert!(finished.results == *reference, "{child} {fault:?}: the run ended unlike the undisturbed one");
-    let restarts = finished.log.lines().find(|l| l.starts_with("{\"farm\"")).unwrap_or_default().to_owned();
-    let restarted: serde_json::Value = serde_json::from_str(&restarts).unwrap_or_default();
-    let restarted = restarted["farm"]["restarts"].as_object().cloned().unwrap_or_default();
+    let summary = finished.log.lines().find(|l| l.starts_with("{\"farm\""));
+    let summary =
+        summary.unwrap_or_else(|| panic!("{child} {fault:?}: the farm printed no summary line:\n{}", finished.log));
+    let restarts = summary.to_owned();
+    let summary: serde_json::Value = serde_json::from_str(summary).expect("the farm's summary line is JSON");
+    let restarted = summary["farm"]["restarts"].as_object().cloned().expect("the summary counts the restarts");
     let expected: Vec<&str> = match fault {
         Fault::Kill => vec![child],
         Fault::Freeze => vec![],

@@ -234,6 +234,10 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     assert_eq!((stored.len(), jobs.len()), (EVALUATIONS, EVALUATIONS), "{disturbance:?}: every evaluation once");
     let by_host0 = stored.iter().filter(|e| e.worker == "w0").count();
     eprintln!("hosts: {disturbance:?}: {:.1} s; host 0 did {by_host0} of {EVALUATIONS}", wall.as_secs_f64());
+    // Each host's worker took part: one host alone finishing the run would pass the rest.
+    for host in ["w0", "w1"] {
+        assert!(stored.iter().any(|e| e.worker == host), "{disturbance:?}: {host}'s host contributed no evaluation");
+    }
     Ok((run_results(&run), wall))
 }
 

@@ -48,9 +48,14 @@ async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> se
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("{protocol}/127.0.0.1:{port}");
     let users = dir.join("users");
-    std::fs::write(&users, "robot-sim:r-secret\nworker:w-secret\n").unwrap();
-    std::fs::write(dir.join("robot-sim.credentials"), "robot-sim:r-secret\n").unwrap();
-    std::fs::write(dir.join("worker.credentials"), "worker:w-secret\n").unwrap();
+    for (file, text) in [
+        (users.clone(), "robot-sim:r-secret\nworker:w-secret\n"),
+        (dir.join("robot-sim.credentials"), "robot-sim:r-secret\n"),
+        (dir.join("worker.credentials"), "worker:w-secret\n"),
+    ] {
+        std::fs::write(&file, text).unwrap();
+        std::fs::set_permissions(&file, std::os::unix::fs::PermissionsExt::from_mode(0o600)).unwrap();
+    }
     let router =
         ["router", "--zenoh-config", &repository_file("deploy/router.json5"), "--listen", &endpoint, "--users"];
     let router: Vec<String> = router.iter().map(|s| s.to_string()).chain([users.display().to_string()]).collect();

@@ -26,6 +26,11 @@ use zenoh::sample::SampleKind;
 pub enum ServiceError {
     #[error("cannot declare {key} on zenoh: {reason}")]
     Declare { key: String, reason: String },
+    #[error(
+        "run {run} is already served: another coordinator declares {key} on this network. Stop it, or give this \
+         one another --run"
+    )]
+    AlreadyServed { run: RunId, key: String },
     #[error(transparent)]
     Board(Box<dyn std::error::Error + Send + Sync>),
 }
@@ -146,6 +151,7 @@ pub async fn serve<B: Board>(
     shutdown: impl Future<Output = ()>,
 ) -> Result<Served<B>, ServiceError> {
     let id = &options.run;
+    refuse_if_served(session, id).await?;
     let (events, mut inbox) = mpsc::unbounded_channel();
     let declare_error =
         |key: &str, e: zenoh::Error| ServiceError::Declare { key: key.to_owned(), reason: e.to_string() };
@@ -301,6 +307,37 @@ pub async fn serve<B: Board>(
             }
         }
     }
+}
+
+/// How long to look for another coordinator of the run before serving it.
+const ANOTHER_COORDINATOR_PATIENCE: Duration = Duration::from_secs(1);
+/// How long a new session may take to link to the farm before that look.
+const LINK_PATIENCE: Duration = Duration::from_secs(3);
+
+/// Refuses to serve a run whose liveliness token another session declares: two coordinators
+/// of one run would lease the same jobs. A coordinator that died takes its token with its
+/// session, so a restarted one is refused only while the router still holds a frozen one's.
+async fn refuse_if_served(session: &Session, run: &RunId) -> Result<(), ServiceError> {
+    // A session that is still connecting would see no token at all; one that reaches nobody
+    // has no other coordinator to meet.
+    if !gaitfarm_net::link_watch::wait_for_link(session, LINK_PATIENCE).await {
+        return Ok(());
+    }
+    let key = keys::run_alive(run);
+    // A peer's first queries may go out before the router has told it of the tokens it holds;
+    // asking a few times over a second sees them.
+    let deadline = tokio::time::Instant::now() + ANOTHER_COORDINATOR_PATIENCE;
+    while tokio::time::Instant::now() < deadline {
+        if let Ok(replies) = session.liveliness().get(&key).timeout(Duration::from_millis(250)).await {
+            while let Ok(reply) = replies.recv_async().await {
+                if reply.result().is_ok() {
+                    return Err(ServiceError::AlreadyServed { run: run.clone(), key });
+                }
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    Ok(())
 }
 
 /// Hands newly opened jobs (or "finished") to the held lease requests, oldest first.

@@ -177,9 +177,14 @@ impl ConnectArgs {
         Ok(())
     }
 
+    /// Opens the session. A session that connects somewhere is watched: while it reaches
+    /// nobody, it says which endpoint fails and why (`link_watch`).
     pub async fn open(&self) -> Result<Session, ConnectError> {
         let config = self.to_config()?;
-        zenoh::open(config).await.map_err(|e| ConnectError::Open(e.to_string()))
+        let endpoints = connect_endpoints(&config);
+        let session = zenoh::open(config).await.map_err(|e| ConnectError::Open(e.to_string()))?;
+        crate::link_watch::report_unreachable(session.clone(), endpoints);
+        Ok(session)
     }
 }
 
@@ -189,6 +194,16 @@ fn set(config: &mut Config, key: &str, value: &str) -> Result<(), ConnectError> 
         value: value.to_owned(),
         reason: e.to_string(),
     })
+}
+
+/// The endpoints a session with `config` connects to (a plain list, or per mode as zenoh's
+/// defaults have them: none of those is set by gaitfarm).
+fn connect_endpoints(config: &Config) -> Vec<String> {
+    let json = config.get_json("connect/endpoints").unwrap_or_default();
+    match serde_json::from_str::<serde_json::Value>(&json) {
+        Ok(serde_json::Value::Array(list)) => list.iter().filter_map(|e| e.as_str().map(str::to_owned)).collect(),
+        _ => Vec::new(),
+    }
 }
 
 /// The endpoints a session with `config` will listen on, in `mode`: a plain list, or the

@@ -24,6 +24,11 @@ pub enum CredentialsError {
     Empty { path: PathBuf },
     #[error("{path} holds {lines} lines; a credentials file holds one USER:PASSWORD line")]
     SeveralUsers { path: PathBuf, lines: usize },
+    #[error(
+        "{path} holds passwords but its group or others may read it (mode {mode:03o}); run `chmod 600 {path}`, \
+         as ssh asks of a private key"
+    )]
+    OthersCanRead { path: PathBuf, mode: u32 },
     #[error("{set} is set but {unset} is not: give both, or a credentials file")]
     HalfSet { set: &'static str, unset: &'static str },
     #[error(
@@ -47,25 +52,27 @@ impl std::fmt::Debug for Credentials {
     }
 }
 
+/// One `USER:PASSWORD` line read exactly as zenoh reads its users file (zenoh-transport's
+/// `usrpwd.rs`): split at the first ':', user and password each trimmed, neither empty. So
+/// what this accepts is what a router compares it with.
 fn parse_line(line: &str) -> Option<Credentials> {
-    let (user, password) = line.split_once(':')?;
+    let (user, password) = line.trim().split_once(':')?;
+    let (user, password) = (user.trim(), password.trim());
     (!user.is_empty() && !password.is_empty())
         .then(|| Credentials { user: user.to_owned(), password: password.to_owned() })
 }
 
 fn read(path: &Path) -> Result<String, CredentialsError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| CredentialsError::Unreadable { path: path.to_owned(), reason: e.to_string() })?;
-    warn_if_others_can_read(path);
-    Ok(text)
+    refuse_if_others_can_read(path)?;
+    std::fs::read_to_string(path)
+        .map_err(|e| CredentialsError::Unreadable { path: path.to_owned(), reason: e.to_string() })
 }
 
 /// The non-empty lines of a users file, each checked, with its number.
 fn entries(path: &Path, text: &str) -> Result<Vec<Credentials>, CredentialsError> {
     let mut all = Vec::new();
     for (index, line) in text.lines().enumerate() {
-        let line = line.trim_end_matches('\r');
-        if line.is_empty() {
+        if line.trim().is_empty() {
             continue;
         }
         all.push(parse_line(line).ok_or(CredentialsError::BadLine { path: path.to_owned(), line: index + 1 })?);
@@ -104,18 +111,23 @@ pub fn credentials_from_env() -> Result<Option<Credentials>, CredentialsError> {
     }
 }
 
+/// A file of passwords that its group or others may read is refused, as ssh refuses such a
+/// key: whoever could read it could join the farm as its user.
 #[cfg(unix)]
-fn warn_if_others_can_read(path: &Path) {
+fn refuse_if_others_can_read(path: &Path) -> Result<(), CredentialsError> {
     use std::os::unix::fs::PermissionsExt;
-    if let Ok(metadata) = std::fs::metadata(path)
-        && metadata.permissions().mode() & 0o077 != 0
-    {
-        tracing::warn!(path = %path.display(), "the file holds passwords but others may read it: chmod 600 it");
+    match std::fs::metadata(path) {
+        Ok(metadata) if metadata.permissions().mode() & 0o077 != 0 => {
+            Err(CredentialsError::OthersCanRead { path: path.to_owned(), mode: metadata.permissions().mode() & 0o777 })
+        }
+        _ => Ok(()),
     }
 }
 
 #[cfg(not(unix))]
-fn warn_if_others_can_read(_path: &Path) {}
+fn refuse_if_others_can_read(_path: &Path) -> Result<(), CredentialsError> {
+    Ok(())
+}
 
 /// Whether a zenoh endpoint (`tcp/127.0.0.1:7447`, `tls/[::1]:7447#...`,
 /// `unixsock-stream/PATH`) can only be reached from this host.
@@ -175,7 +187,7 @@ mod tests {
 
     #[test]
     fn files_are_read_line_by_line_with_clear_errors() {
-        let mut file = tempfile_in_tmp();
+        let mut file = private_file("lines");
         writeln!(file.1, "worker:s3cret:with:colons").unwrap();
         let credentials = read_credentials(&file.0).unwrap();
         assert_eq!((credentials.user.as_str(), credentials.password.as_str()), ("worker", "s3cret:with:colons"));
@@ -187,8 +199,34 @@ mod tests {
         std::fs::remove_file(&file.0).unwrap();
     }
 
-    fn tempfile_in_tmp() -> (PathBuf, std::fs::File) {
-        let path = std::env::temp_dir().join(format!("gaitfarm-credentials-{}", std::process::id()));
-        (path.clone(), std::fs::File::create(path).unwrap())
+    /// A file of this test's own that only its owner may read, as credentials must be.
+    fn private_file(name: &str) -> (PathBuf, std::fs::File) {
+        use std::os::unix::fs::OpenOptionsExt;
+        let path = std::env::temp_dir().join(format!("gaitfarm-credentials-{}-{name}", std::process::id()));
+        let file = std::fs::OpenOptions::new().write(true).create(true).truncate(true).mode(0o600).open(&path).unwrap();
+        (path, file)
+    }
+
+    #[test]
+    fn a_file_others_may_read_is_refused_with_the_chmod_that_fixes_it() {
+        use std::os::unix::fs::PermissionsExt;
+        let (path, mut file) = private_file("shared");
+        writeln!(file, "worker:secret").unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o640)).unwrap();
+        let error = read_credentials(&path).unwrap_err();
+        assert_eq!(error, CredentialsError::OthersCanRead { path: path.clone(), mode: 0o640 });
+        assert!(error.to_string().contains(&format!("chmod 600 {}", path.display())), "{error}");
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
+        assert!(read_credentials(&path).is_ok());
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn a_line_is_read_as_zenoh_reads_its_users_file() {
+        let (path, mut file) = private_file("spaces");
+        writeln!(file, "  worker : s3cret \r").unwrap();
+        let credentials = read_credentials(&path).unwrap();
+        assert_eq!((credentials.user.as_str(), credentials.password.as_str()), ("worker", "s3cret"));
+        std::fs::remove_file(&path).unwrap();
     }
 }

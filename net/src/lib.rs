@@ -3,7 +3,9 @@
 //!
 //! [`connect`] opens a session (multicast scouting off, a peer on loopback unless told, a
 //! listener beyond it only with authentication) and holds `call` and `stream_publisher`;
-//! [`credentials`] reads who this process is and who may connect to it.
+//! [`credentials`] reads who this process is and who may connect to it; [`link_watch`] says
+//! what is wrong while a session reaches nobody.
 
 pub mod connect;
 pub mod credentials;
+pub mod link_watch;
