@@ -72,12 +72,8 @@ pub fn in_process(threads: u16, store: &CalibrationStore, calibration: &mut Cali
     while calibration.phase() != Phase::Done {
         let phase = calibration.phase();
         let jobs = calibration.open_jobs();
-        let bar = ProgressBar::new(calibration.jobs().len() as u64);
+        let bar = measurement_bar(calibration.jobs().len() as u64);
         bar.set_position((calibration.jobs().len() - jobs.len()) as u64);
-        bar.set_style(
-            ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
-        );
         bar.set_message(phase_name(phase));
         run_phase(jobs, threads as usize, &bar, |id, measured| {
             store.record(&id, measured.as_ref())?;
@@ -115,11 +111,7 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
         router.open().await.with_context(|| format!("cannot listen on {}: is a farm running there?", farm.listen))?;
     let mut children = Farm::new(&farm.listen, &dir.join("logs"))?;
     children.start_workers(&farm.run, "calib", farm.workers, Simulation::RobotSim)?;
-    let bar = ProgressBar::new(0);
-    bar.set_style(
-        ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar()),
-    );
+    let bar = measurement_bar(0);
     let statuses = session
         .declare_subscriber(keys::run_status(&farm.run))
         .await
@@ -145,10 +137,8 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
     };
     follow.abort();
     bar.finish_and_clear();
-    let restarts = children.restarts();
-    if !restarts.is_empty() {
-        let restarted: Vec<String> = restarts.iter().map(|(name, n)| format!("{name} {n}")).collect();
-        println!("children restarted: {}", restarted.join(", "));
+    if !children.restarts().is_empty() {
+        println!("children restarted: {}", children.restarts_line());
     }
     drop(children);
     let _ = tokio::time::timeout(std::time::Duration::from_secs(3), session.close()).await;
@@ -156,6 +146,16 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
         anyhow::bail!("stopped; continue with gaitfarm calibrate --farm --resume --run-dir {}", dir.display());
     }
     Ok(served.board)
+}
+
+/// The calibration's progress bar, over `len` measurements.
+fn measurement_bar(len: u64) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    bar.set_style(
+        ProgressStyle::with_template("{msg:<28} {bar:30} {pos}/{len} measurements, {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
 }
 
 /// A phase as the progress bar names it.

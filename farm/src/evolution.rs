@@ -133,8 +133,7 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
             status.evaluations,
             best.join(", ")
         );
-        let restarted: Vec<String> = restarts.iter().map(|(name, n)| format!("{name} {n}")).collect();
-        println!("children restarted: {}", if restarted.is_empty() { "none".into() } else { restarted.join(", ") });
+        println!("children restarted: {}", farm.restarts_line());
         println!("store: {}", dir.join(STORE_FILE).display());
         for (name, _) in &status.best {
             println!("best {name} parameter set: {}", dir.join(format!("best-{name}.json")).display());

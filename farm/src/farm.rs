@@ -131,6 +131,12 @@ impl Farm {
         self.children.restarts()
     }
 
+    /// The restarts as the farm's last lines print them: `worker-0 1, robot-sim 2`, or `none`.
+    pub fn restarts_line(&self) -> String {
+        let restarted: Vec<String> = self.restarts().iter().map(|(name, n)| format!("{name} {n}")).collect();
+        if restarted.is_empty() { "none".into() } else { restarted.join(", ") }
+    }
+
     fn log_tail_of(&mut self, name: &str) -> String {
         self.children.find(name).map(|child| log_tail(child.log())).unwrap_or_default()
     }
