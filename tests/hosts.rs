@@ -245,11 +245,11 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
 async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        eprintln!("SKIPPED: building hosts as network namespaces needs root (CI runs as root)");
+        harness::prerequisite_missing("building hosts as network namespaces needs root (CI runs as root)");
         return;
     }
     if let Err(error) = Hosts::build() {
-        eprintln!("SKIPPED: this machine cannot build network namespaces: {error}");
+        harness::prerequisite_missing(&format!("this machine cannot build network namespaces: {error}"));
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -260,7 +260,7 @@ async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
         Ok((slow, _)) => {
             assert!(slow == undisturbed, "the run over a slow, lossy link ended unlike the undisturbed one")
         }
-        Err(error) if error.contains("iptables") => eprintln!("SKIPPED the lossy link: {error}"),
+        Err(error) if error.contains("iptables") => harness::prerequisite_missing(&format!("the lossy link: {error}")),
         Err(error) => panic!("{error}"),
     }
 }

@@ -40,6 +40,10 @@ async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done:
             Ok(LeaseReply::Job(lease)) => lease,
             Ok(LeaseReply::NoJobYet) => continue,
             Ok(LeaseReply::Finished) | Err(RpcError::NoReply { .. }) => break,
+            Ok(LeaseReply::Paused { reason }) => {
+                tracing::warn!(reason, "benchmark worker stops: the coordinator paused");
+                break;
+            }
             Err(error) => {
                 tracing::warn!(%error, "benchmark worker stops");
                 break;

@@ -77,6 +77,11 @@ impl Leases {
         self.held.contains_key(job_id) || self.waiting.iter().any(|j| j == job_id)
     }
 
+    /// How many leases the job has taken so far (at least 1), as [`Leases::close`] will say.
+    pub fn attempts(&self, job_id: &str) -> u32 {
+        self.attempts.get(job_id).copied().unwrap_or(0).max(1)
+    }
+
     /// Closes a job whose result is committed; returns how many leases it took (at least 1).
     pub fn close(&mut self, job_id: &str) -> u32 {
         self.held.remove(job_id);

@@ -5,6 +5,11 @@
 //!
 //! Workers pull: a lease request finding no open job is held (up to `hold`) and answered as
 //! soon as a job is free, so idle workers learn of new work at once and load balances itself.
+//!
+//! A store that cannot write (a full disk) pauses the run rather than ending it: nothing is
+//! leased ([`LeaseReply::Paused`]), a result that cannot be committed is answered
+//! [`ResultReply::NotStored`] and its worker keeps it, and every few seconds the board tries
+//! again; once the store takes writes, the run goes on by itself.
 
 use gaitfarm_net::connect::stream_publisher;
 use gaitfarm_protocol::codec::worth_a_warning;
@@ -31,8 +36,6 @@ pub enum ServiceError {
          one another --run"
     )]
     AlreadyServed { run: RunId, key: String },
-    #[error(transparent)]
-    Board(Box<dyn std::error::Error + Send + Sync>),
 }
 
 #[derive(Debug, Clone)]
@@ -88,12 +91,17 @@ pub trait Board {
     fn status_json(&self, run: &str) -> Vec<u8>;
     /// Everything committed from sequence number `from` on (JSON).
     fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, Self::Error>;
+    /// After the store failed: does what the failure left undone and checks that the store
+    /// can write again; returns what to publish about it.
+    fn recover(&mut self) -> Result<Vec<(Stream, Vec<u8>)>, Self::Error>;
 }
 
 /// The publications of one result, with the reply to send first.
 pub struct Published {
     pub reply: ResultReply,
     pub messages: Vec<(Stream, Vec<u8>)>,
+    /// The result was committed, but what it started could not be stored.
+    pub store_failed: Option<String>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,6 +142,35 @@ impl Streams {
             Stream::Generations => &self.generations,
             Stream::Measurements => &self.measurements,
         }
+    }
+}
+
+/// How often a paused run tries its store again.
+const STORE_RETRY: Duration = Duration::from_secs(2);
+/// How often a paused run says it still is.
+const STILL_PAUSED_EVERY: Duration = Duration::from_secs(30);
+
+/// The run paused because its store cannot write.
+struct Paused {
+    reason: String,
+    since: Instant,
+    tried: Instant,
+    said: Instant,
+}
+
+impl Paused {
+    fn begin(reason: String) -> Self {
+        tracing::error!(
+            reason,
+            "the run store cannot write: leasing paused; every committed result is kept, and the run goes on by \
+             itself once the store can write again (free space on its disk)"
+        );
+        let now = Instant::now();
+        Self { reason, since: now, tried: now, said: now }
+    }
+
+    fn reply(&self) -> LeaseReply<Settings> {
+        LeaseReply::Paused { reason: format!("the coordinator cannot store leases now: {}", self.reason) }
     }
 }
 
@@ -206,6 +243,7 @@ pub async fn serve<B: Board>(
     // (rejections, leases), at most at the tick's pace however fast they change.
     let mut published_status = run.status_json(id.as_str());
     let mut held: Vec<Held> = Vec::new();
+    let mut paused: Option<Paused> = None;
     let mut finished_at = run.is_finished().then(Instant::now);
     let mut tick = tokio::time::interval(Duration::from_millis(200));
     tokio::pin!(shutdown);
@@ -219,12 +257,18 @@ pub async fn serve<B: Board>(
                 Event::Lease(query) => {
                     let started = Instant::now();
                     match decode::<LeaseRequest>(&query) {
+                        Ok(_) if paused.is_some() => {
+                            if let Some(paused) = &paused {
+                                reply_bincode(&query, &paused.reply()).await;
+                            }
+                        }
                         Ok(request) => match run.lease(&request.worker, started) {
                             Ok(LeaseReply::NoJobYet) => held.push(Held { query, worker: request.worker, since: started }),
                             Ok(reply) => reply_bincode(&query, &reply).await,
                             Err(error) => {
-                                tracing::error!(%error, "cannot keep a lease; none handed out");
-                                reply_error(&query, &format!("the coordinator cannot lease now: {error}")).await;
+                                let now_paused = Paused::begin(error.to_string());
+                                reply_bincode(&query, &now_paused.reply()).await;
+                                pause(&mut held, now_paused, &mut paused).await;
                             }
                         },
                         Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
@@ -236,7 +280,19 @@ pub async fn serve<B: Board>(
                     let started = Instant::now();
                     match decode::<JobResult>(&query) {
                         Ok(result) => {
-                            let published = run.submit(id.as_str(), &result).map_err(|e| ServiceError::Board(Box::new(e)))?;
+                            let published = match run.submit(id.as_str(), &result) {
+                                Ok(published) => published,
+                                Err(error) => {
+                                    let reason = error.to_string();
+                                    reply_bincode(&query, &ResultReply::NotStored { reason: reason.clone() }).await;
+                                    if paused.is_none() {
+                                        pause(&mut held, Paused::begin(reason), &mut paused).await;
+                                    }
+                                    stats.results += 1;
+                                    stats.busy += started.elapsed();
+                                    continue;
+                                }
+                            };
                             reply_bincode(&query, &published.reply).await;
                             match &published.reply {
                                 ResultReply::Committed { .. } => {
@@ -253,12 +309,15 @@ pub async fn serve<B: Board>(
                                         tracing::warn!(worker = %result.worker, job = %result.job_id, reason, refused = *refused, "result refused");
                                     }
                                 }
-                                ResultReply::AlreadyRecorded => {}
+                                ResultReply::AlreadyRecorded | ResultReply::NotStored { .. } => {}
+                            }
+                            if let Some(reason) = published.store_failed && paused.is_none() {
+                                pause(&mut held, Paused::begin(reason), &mut paused).await;
                             }
                             if run.is_finished() && finished_at.is_none() {
                                 finished_at = Some(Instant::now());
                             }
-                            answer_held(&mut run, &mut held).await;
+                            answer_held(&mut run, &mut held, &mut paused).await;
                         }
                         Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
                     }
@@ -277,16 +336,44 @@ pub async fn serve<B: Board>(
                     let jobs = run.worker_gone(&worker);
                     if !jobs.is_empty() {
                         tracing::warn!(%worker, ?jobs, "worker vanished; its jobs go back to the queue");
-                        answer_held(&mut run, &mut held).await;
+                        answer_held(&mut run, &mut held, &mut paused).await;
                     }
                 }
             },
             _ = tick.tick() => {
                 let now = Instant::now();
+                let mut reopened = false;
+                if let Some(stalled) = &mut paused
+                    && now.duration_since(stalled.tried) >= STORE_RETRY
+                {
+                    stalled.tried = now;
+                    match run.recover() {
+                        Ok(messages) => {
+                            tracing::info!(paused_s = stalled.since.elapsed().as_secs(), "the run store can write again; leasing goes on");
+                            paused = None;
+                            reopened = true;
+                            for (stream, message) in messages {
+                                put(streams.of(stream), message).await;
+                            }
+                            if run.is_finished() && finished_at.is_none() {
+                                finished_at = Some(now);
+                            }
+                        }
+                        Err(error) => {
+                            stalled.reason = error.to_string();
+                            if now.duration_since(stalled.said) >= STILL_PAUSED_EVERY {
+                                stalled.said = now;
+                                tracing::warn!(reason = stalled.reason, paused_s = stalled.since.elapsed().as_secs(), "the run store still cannot write; leasing stays paused");
+                            }
+                        }
+                    }
+                }
                 let expired = run.expire(now);
                 if !expired.is_empty() {
                     tracing::warn!(jobs = ?expired, "leases expired; the jobs go back to the queue");
-                    answer_held(&mut run, &mut held).await;
+                }
+                if reopened || !expired.is_empty() {
+                    answer_held(&mut run, &mut held, &mut paused).await;
                 }
                 // Answer long-held requests so that the workers' queries do not time out.
                 let (stale, fresh): (Vec<Held>, Vec<Held>) =
@@ -340,20 +427,35 @@ async fn refuse_if_served(session: &Session, run: &RunId) -> Result<(), ServiceE
     Ok(())
 }
 
-/// Hands newly opened jobs (or "finished") to the held lease requests, oldest first.
-async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>) {
+/// Hands newly opened jobs (or "finished") to the held lease requests, oldest first; a lease
+/// the store cannot keep pauses the run.
+async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>, paused: &mut Option<Paused>) {
+    if paused.is_some() {
+        return;
+    }
     let mut still = Vec::new();
-    for h in held.drain(..) {
+    let mut pending = std::mem::take(held).into_iter();
+    for h in pending.by_ref() {
         match run.lease(&h.worker, Instant::now()) {
             Ok(LeaseReply::NoJobYet) => still.push(h),
             Ok(reply) => reply_bincode(&h.query, &reply).await,
             Err(error) => {
-                tracing::error!(%error, "cannot keep a lease; none handed out");
-                reply_error(&h.query, &format!("the coordinator cannot lease now: {error}")).await;
+                still.push(h);
+                still.extend(pending);
+                pause(&mut still, Paused::begin(error.to_string()), paused).await;
+                return;
             }
         }
     }
     *held = still;
+}
+
+/// Pauses the run: every held lease request is answered that nothing is handed out for now.
+async fn pause(held: &mut Vec<Held>, now_paused: Paused, paused: &mut Option<Paused>) {
+    for h in held.drain(..) {
+        reply_bincode(&h.query, &now_paused.reply()).await;
+    }
+    *paused = Some(now_paused);
 }
 
 /// A request that did not decode: counted, logged, and answered with the reason.

@@ -33,6 +33,9 @@ fn configure(connection: &Connection) -> Result<(), StoreError> {
     Ok(())
 }
 
+/// What [`Database::check_room`] writes: room for several evaluations, which are a few KiB each.
+const ROOM_PROBE_BYTES: i64 = 64 * 1024;
+
 /// Every store's key-value table: the schema version and what the store was made with.
 const META_SCHEMA: &str = "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);";
 
@@ -82,6 +85,17 @@ impl Database {
             tracing::info!(path = %path.display(), from = found, to = version, "store upgraded");
         }
         Ok(Self { connection })
+    }
+
+    /// Whether the file can grow again after a write failed (a full disk): writes and then
+    /// deletes a row of [`ROOM_PROBE_BYTES`], each committed, leaving the store as it was.
+    pub fn check_room(&self) -> Result<(), StoreError> {
+        self.connection.execute(
+            "INSERT OR REPLACE INTO meta (key, value) VALUES ('room_probe', zeroblob(?1))",
+            params![ROOM_PROBE_BYTES],
+        )?;
+        self.connection.execute("DELETE FROM meta WHERE key = 'room_probe'", [])?;
+        Ok(())
     }
 
     /// Sets a value of the `meta` table.

@@ -15,6 +15,11 @@ pub enum LeaseReply<Scoring> {
     NoJobYet,
     /// The run has ended: the worker may stop.
     Finished,
+    /// The coordinator cannot store a lease or a result now (its disk is full, say): it hands
+    /// out nothing until it can; ask again later.
+    Paused {
+        reason: String,
+    },
 }
 
 /// One evaluation job, leased to one worker until a deadline.
@@ -47,4 +52,6 @@ pub enum ResultReply {
     AlreadyRecorded,
     /// Not a job of this run's current generation, or an invalid outcome; nothing stored.
     Refused { reason: String },
+    /// The store could not take it now: nothing changed; keep the result and hand it in again.
+    NotStored { reason: String },
 }

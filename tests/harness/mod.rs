@@ -235,3 +235,12 @@ pub fn repository_file(path: &str) -> String {
 pub fn strs(args: &[String]) -> Vec<&str> {
     args.iter().map(String::as_str).collect()
 }
+
+/// A test that cannot run here says why. Under `CI=true` that is a failure, so a missing
+/// prerequisite never reads as a pass; elsewhere it prints `SKIPPED` and the test returns.
+pub fn prerequisite_missing(why: &str) {
+    if std::env::var("CI").is_ok_and(|ci| ci == "true" || ci == "1") {
+        panic!("CI=true and this test cannot run: {why}");
+    }
+    eprintln!("SKIPPED: {why}");
+}

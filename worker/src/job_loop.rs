@@ -4,8 +4,8 @@
 //! finished. The worker keeps nothing between jobs.
 //!
 //! Nothing the worker can outlive ends the loop: a coordinator that does not answer (stopped,
-//! restarting, cut off) is asked again with backoff, a finished result is kept until it is
-//! committed, and a robot that goes away mid-job hands the job back to the caller
+//! restarting, cut off) or cannot store (a full disk) is asked again with backoff, a finished
+//! result is kept until it is committed, and a robot that goes away mid-job hands the job back to the caller
 //! ([`JobLoopError::RobotLost`]), which claims a robot again and passes the job in to be run
 //! from its start: its seed makes the rerun the same.
 
@@ -108,6 +108,9 @@ async fn ask_for_job(
             Ok(LeaseReply::Job(lease)) => return Ok(Some(*lease)),
             Ok(LeaseReply::NoJobYet) => backoff.reset(),
             Ok(LeaseReply::Finished) => return Ok(None),
+            Ok(LeaseReply::Paused { reason }) => {
+                backoff.wait(|| tracing::warn!(%run, reason, "the coordinator hands out no job for now")).await;
+            }
             Err(error) if coordinator_unreachable(&error) => {
                 backoff.wait(|| tracing::info!(%run, %error, "waiting for the run's coordinator")).await;
             }
@@ -202,6 +205,11 @@ async fn hand_in(
             Ok(ResultReply::Refused { reason }) => {
                 tracing::warn!(job = %lease.job_id, reason, "result refused");
                 return Ok(());
+            }
+            Ok(ResultReply::NotStored { reason }) => {
+                backoff
+                    .wait(|| tracing::warn!(job = %lease.job_id, reason, "the coordinator cannot store the result yet; keeping it"))
+                    .await;
             }
             Err(error) if coordinator_unreachable(&error) => {
                 let held_s = leased_at.elapsed().as_secs();

@@ -3,7 +3,6 @@
 //! a real ERS-7 behind a bridge that speaks the robot protocol).
 
 use gaitfarm_net::connect::RpcError;
-#[cfg(feature = "in-process")]
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::robot_to_client::RobotError;
 use gaitfarm_protocol::sensors::SensorFrame;

@@ -127,7 +127,7 @@ impl Board for CalibrationBoard {
     }
 
     fn submit(&mut self, _run: &str, result: &JobResult) -> Result<Published, StoreError> {
-        let reply = |reply| Published { reply, messages: Vec::new() };
+        let reply = |reply| Published { reply, messages: Vec::new(), store_failed: None };
         let Some((id, _)) = self.open.get(&result.job_id) else {
             let known = serde_json::from_str::<MeasureId>(&result.job_id).ok();
             if let Some(id) = known
@@ -157,10 +157,12 @@ impl Board for CalibrationBoard {
             self.leases.requeue(&result.job_id);
             return Ok(reply(ResultReply::Refused { reason: "the measurement holds a NaN or infinite number".into() }));
         }
-        self.leases.close(&result.job_id);
+        // Closed only once stored: a store that fails leaves the job as it was.
         let Some(seq) = self.store.record(&id, measurement.as_ref())? else {
+            self.leases.close(&result.job_id);
             return Ok(reply(ResultReply::AlreadyRecorded));
         };
+        self.leases.close(&result.job_id);
         let phase = self.calibration.phase();
         self.calibration.submit(id, *measurement);
         if self.calibration.phase() != phase {
@@ -169,7 +171,11 @@ impl Board for CalibrationBoard {
         }
         let message =
             serde_json::to_vec(&MeasurementMessage { id: &id, measurement: measurement.as_ref() }).unwrap_or_default();
-        Ok(Published { reply: ResultReply::Committed { seq }, messages: vec![(Stream::Measurements, message)] })
+        Ok(Published {
+            reply: ResultReply::Committed { seq },
+            messages: vec![(Stream::Measurements, message)],
+            store_failed: None,
+        })
     }
 
     fn worker_gone(&mut self, worker: &ClientId) -> Vec<String> {
@@ -192,6 +198,10 @@ impl Board for CalibrationBoard {
         self.status(run)
     }
 
+    fn recover(&mut self) -> Result<Vec<(Stream, Vec<u8>)>, StoreError> {
+        self.store.database().check_room()?;
+        Ok(Vec::new())
+    }
     fn history_json(&self, _run: &str, from: u64) -> Result<Vec<u8>, StoreError> {
         let all = self.store.measurements()?;
         let messages: Vec<MeasurementMessage> = all

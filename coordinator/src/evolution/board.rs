@@ -16,13 +16,17 @@ impl Board for Run {
         Run::lease(self, worker, now)
     }
     fn submit(&mut self, _run: &str, result: &JobResult) -> Result<Published, RunError> {
-        let Submitted { reply, committed, generation } = Run::submit(self, result)?;
+        let Submitted { reply, committed, generation, store_failed } = Run::submit(self, result)?;
         let mut messages = Vec::new();
         if let Some(evaluation) = &committed {
             messages.push((Stream::Evaluations, json(evaluation)));
         }
         messages.extend(generation.iter().map(|summary| (Stream::Generations, json(summary))));
-        Ok(Published { reply, messages })
+        Ok(Published { reply, messages, store_failed })
+    }
+    fn recover(&mut self) -> Result<Vec<(Stream, Vec<u8>)>, RunError> {
+        let generation = Run::recover(self)?;
+        Ok(generation.iter().map(|summary| (Stream::Generations, json(summary))).collect())
     }
     fn rejections(&mut self) -> &mut Rejections {
         &mut self.rejected

@@ -93,6 +93,9 @@ pub struct Submitted {
     pub committed: Option<CommittedEvaluation>,
     /// The summaries of the generation this result completed.
     pub generation: Vec<GenerationSummary>,
+    /// The result was committed but the next generation could not be stored; it starts at
+    /// [`Run::recover`].
+    pub store_failed: Option<String>,
 }
 
 pub struct Run {
@@ -105,6 +108,9 @@ pub struct Run {
     generation_done: u32,
     leases: Leases,
     evaluations: u64,
+    /// A complete generation whose successor the store could not take: the sequence number
+    /// of its last evaluation.
+    unstarted_generation: Option<u64>,
     /// Counted by this process only: a resumed run starts again from zero.
     pub rejected: Rejections,
 }
@@ -183,6 +189,7 @@ impl Run {
             generation_done: 0,
             leases: Leases::default(),
             evaluations: 0,
+            unstarted_generation: None,
             rejected: Rejections::default(),
         })
     }
@@ -280,9 +287,18 @@ impl Run {
     /// Takes a worker's result: commits it if its job is open, then, if it completed the
     /// generation, starts the next one.
     pub fn submit(&mut self, result: &JobResult) -> Result<Submitted, RunError> {
-        let refused =
-            |reason: String| Submitted { reply: ResultReply::Refused { reason }, committed: None, generation: vec![] };
-        let already = || Submitted { reply: ResultReply::AlreadyRecorded, committed: None, generation: vec![] };
+        let refused = |reason: String| Submitted {
+            reply: ResultReply::Refused { reason },
+            committed: None,
+            generation: vec![],
+            store_failed: None,
+        };
+        let already = || Submitted {
+            reply: ResultReply::AlreadyRecorded,
+            committed: None,
+            generation: vec![],
+            store_failed: None,
+        };
         if result.job_id.len() > MAX_JOB_ID {
             return Ok(refused(format!("a job id of {} bytes is not one of ours", result.job_id.len())));
         }
@@ -307,7 +323,7 @@ impl Run {
             self.leases.requeue(&result.job_id);
             return Ok(refused(format!("the outcome of {} holds a NaN or infinite number", result.job_id)));
         }
-        let attempts = self.leases.close(&result.job_id);
+        let attempts = self.leases.attempts(&result.job_id);
         let mut evaluation = CommittedEvaluation {
             seq: 0,
             job_id: spec.job_id.clone(),
@@ -319,15 +335,41 @@ impl Run {
             outcome: outcome.clone(),
             job: Some(spec.job.clone()),
         };
-        let Some(seq) = self.store.record_evaluation(&evaluation)? else {
+        // Closed only once stored: a store that fails leaves the job leased as it was, and its
+        // worker hands the result in again.
+        let recorded = self.store.record_evaluation(&evaluation)?;
+        self.leases.close(&result.job_id);
+        let Some(seq) = recorded else {
             return Ok(already());
         };
         evaluation.seq = seq;
         self.evaluations += 1;
         self.apply(&evaluation);
-        let generation =
-            if self.generation_done == self.generation_jobs() { self.finish_generation(seq)? } else { Vec::new() };
-        Ok(Submitted { reply: ResultReply::Committed { seq }, committed: Some(evaluation), generation })
+        let mut generation = Vec::new();
+        let mut store_failed = None;
+        if self.generation_done == self.generation_jobs() {
+            match self.finish_generation(seq) {
+                Ok(summaries) => generation = summaries,
+                Err(RunError::Store(error)) => {
+                    self.unstarted_generation = Some(seq);
+                    store_failed = Some(error.to_string());
+                }
+                Err(error) => return Err(error),
+            }
+        }
+        Ok(Submitted { reply: ResultReply::Committed { seq }, committed: Some(evaluation), generation, store_failed })
+    }
+
+    /// After the store failed: starts the generation it could not take, if any, and checks
+    /// that the store has room again. Returns the summaries of the generation so completed.
+    pub fn recover(&mut self) -> Result<Vec<GenerationSummary>, RunError> {
+        let mut summaries = Vec::new();
+        if let Some(last_seq) = self.unstarted_generation {
+            summaries = self.finish_generation(last_seq)?;
+            self.unstarted_generation = None;
+        }
+        self.store.database().check_room()?;
+        Ok(summaries)
     }
 
     /// Gives each individual of the evaluation its part's fitness.
@@ -349,8 +391,18 @@ impl Run {
     }
 
     /// Summarises the complete generation (completed by evaluation `last_seq`) and starts the
-    /// next, or ends the run.
+    /// next, or ends the run. If that cannot be stored nothing changes, the random generator's
+    /// position included, so that a later try draws the same offspring.
     fn finish_generation(&mut self, last_seq: u64) -> Result<Vec<GenerationSummary>, RunError> {
+        let before = (self.populations.clone(), self.rng.clone(), self.finished);
+        let finished = self.start_next_generation(last_seq);
+        if finished.is_err() {
+            (self.populations, self.rng, self.finished) = before;
+        }
+        finished
+    }
+
+    fn start_next_generation(&mut self, last_seq: u64) -> Result<Vec<GenerationSummary>, RunError> {
         let mut summaries = Vec::new();
         for (population, name) in self.populations.iter().zip(self.config.population_names()) {
             let ranked: Vec<(u64, f64)> =

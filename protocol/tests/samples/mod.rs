@@ -170,6 +170,7 @@ pub fn lease_replies() -> Vec<SampleLeaseReply> {
         lease(Task::MeasureArc(Box::new(arc_job()))),
         LeaseReply::NoJobYet,
         LeaseReply::Finished,
+        LeaseReply::Paused { reason: "the run store is full".into() },
     ]
 }
 
@@ -190,5 +191,10 @@ pub fn job_results() -> Vec<JobResult> {
 }
 
 pub fn result_replies() -> Vec<ResultReply> {
-    vec![ResultReply::Committed { seq: 12 }, ResultReply::AlreadyRecorded, ResultReply::Refused { reason: "no".into() }]
+    vec![
+        ResultReply::Committed { seq: 12 },
+        ResultReply::AlreadyRecorded,
+        ResultReply::Refused { reason: "no".into() },
+        ResultReply::NotStored { reason: "the run store is full".into() },
+    ]
 }
