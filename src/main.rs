@@ -3,6 +3,7 @@
 
 mod calibrate;
 mod coordinator;
+mod credentials;
 mod dashboard;
 mod demo;
 mod eval;
@@ -38,6 +39,8 @@ enum Role {
     RobotSim(robot_sim::Args),
     /// Run a zenoh router that the roles of a farm over several hosts connect to
     Router(router::Args),
+    /// Add a host's user to a router's users file with its credentials file, or revoke one
+    Credentials(credentials::Args),
     /// Claim a robot and evaluate a coordinator's jobs on it until the run is finished
     Worker(worker::Args),
     /// Follow a run live: every evaluation, each generation, the best so far
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
             Role::Calibrate(args) => calibrate::run(args).await,
             Role::RobotSim(args) => robot_sim::run(args).await,
             Role::Router(args) => router::run(args).await,
+            Role::Credentials(args) => credentials::run(args),
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => gaitfarm_bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,

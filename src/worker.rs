@@ -40,7 +40,8 @@ pub struct Args {
     /// sends its run's own)
     #[arg(long, value_name = "FILE", requires = "job")]
     pub settings: Option<std::path::PathBuf>,
-    /// This worker's name on the network [default: worker-PID]
+    /// This worker's name on the network [default: HOST-PID for a user worker@HOST, else
+    /// worker-PID]
     #[arg(long)]
     pub name: Option<ClientId>,
 }
@@ -70,7 +71,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let session = args.connect.open().await?;
     let name = match &args.name {
         Some(name) => name.clone(),
-        None => ClientId::new(format!("worker-{}", std::process::id()))?,
+        None => {
+            // A host's user may act only under the host's names (net/src/access_control.rs).
+            let user = args.connect.user();
+            let host = user.as_deref().and_then(|u| u.strip_prefix("worker@")).unwrap_or("worker");
+            ClientId::new(format!("{host}-{}", std::process::id()))?
+        }
     };
     let presence = Presence::declare(&session, name.clone()).await?;
     let fitness = stream_publisher(&session, keys::worker_fitness(&name))?;

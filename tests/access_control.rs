@@ -1,4 +1,4 @@
-//! A farm with credentials and the router's access control (deploy/router.json5), and intruders
+//! A farm with credentials and the router's access control (made from its users file), and intruders
 //! around it while it runs: a session without credentials, a watcher that tries to do a worker's
 //! and a coordinator's work, and a worker that sends garbage, truncated, oversized and
 //! wrong-version messages on every key the coordinator and robot-sim listen on, and hands in a
@@ -38,10 +38,17 @@ fn write_credentials(dir: &Path) -> PathBuf {
         std::fs::write(path, text).unwrap();
         std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).unwrap();
     };
-    let users: String = ROLES.iter().map(|role| format!("{role}:{role}-secret\n")).collect();
+    // A worker's and a robot-sim's user names its host, and the names used below are its own:
+    // worker w0, robots sec-0.
+    let user = |role: &str| match role {
+        "worker" => "worker@w0".to_owned(),
+        "robot-sim" => "robot-sim@sec".to_owned(),
+        _ => role.to_owned(),
+    };
+    let users: String = ROLES.iter().map(|role| format!("{}:{role}-secret\n", user(role))).collect();
     private(&dir.join("users"), users);
     for role in ROLES {
-        private(&dir.join(format!("{role}.credentials")), format!("{role}:{role}-secret\n"));
+        private(&dir.join(format!("{role}.credentials")), format!("{}:{role}-secret\n", user(role)));
     }
     dir.join("users")
 }

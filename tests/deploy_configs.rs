@@ -19,17 +19,24 @@ fn private(path: &std::path::Path, text: &str) {
 fn shipped_configurations_load() {
     let dir = tempfile::tempdir().unwrap();
     let users = dir.path().join("users");
-    private(&users, "coordinator:c\nworker:w\n");
+    private(&users, "coordinator:c\nworker@lab3:w\n");
     for (file, mode) in [
         ("router.json5", "router"),
+        ("coordinator-router.json5", "router"),
         ("coordinator.json5", "client"),
         ("worker.json5", "client"),
         ("robot-sim.json5", "client"),
         ("watcher.json5", "client"),
     ] {
-        let users = (file == "router.json5").then(|| users.clone());
+        let users = (mode == "router").then(|| users.clone());
         let args = ConnectArgs { zenoh_config: Some(deploy(file)), users, ..ConnectArgs::default() };
         let config = args.to_config().unwrap_or_else(|e| panic!("{file}: {e}"));
+        if mode == "router" {
+            // The access control made from the users file: worker@lab3 publishes as lab3 only.
+            let rules = config.get_json("access_control/rules").unwrap();
+            assert!(rules.contains("gaitfarm/worker/lab3-$*/fitness") && !rules.contains("worker/*/fitness"), "{file}");
+            assert_eq!(config.get_json("access_control/enabled").unwrap(), "true", "{file}");
+        }
         let multicast = config.get_json("scouting/multicast/enabled").unwrap();
         assert_eq!(multicast, "false", "{file}");
         assert_eq!(config.get_json("mode").unwrap(), format!("\"{mode}\""), "{file}: the file's mode is kept");

@@ -31,7 +31,7 @@ async fn a_role_without_credentials_says_it_is_refused() {
     let mut deployment = Deployment::new().await;
     let dir = tempfile::tempdir().unwrap();
     let users = dir.path().join("users");
-    std::fs::write(&users, "worker:worker-secret\n").unwrap();
+    std::fs::write(&users, "worker@lab:worker-secret\n").unwrap();
     std::fs::set_permissions(&users, std::fs::Permissions::from_mode(0o600)).unwrap();
     let endpoint = free_endpoint();
     let router = ["router", "--listen", &endpoint, "--users", users.to_str().unwrap()];

@@ -206,7 +206,7 @@ fn every_readme_command_starts() {
     let table = gaitfarm_protocol::calibration::CalibrationTable::uncalibrated(Default::default());
     std::fs::write(files.join("calibration.json"), serde_json::to_string(&table).expect("JSON")).expect("written");
     let users = files.join("users");
-    std::fs::write(&users, "worker:worker-secret\n").expect("written");
+    std::fs::write(&users, "worker@lab:worker-secret\n").expect("written");
     std::fs::set_permissions(&users, std::os::unix::fs::PermissionsExt::from_mode(0o600)).expect("chmod");
     let repository = |path: &str| harness::repository_file(path);
 

@@ -1,10 +1,10 @@
-//! zenoh's TLS transport between a farm's processes, with certificates made by the shipped
-//! deploy/make-certificates.sh: a robot-sim and a worker with their credentials reach an
-//! authenticating router over tls and score a gait exactly as they do over tcp, and a session
-//! that does not trust the farm's certificate authority cannot connect. Built with the `tls`
-//! feature only: `cargo test --release --features tls --test tls`.
+//! zenoh's TLS and QUIC transports between a farm's processes, with certificates made by the
+//! shipped deploy/make-certificates.sh: a robot-sim and a worker with their credentials reach an
+//! authenticating router over tls (or quic) and score a gait exactly as they do over tcp, and a
+//! session that does not trust the farm's certificate authority cannot connect. Built with the
+//! `tls` or `quic` feature only: `cargo test --release --features tls,quic --test tls`.
 
-#![cfg(feature = "tls")]
+#![cfg(any(feature = "tls", feature = "quic"))]
 
 mod harness;
 
@@ -49,9 +49,9 @@ async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> se
     let endpoint = format!("{protocol}/127.0.0.1:{port}");
     let users = dir.join("users");
     for (file, text) in [
-        (users.clone(), "robot-sim:r-secret\nworker:w-secret\n"),
-        (dir.join("robot-sim.credentials"), "robot-sim:r-secret\n"),
-        (dir.join("worker.credentials"), "worker:w-secret\n"),
+        (users.clone(), format!("robot-sim@{protocol}:r-secret\nworker@w:w-secret\n")),
+        (dir.join("robot-sim.credentials"), format!("robot-sim@{protocol}:r-secret\n")),
+        (dir.join("worker.credentials"), "worker@w:w-secret\n".to_owned()),
     ] {
         std::fs::write(&file, text).unwrap();
         std::fs::set_permissions(&file, std::os::unix::fs::PermissionsExt::from_mode(0o600)).unwrap();
@@ -72,37 +72,38 @@ async fn score_known_gait(protocol: &str, dir: &Path, settings: &[String]) -> se
             .collect()
     };
     let mut sim = role("robot-sim");
-    sim.extend(["--name".into(), format!("{protocol}sim"), "--robots".into(), "1".into()]);
+    sim.extend(["--name".into(), protocol.to_owned(), "--robots".into(), "1".into()]);
     deployment.spawn_alone("robot-sim", &strs(&with_settings(sim, settings)));
     let mut worker = role("worker");
-    worker.extend(["--job".into(), "known".into(), "--robot".into(), format!("{protocol}sim-0")]);
+    worker.extend(["--job".into(), "known".into(), "--robot".into(), format!("{protocol}-0")]);
     let outcome = deployment.run_alone("worker", &strs(&with_settings(worker, settings))).await;
     let mut outcome: serde_json::Value = serde_json::from_str(outcome.trim()).expect("the worker prints its outcome");
     outcome["wall_s"] = serde_json::Value::Null;
     outcome
 }
 
-#[tokio::test(flavor = "multi_thread")]
-async fn a_farm_over_tls_scores_as_over_tcp_and_strangers_to_its_authority_stay_out() {
+/// A robot-sim and a worker score the known gait over `protocol` exactly as over tcp, and a
+/// session over it that trusts another authority cannot connect.
+async fn scores_as_over_tcp_and_keeps_strangers_out(protocol: &str) {
     let dir = tempfile::tempdir().unwrap();
     let certificates = dir.path().join("certificates");
     make_certificates(&certificates);
     let settings = tls_settings(&certificates);
-    let over_tls = score_known_gait("tls", dir.path(), &settings).await;
+    let encrypted = score_known_gait(protocol, dir.path(), &settings).await;
     let over_tcp = score_known_gait("tcp", dir.path(), &[]).await;
-    assert_eq!(over_tls, over_tcp, "the same evaluation over tls and tcp");
+    assert_eq!(encrypted, over_tcp, "the same evaluation over {protocol} and tcp");
 
-    // A router over tls, and a session trusting another authority.
+    // A router over the protocol, and a session trusting another authority.
     let _deployment = Deployment::new().await;
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let endpoint = format!("tls/127.0.0.1:{port}");
+    let endpoint = format!("{protocol}/127.0.0.1:{port}");
     let router = ConnectArgs {
         mode: Some(Mode::Router),
         listen: vec![endpoint.clone()],
         cfg: settings,
         ..ConnectArgs::default()
     };
-    let _router = router.open().await.expect("a router over tls opens");
+    let _router = router.open().await.unwrap_or_else(|e| panic!("a router over {protocol} cannot open: {e}"));
     let stranger_certificates = dir.path().join("stranger");
     make_certificates(&stranger_certificates);
     let stranger = ConnectArgs {
@@ -110,5 +111,17 @@ async fn a_farm_over_tls_scores_as_over_tcp_and_strangers_to_its_authority_stay_
         cfg: tls_settings(&stranger_certificates),
         ..ConnectArgs::connecting_to(endpoint)
     };
-    assert!(stranger.open().await.is_err(), "a session that trusts another authority connected");
+    assert!(stranger.open().await.is_err(), "a session over {protocol} that trusts another authority connected");
+}
+
+#[cfg(feature = "tls")]
+#[tokio::test(flavor = "multi_thread")]
+async fn a_farm_over_tls_scores_as_over_tcp_and_strangers_to_its_authority_stay_out() {
+    scores_as_over_tcp_and_keeps_strangers_out("tls").await;
+}
+
+#[cfg(feature = "quic")]
+#[tokio::test(flavor = "multi_thread")]
+async fn a_farm_over_quic_scores_as_over_tcp_and_strangers_to_its_authority_stay_out() {
+    scores_as_over_tcp_and_keeps_strangers_out("quic").await;
 }

@@ -35,6 +35,11 @@ pub struct Args {
 async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done: Arc<AtomicU64>) {
     let timeout = Duration::from_secs(10);
     let request = LeaseRequest { worker: name.clone() };
+    // The coordinator looks for another of its run before it serves: its token says it does.
+    if !coordinator_serves(&session, &run).await {
+        tracing::warn!("benchmark worker stops: no coordinator of the run appeared");
+        return;
+    }
     loop {
         let lease = match call::<_, LeaseReply<Settings>>(&session, &keys::run_lease(&run), &request, timeout).await {
             Ok(LeaseReply::Job(lease)) => lease,
@@ -60,6 +65,19 @@ async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done:
             Err(_) => break,
         }
     }
+}
+
+/// Waits up to 30 s for the run's coordinator to declare its liveliness token.
+async fn coordinator_serves(session: &zenoh::Session, run: &RunId) -> bool {
+    for _ in 0..300 {
+        if let Ok(replies) = session.liveliness().get(keys::run_alive(run)).timeout(Duration::from_millis(100)).await
+            && replies.recv_async().await.is_ok()
+        {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    false
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {

@@ -1,7 +1,7 @@
-//! The link a benchmark's sessions use: plain TCP, or zenoh's TLS transport with a certificate
-//! authority and a certificate for 127.0.0.1 made for the run by the shipped
-//! deploy/make-certificates.sh (openssl), so that the two are timed on the same path. TLS needs
-//! the `tls` feature.
+//! The link a benchmark's sessions use: plain TCP, or zenoh's TLS or QUIC transport with a
+//! certificate authority and a certificate for 127.0.0.1 made for the run by the shipped
+//! deploy/make-certificates.sh (openssl), so that they are timed on the same path. TLS needs the
+//! `tls` feature, QUIC the `quic` feature; both read zenoh's `transport/link/tls` settings.
 
 use anyhow::{Context, bail};
 use std::io::Write;
@@ -12,6 +12,7 @@ pub enum Transport {
     #[default]
     Tcp,
     Tls,
+    Quic,
 }
 
 const MAKE_CERTIFICATES: &str = include_str!("../../deploy/make-certificates.sh");
@@ -28,8 +29,11 @@ impl Link {
         if transport == Transport::Tcp {
             return Ok(Self { transport, cfg: Vec::new(), _certificates: None });
         }
-        if !cfg!(feature = "tls") {
+        if transport == Transport::Tls && !cfg!(feature = "tls") {
             bail!("this gaitfarm was built without TLS: build it with `cargo build --release --features tls`");
+        }
+        if transport == Transport::Quic && !cfg!(feature = "quic") {
+            bail!("this gaitfarm was built without QUIC: build it with `cargo build --release --features quic`");
         }
         let dir = tempfile::tempdir()?;
         let mut bash = Command::new("bash")
@@ -59,6 +63,7 @@ impl Link {
         let protocol = match self.transport {
             Transport::Tcp => "tcp",
             Transport::Tls => "tls",
+            Transport::Quic => "quic",
         };
         Ok(format!("{protocol}/127.0.0.1:{port}"))
     }

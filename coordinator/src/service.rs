@@ -256,13 +256,9 @@ pub async fn serve<B: Board>(
             Some(event) = inbox.recv() => match event {
                 Event::Lease(query) => {
                     let started = Instant::now();
-                    match decode::<LeaseRequest>(&query) {
-                        Ok(_) if paused.is_some() => {
-                            if let Some(paused) = &paused {
-                                reply_bincode(&query, &paused.reply()).await;
-                            }
-                        }
-                        Ok(request) => match run.lease(&request.worker, started) {
+                    match (decode::<LeaseRequest>(&query), &paused) {
+                        (Ok(_), Some(stalled)) => reply_bincode(&query, &stalled.reply()).await,
+                        (Ok(request), None) => match run.lease(&request.worker, started) {
                             Ok(LeaseReply::NoJobYet) => held.push(Held { query, worker: request.worker, since: started }),
                             Ok(reply) => reply_bincode(&query, &reply).await,
                             Err(error) => {
@@ -271,7 +267,7 @@ pub async fn serve<B: Board>(
                                 pause(&mut held, now_paused, &mut paused).await;
                             }
                         },
-                        Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
+                        (Err(reason), _) => refuse_malformed(&mut run, &query, &reason).await,
                     }
                     stats.leases += 1;
                     stats.busy += started.elapsed();

@@ -53,6 +53,10 @@ pub struct ConnectArgs {
     /// Listen beyond this host without --users, so that anyone who reaches the port joins the farm
     #[arg(long)]
     pub insecure: bool,
+    /// For a router: a network interface on which links to other sites' routers arrive
+    /// (repeatable; a tunnel's, e.g. wg0). Only links there may carry the farm between sites
+    #[arg(long, value_name = "INTERFACE")]
+    pub router_interface: Vec<String>,
     /// Whether GAITFARM_USER and GAITFARM_PASSWORD count: yes for a role started from the
     /// command line, no for the sessions a local farm, demo or benchmark opens to the router it
     /// started itself, which authenticates nobody.
@@ -77,6 +81,8 @@ pub enum ConnectError {
     Setting { key: String, value: String, reason: String },
     #[error(transparent)]
     Credentials(#[from] CredentialsError),
+    #[error(transparent)]
+    Access(#[from] crate::access_control::AccessError),
     #[error(
         "cannot open a zenoh session: {0} (is the router running, and if it authenticates, were --credentials given?)"
     )]
@@ -146,14 +152,20 @@ impl ConnectArgs {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
             set(&mut config, key, value)?;
         }
-        self.authenticate(&mut config)?;
+        let users = self.authenticate(&mut config)?;
+        if mode == "router"
+            && let Some(users) = users
+        {
+            apply_access_control(&mut config, &users, &self.router_interface)?;
+        }
         let authenticated = config.get_json("transport/auth/usrpwd/dictionary_file").is_ok_and(|v| v != "null");
         credentials::check_protected(&listen_endpoints(&config, mode), authenticated, self.insecure)?;
         Ok(config)
     }
 
-    /// Sets zenoh's user-password authentication from the files and the environment.
-    fn authenticate(&self, config: &mut Config) -> Result<(), ConnectError> {
+    /// Sets zenoh's user-password authentication from the files and the environment; returns
+    /// the users who may connect, if this process checks them.
+    fn authenticate(&self, config: &mut Config) -> Result<Option<Vec<String>>, ConnectError> {
         let presented = match &self.credentials {
             Some(path) => Some(credentials::read_credentials(path)?),
             None if self.credentials_from_env => credentials::credentials_from_env()?,
@@ -170,11 +182,21 @@ impl ConnectArgs {
                 }
             })?;
         }
-        if let Some(path) = &self.users {
-            credentials::check_users_file(path)?;
-            set(config, "transport/auth/usrpwd/dictionary_file", &json_string(&path.display().to_string()))?;
+        let Some(path) = &self.users else {
+            return Ok(None);
+        };
+        let users = credentials::check_users_file(path)?;
+        set(config, "transport/auth/usrpwd/dictionary_file", &json_string(&path.display().to_string()))?;
+        Ok(Some(users))
+    }
+
+    /// The user this process presents, if any: from `--credentials` or the environment.
+    pub fn user(&self) -> Option<String> {
+        match &self.credentials {
+            Some(path) => credentials::read_credentials(path).ok().map(|c| c.user),
+            None if self.credentials_from_env => credentials::credentials_from_env().ok().flatten().map(|c| c.user),
+            None => None,
         }
-        Ok(())
     }
 
     /// Opens the session. A session that connects somewhere is watched: while it reaches
@@ -186,6 +208,22 @@ impl ConnectArgs {
         crate::link_watch::report_unreachable(session.clone(), endpoints);
         Ok(session)
     }
+}
+
+/// A router that authenticates lets each user do what its name says (`access_control`),
+/// unless its configuration brings rules of its own.
+fn apply_access_control(
+    config: &mut Config,
+    users: &[String],
+    router_interfaces: &[String],
+) -> Result<(), ConnectError> {
+    let own_rules = config.get_json("access_control/rules").is_ok_and(|rules| rules != "[]" && rules != "null");
+    if own_rules {
+        tracing::info!("the zenoh configuration brings its own access_control rules; gaitfarm's are not applied");
+        return Ok(());
+    }
+    let acl = crate::access_control::access_control(users, router_interfaces)?;
+    set(config, "access_control", &acl.to_string())
 }
 
 fn set(config: &mut Config, key: &str, value: &str) -> Result<(), ConnectError> {

@@ -3,9 +3,12 @@
 //!
 //! [`connect`] opens a session (multicast scouting off, a peer on loopback unless told, a
 //! listener beyond it only with authentication) and holds `call` and `stream_publisher`;
-//! [`credentials`] reads who this process is and who may connect to it; [`link_watch`] says
-//! what is wrong while a session reaches nobody.
+//! [`credentials`] reads who this process is and who may connect to it; [`access_control`]
+//! turns a router's users into what each may do, and [`users_file`] adds and revokes them; [`link_watch`] says what is wrong while a
+//! session reaches nobody.
 
+pub mod access_control;
 pub mod connect;
 pub mod credentials;
 pub mod link_watch;
+pub mod users_file;
