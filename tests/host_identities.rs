@@ -61,26 +61,37 @@ fn coordinator_args<'a>(run: &'a str, config: &'a str) -> Vec<&'a str> {
     vec!["coordinator", "--run-dir", run, "--config", config, "--generations", "1"]
 }
 
+/// A run configuration of four individuals, as a path for an argument.
+fn small_run_config(dir: &Path) -> String {
+    let config = dir.join("config.json");
+    std::fs::write(&config, r#"{"ga": {"population": 4}}"#).unwrap();
+    config.display().to_string()
+}
+
+/// Starts a coordinator of run main as a client of the router at `endpoint`, with its
+/// credentials, and waits until it serves.
+async fn start_coordinator(deployment: &mut Deployment, dir: &Path, config: &str, endpoint: &str) {
+    let run = dir.join("run").display().to_string();
+    let credentials = dir.join("coordinator.credentials").display().to_string();
+    let mut coordinator = coordinator_args(&run, config);
+    coordinator.extend(["--mode", "client", "--connect", endpoint, "--credentials", &credentials]);
+    deployment.spawn_alone("coordinator", &coordinator);
+    deployment
+        .wait_for_log("coordinator", PATIENCE, "the coordinator serves", |log| log.contains("coordinator serving"))
+        .await;
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn each_host_acts_only_under_its_own_names() {
     let mut deployment = Deployment::new().await;
     let dir = tempfile::tempdir().unwrap();
     let users = make_users(&deployment, dir.path()).await;
-    let config = dir.path().join("config.json");
-    std::fs::write(&config, r#"{"ga": {"population": 4}}"#).unwrap();
-    let config = config.display().to_string();
+    let config = small_run_config(dir.path());
 
     let endpoint = free_endpoint();
     deployment.spawn_alone("router", &["router", "--listen", &endpoint, "--users", &users]);
     deployment.wait_for_log("router", PATIENCE, "the router serves", |log| log.contains("router serving")).await;
-    let run = dir.path().join("run").display().to_string();
-    let coordinator_credentials = dir.path().join("coordinator.credentials").display().to_string();
-    let mut coordinator = coordinator_args(&run, &config);
-    coordinator.extend(["--mode", "client", "--connect", &endpoint, "--credentials", &coordinator_credentials]);
-    deployment.spawn_alone("coordinator", &coordinator);
-    deployment
-        .wait_for_log("coordinator", PATIENCE, "the coordinator serves", |log| log.contains("coordinator serving"))
-        .await;
+    start_coordinator(&mut deployment, dir.path(), &config, &endpoint).await;
 
     let watcher = session(&endpoint, dir.path(), "watcher").await;
     let worker_a = session(&endpoint, dir.path(), "worker@a").await;
@@ -172,9 +183,7 @@ async fn a_second_sites_router_carries_its_workers_on_the_router_interface() {
     let mut deployment = Deployment::new().await;
     let dir = tempfile::tempdir().unwrap();
     let users = make_users(&deployment, dir.path()).await;
-    let config = dir.path().join("config.json");
-    std::fs::write(&config, r#"{"ga": {"population": 4}}"#).unwrap();
-    let config = config.display().to_string();
+    let config = small_run_config(dir.path());
     // Loopback stands for the tunnel between the sites.
     let (site1, site2) = (free_endpoint(), free_endpoint());
     deployment.spawn_alone("site1", &["router", "--listen", &site1, "--users", &users, "--router-interface", "lo"]);
@@ -187,14 +196,7 @@ async fn a_second_sites_router_carries_its_workers_on_the_router_interface() {
     .concat();
     deployment.spawn_alone("site2", &linked);
     deployment.wait_for_log("site2", PATIENCE, "site 2's router serves", |log| log.contains("router serving")).await;
-    let run = dir.path().join("run").display().to_string();
-    let coordinator_credentials = dir.path().join("coordinator.credentials").display().to_string();
-    let mut coordinator = coordinator_args(&run, &config);
-    coordinator.extend(["--mode", "client", "--connect", &site1, "--credentials", &coordinator_credentials]);
-    deployment.spawn_alone("coordinator", &coordinator);
-    deployment
-        .wait_for_log("coordinator", PATIENCE, "the coordinator serves", |log| log.contains("coordinator serving"))
-        .await;
+    start_coordinator(&mut deployment, dir.path(), &config, &site1).await;
     // A worker at site 2 leases from the coordinator at site 1, through both routers.
     let worker_b = session(&site2, dir.path(), "worker@b").await;
     let mut leased = lease(&worker_b, "b-0").await;

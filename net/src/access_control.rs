@@ -93,6 +93,19 @@ fn keys(patterns: &[&str]) -> Vec<String> {
     patterns.iter().map(|p| (*p).to_owned()).collect()
 }
 
+/// Every kind of message: what a link between routers carries, both ways.
+const ROUTED: [&str; 9] = [
+    "put",
+    "delete",
+    "declare_subscriber",
+    "query",
+    "declare_queryable",
+    "reply",
+    "liveliness_token",
+    "declare_liveliness_subscriber",
+    "liveliness_query",
+];
+
 /// The rules every role shares, and the coordinator's, the router's and the robot-driving ones.
 fn shared_rules() -> Vec<Value> {
     let everything = keys(&["gaitfarm/**"]);
@@ -143,38 +156,8 @@ fn shared_rules() -> Vec<Value> {
             &keys(&["gaitfarm/run/*/lease", "gaitfarm/run/*/result", "gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"]),
         ),
         rule("be-driven", "egress", &["query"], &robot_queries),
-        rule(
-            "route",
-            "ingress",
-            &[
-                "put",
-                "delete",
-                "declare_subscriber",
-                "query",
-                "declare_queryable",
-                "reply",
-                "liveliness_token",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
-            ],
-            &everything,
-        ),
-        rule(
-            "route-out",
-            "egress",
-            &[
-                "put",
-                "delete",
-                "declare_subscriber",
-                "query",
-                "declare_queryable",
-                "reply",
-                "liveliness_token",
-                "declare_liveliness_subscriber",
-                "liveliness_query",
-            ],
-            &everything,
-        ),
+        rule("route", "ingress", &ROUTED, &everything),
+        rule("route-out", "egress", &ROUTED, &everything),
     ]
 }
 
