@@ -262,9 +262,8 @@ pub async fn serve<B: Board>(
                             Ok(LeaseReply::NoJobYet) => held.push(Held { query, worker: request.worker, since: started }),
                             Ok(reply) => reply_bincode(&query, &reply).await,
                             Err(error) => {
-                                let now_paused = Paused::begin(error.to_string());
-                                reply_bincode(&query, &now_paused.reply()).await;
-                                pause(&mut held, now_paused, &mut paused).await;
+                                held.push(Held { query, worker: request.worker, since: started });
+                                pause(&mut held, error.to_string(), &mut paused).await;
                             }
                         },
                         (Err(reason), _) => refuse_malformed(&mut run, &query, &reason).await,
@@ -281,9 +280,7 @@ pub async fn serve<B: Board>(
                                 Err(error) => {
                                     let reason = error.to_string();
                                     reply_bincode(&query, &ResultReply::NotStored { reason: reason.clone() }).await;
-                                    if paused.is_none() {
-                                        pause(&mut held, Paused::begin(reason), &mut paused).await;
-                                    }
+                                    pause(&mut held, reason, &mut paused).await;
                                     stats.results += 1;
                                     stats.busy += started.elapsed();
                                     continue;
@@ -307,8 +304,8 @@ pub async fn serve<B: Board>(
                                 }
                                 ResultReply::AlreadyRecorded | ResultReply::NotStored { .. } => {}
                             }
-                            if let Some(reason) = published.store_failed && paused.is_none() {
-                                pause(&mut held, Paused::begin(reason), &mut paused).await;
+                            if let Some(reason) = published.store_failed {
+                                pause(&mut held, reason, &mut paused).await;
                             }
                             if run.is_finished() && finished_at.is_none() {
                                 finished_at = Some(Instant::now());
@@ -438,7 +435,8 @@ async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>, paused: &mut Op
             Err(error) => {
                 still.push(h);
                 still.extend(pending);
-                pause(&mut still, Paused::begin(error.to_string()), paused).await;
+                *held = still;
+                pause(held, error.to_string(), paused).await;
                 return;
             }
         }
@@ -446,12 +444,13 @@ async fn answer_held(run: &mut impl Board, held: &mut Vec<Held>, paused: &mut Op
     *held = still;
 }
 
-/// Pauses the run: every held lease request is answered that nothing is handed out for now.
-async fn pause(held: &mut Vec<Held>, now_paused: Paused, paused: &mut Option<Paused>) {
+/// Pauses the run (once: a run already paused stays as it is), and answers every held lease
+/// request that nothing is handed out for now.
+async fn pause(held: &mut Vec<Held>, reason: String, paused: &mut Option<Paused>) {
+    let paused = paused.get_or_insert_with(|| Paused::begin(reason));
     for h in held.drain(..) {
-        reply_bincode(&h.query, &now_paused.reply()).await;
+        reply_bincode(&h.query, &paused.reply()).await;
     }
-    *paused = Some(now_paused);
 }
 
 /// A request that did not decode: counted, logged, and answered with the reason.

@@ -166,12 +166,7 @@ impl ConnectArgs {
     /// Sets zenoh's user-password authentication from the files and the environment; returns
     /// the users who may connect, if this process checks them.
     fn authenticate(&self, config: &mut Config) -> Result<Option<Vec<String>>, ConnectError> {
-        let presented = match &self.credentials {
-            Some(path) => Some(credentials::read_credentials(path)?),
-            None if self.credentials_from_env => credentials::credentials_from_env()?,
-            None => None,
-        };
-        if let Some(presented) = presented {
+        if let Some(presented) = self.presented()? {
             set(config, "transport/auth/usrpwd/user", &json_string(&presented.user))?;
             // Not through `set`: its error would quote the value.
             config.insert_json5("transport/auth/usrpwd/password", &json_string(&presented.password)).map_err(|_| {
@@ -190,13 +185,18 @@ impl ConnectArgs {
         Ok(Some(users))
     }
 
-    /// The user this process presents, if any: from `--credentials` or the environment.
-    pub fn user(&self) -> Option<String> {
+    /// The credentials this process presents, if any: from `--credentials` or the environment.
+    fn presented(&self) -> Result<Option<credentials::Credentials>, CredentialsError> {
         match &self.credentials {
-            Some(path) => credentials::read_credentials(path).ok().map(|c| c.user),
-            None if self.credentials_from_env => credentials::credentials_from_env().ok().flatten().map(|c| c.user),
-            None => None,
+            Some(path) => credentials::read_credentials(path).map(Some),
+            None if self.credentials_from_env => credentials::credentials_from_env(),
+            None => Ok(None),
         }
+    }
+
+    /// The user this process presents, if any.
+    pub fn user(&self) -> Option<String> {
+        self.presented().ok().flatten().map(|c| c.user)
     }
 
     /// Opens the session. A session that connects somewhere is watched: while it reaches
