@@ -6,6 +6,7 @@
 
 mod harness;
 
+use gaitfarm_protocol::run_stream::RunStatus;
 use harness::{Deployment, run_results};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -77,6 +78,21 @@ async fn farm(run: &Path, config: &Path, during: impl AsyncFnOnce(&mut Deploymen
     deployment
 }
 
+/// The first status published that satisfies `condition`.
+async fn status_where(
+    statuses: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+    condition: impl Fn(&RunStatus) -> bool,
+) -> RunStatus {
+    loop {
+        let sample = tokio::time::timeout(PATIENCE, statuses.recv_async()).await.expect("a status").unwrap();
+        if let Ok(status) = serde_json::from_slice::<RunStatus>(&sample.payload().to_bytes())
+            && condition(&status)
+        {
+            return status;
+        }
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn a_full_disk_pauses_the_run_which_goes_on_when_space_returns() {
     // SAFETY: geteuid has no preconditions.
@@ -99,6 +115,7 @@ async fn a_full_disk_pauses_the_run_which_goes_on_when_space_returns() {
     };
     let run = disk.mount.join("run");
     let deployment = farm(&run, &config, async |deployment| {
+        let statuses = deployment.router.declare_subscriber("gaitfarm/run/main/status").await.unwrap();
         let filler = disk.fill();
         deployment
             .wait_for_log("coordinator", PATIENCE, "the coordinator pauses", |log| {
@@ -113,11 +130,15 @@ async fn a_full_disk_pauses_the_run_which_goes_on_when_space_returns() {
                 })
                 .await;
         }
+        // Watchers are told why: the status carries the reason while the run is paused.
+        let reason = status_where(&statuses, |s| s.paused.is_some()).await.paused.unwrap_or_default();
+        assert!(reason.contains("full"), "the paused status says why: {reason}");
         // Its store retried every two seconds, in vain while the disk stays full.
         tokio::time::sleep(Duration::from_secs(5)).await;
         let log = deployment.log("coordinator");
         assert!(!log.contains("leasing goes on"), "the coordinator went on with a full disk:\n{log}");
         std::fs::remove_file(filler).unwrap();
+        status_where(&statuses, |s| s.paused.is_none()).await;
     })
     .await;
 

@@ -1,10 +1,10 @@
 //! A farm over three hosts, built as network namespaces on this machine: a router host with
 //! the router and the coordinator, and two worker hosts, each with a robot-sim and a worker,
-//! joined to the router host by a veth pair each. The same run three times: undisturbed; with
+//! joined to the router host by a veth pair each (`gaitfarm bench chaos`'s hosts). The same run three times: undisturbed; with
 //! one worker host's link down for 30 s in the middle; and with that host's link slowed by
 //! 50 ms each way and losing 1 % of its packets throughout. Every run must record each
 //! evaluation exactly once and end with the same populations. Needs root (as CI runs); where
-//! namespaces cannot be built the test says why and does nothing.
+//! namespaces cannot be built the test says why (and fails under `CI=true`).
 //!
 //! This machine's kernel has no `netem` queueing discipline, so the latency comes from a
 //! relay in the router host that holds every byte 50 ms in each direction (the worker host
@@ -13,12 +13,11 @@
 
 mod harness;
 
+use gaitfarm_bench::chaos::hosts::{Hosts, router_address};
+use gaitfarm_bench::chaos::relay::{self, Delay};
 use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, run_results};
-use std::os::fd::AsFd;
 use std::path::Path;
-use std::process::Command;
-use std::sync::atomic::{AtomicU32, Ordering};
 use std::time::{Duration, Instant};
 
 const ROUTER_PORT: u16 = 7447;
@@ -30,147 +29,6 @@ const CUT_AFTER: u64 = 5;
 const CUT: Duration = Duration::from_secs(30);
 const DELAY: Duration = Duration::from_millis(50);
 const RUN_TIMEOUT: Duration = Duration::from_secs(600);
-
-fn sh(command: &[&str]) -> Result<(), String> {
-    let output = Command::new(command[0]).args(&command[1..]).output().map_err(|e| format!("{command:?}: {e}"))?;
-    match output.status.success() {
-        true => Ok(()),
-        false => Err(format!("{command:?}: {}", String::from_utf8_lossy(&output.stderr).trim())),
-    }
-}
-
-/// Three namespaces and two veth pairs, removed when dropped.
-struct Hosts {
-    router: String,
-    workers: [String; 2],
-    /// The router host's end of each worker host's link.
-    router_ends: [String; 2],
-    /// The worker host's end of each link.
-    worker_ends: [String; 2],
-}
-
-/// The router host's address on the link to worker host `i`.
-fn router_address(i: usize) -> String {
-    format!("10.213.{}.1", i + 1)
-}
-
-impl Hosts {
-    fn build() -> Result<Self, String> {
-        static COUNT: AtomicU32 = AtomicU32::new(0);
-        let tag = format!("{}{}", std::process::id() % 100_000, COUNT.fetch_add(1, Ordering::Relaxed));
-        let hosts = Self {
-            router: format!("gfr{tag}"),
-            workers: [format!("gfa{tag}"), format!("gfb{tag}")],
-            router_ends: [format!("gr0{tag}"), format!("gr1{tag}")],
-            worker_ends: [format!("gw0{tag}"), format!("gw1{tag}")],
-        };
-        for ns in [&hosts.router, &hosts.workers[0], &hosts.workers[1]] {
-            sh(&["ip", "netns", "add", ns])?;
-            sh(&["ip", "-n", ns, "link", "set", "lo", "up"])?;
-        }
-        for i in 0..2 {
-            let (r, w) = (&hosts.router_ends[i], &hosts.worker_ends[i]);
-            sh(&["ip", "link", "add", r, "type", "veth", "peer", "name", w])?;
-            sh(&["ip", "link", "set", r, "netns", &hosts.router])?;
-            sh(&["ip", "link", "set", w, "netns", &hosts.workers[i]])?;
-            let router_cidr = format!("{}/24", router_address(i));
-            let worker_cidr = format!("10.213.{}.2/24", i + 1);
-            sh(&["ip", "-n", &hosts.router, "addr", "add", &router_cidr, "dev", r])?;
-            sh(&["ip", "-n", &hosts.workers[i], "addr", "add", &worker_cidr, "dev", w])?;
-            sh(&["ip", "-n", &hosts.router, "link", "set", r, "up"])?;
-            sh(&["ip", "-n", &hosts.workers[i], "link", "set", w, "up"])?;
-        }
-        Ok(hosts)
-    }
-
-    fn set_link(&self, i: usize, up: bool) {
-        let state = if up { "up" } else { "down" };
-        sh(&["ip", "-n", &self.router, "link", "set", &self.router_ends[i], state]).unwrap();
-    }
-
-    /// Drops `percent` % of the packets in and out of worker host `i`.
-    fn lose_packets(&self, i: usize, percent: f64) -> Result<(), String> {
-        let p = format!("{}", percent / 100.0);
-        let w = &self.worker_ends[i];
-        for (chain, direction) in [("INPUT", "-i"), ("OUTPUT", "-o")] {
-            let rule = ["-A", chain, direction, w, "-m", "statistic", "--mode", "random", "--probability", &p];
-            let mut command = vec!["ip", "netns", "exec", &self.workers[i], "iptables"];
-            command.extend(rule);
-            command.extend(["-j", "DROP"]);
-            sh(&command)?;
-        }
-        Ok(())
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        // Deleting a namespace takes its end of each veth pair, and the pair with it.
-        for ns in [&self.router, &self.workers[0], &self.workers[1]] {
-            let _ = sh(&["ip", "netns", "del", ns]);
-        }
-    }
-}
-
-/// Forwards TCP connections made to `listen` in network namespace `netns` to `target`,
-/// holding every byte for `delay` in each direction: a slow link, without netem.
-fn start_delaying_relay(netns: &str, listen: u16, target: u16, delay: Duration) -> Result<(), String> {
-    let ns = std::fs::File::open(format!("/var/run/netns/{netns}")).map_err(|e| e.to_string())?;
-    let (ready, is_ready) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        // Only this thread moves into the namespace: its sockets are the router host's.
-        if let Err(error) = nix::sched::setns(ns.as_fd(), nix::sched::CloneFlags::CLONE_NEWNET) {
-            let _ = ready.send(Err(error.to_string()));
-            return;
-        }
-        let Ok(runtime) = tokio::runtime::Builder::new_current_thread().enable_all().build() else { return };
-        runtime.block_on(async move {
-            let listener = match tokio::net::TcpListener::bind(("0.0.0.0", listen)).await {
-                Ok(listener) => listener,
-                Err(error) => {
-                    let _ = ready.send(Err(error.to_string()));
-                    return;
-                }
-            };
-            let _ = ready.send(Ok(()));
-            while let Ok((inbound, _)) = listener.accept().await {
-                tokio::spawn(async move {
-                    let Ok(outbound) = tokio::net::TcpStream::connect(("127.0.0.1", target)).await else { return };
-                    let (in_read, in_write) = inbound.into_split();
-                    let (out_read, out_write) = outbound.into_split();
-                    tokio::spawn(delayed_copy(in_read, out_write, delay));
-                    tokio::spawn(delayed_copy(out_read, in_write, delay));
-                });
-            }
-        });
-    });
-    is_ready.recv_timeout(Duration::from_secs(5)).map_err(|e| e.to_string())?
-}
-
-async fn delayed_copy(
-    mut from: tokio::net::tcp::OwnedReadHalf,
-    mut to: tokio::net::tcp::OwnedWriteHalf,
-    delay: Duration,
-) {
-    use tokio::io::{AsyncReadExt, AsyncWriteExt};
-    let (chunks, mut due) = tokio::sync::mpsc::unbounded_channel::<(tokio::time::Instant, Vec<u8>)>();
-    let writer = tokio::spawn(async move {
-        while let Some((at, chunk)) = due.recv().await {
-            tokio::time::sleep_until(at).await;
-            if to.write_all(&chunk).await.is_err() {
-                return;
-            }
-        }
-    });
-    let mut buffer = vec![0u8; 64 * 1024];
-    while let Ok(n) = from.read(&mut buffer).await {
-        if n == 0 || chunks.send((tokio::time::Instant::now() + delay, buffer[..n].to_vec())).is_err() {
-            break;
-        }
-    }
-    drop(chunks);
-    let _ = writer.await;
-}
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum Disturbance {
@@ -190,8 +48,10 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     // Host 0 reaches the router through the slow relay in that run.
     let mut port = [ROUTER_PORT; 2];
     if disturbance == Disturbance::SlowLossyLink {
-        start_delaying_relay(&hosts.router, RELAY_PORT, ROUTER_PORT, DELAY)?;
-        hosts.lose_packets(0, 1.0)?;
+        let delay = Delay::default();
+        delay.set(DELAY);
+        relay::start(&hosts.router, RELAY_PORT, ROUTER_PORT, delay)?;
+        hosts.set_loss(0, 1.0, true)?;
         port[0] = RELAY_PORT;
     }
     tokio::time::sleep(Duration::from_millis(500)).await;
@@ -218,9 +78,9 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
             assert!(Instant::now() < deadline, "no evaluation before the cut:\n{}", deployment.log("coordinator"));
             tokio::time::sleep(Duration::from_millis(200)).await;
         }
-        hosts.set_link(0, false);
+        hosts.set_link(0, false)?;
         tokio::time::sleep(CUT).await;
-        hosts.set_link(0, true);
+        hosts.set_link(0, true)?;
     }
     let finished = deployment.wait("coordinator", RUN_TIMEOUT).await;
     let wall = started.elapsed();
@@ -243,13 +103,8 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
-    // SAFETY: geteuid has no preconditions.
-    if unsafe { libc::geteuid() } != 0 {
-        harness::prerequisite_missing("building hosts as network namespaces needs root (CI runs as root)");
-        return;
-    }
-    if let Err(error) = Hosts::build() {
-        harness::prerequisite_missing(&format!("this machine cannot build network namespaces: {error}"));
+    if let Some(why) = gaitfarm_bench::chaos::hosts::cannot_build() {
+        harness::prerequisite_missing(&format!("{why} (CI runs as root)"));
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -1,14 +1,14 @@
 //! The farm's throughput against the ideal, and the wall time of a whole run: the ideal is
-//! twice the rate at which one core evaluates in this process with nothing else running; the
-//! farm is `gaitfarm farm` as a child process (coordinator, robot-sim, workers, all separate
-//! processes), timed from its start to its exit.
+//! twice the rate at which one core simulates camera frames in this process, evaluating with
+//! nothing else running; the farm is `gaitfarm farm` as a child process (coordinator,
+//! robot-sim, workers, all separate processes), timed from its start to its exit. Both count
+//! frames, not evaluations: a farm's evaluations include aborted and short runs, the ideal's
+//! full runs of the known gait.
 
 use gaitfarm_farm::children::{ChildProcess, Log};
 use gaitfarm_farm::farm::Simulation;
-use gaitfarm_protocol::client_to_robot::Surface;
-use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_robot_sim::world::SolverSettings;
-use gaitfarm_worker::evaluation::{Job, Settings, evaluate};
+use gaitfarm_worker::evaluation::{Settings, evaluate};
 use gaitfarm_worker::in_process::InProcess;
 use std::time::{Duration, Instant};
 
@@ -32,27 +32,22 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let settings = Settings::default();
     let mut robot = InProcess::new(SolverSettings::PRODUCTION);
     let started = Instant::now();
+    let mut frames = 0;
     for seed in 0..args.runs {
-        let job = Job {
-            forward_gait: known_gait(),
-            backward_gait: known_gait(),
-            seed,
-            surface: Surface::Carpet,
-            always_run_backward: true,
-        };
-        evaluate(&mut robot, &job, &settings, None).await?;
+        let job = super::known_gait_job(seed);
+        frames += evaluate(&mut robot, &job, &settings, None).await?.frames;
     }
-    let one_core = args.runs as f64 / started.elapsed().as_secs_f64();
+    let one_core = frames as f64 / started.elapsed().as_secs_f64();
     let ideal = 2.0 * one_core;
     println!(
-        "in process, one core: {one_core:.3} evaluations/s ({:.2} s each); ideal for two cores {ideal:.3}/s",
-        1.0 / one_core
+        "in process, one core: {one_core:.1} frames/s ({:.3} evaluations/s of the known gait); ideal for two cores {ideal:.1} frames/s",
+        args.runs as f64 / started.elapsed().as_secs_f64()
     );
     println!(
-        "{:>10} {:>8} {:>12} {:>14} {:>10} {:>10}",
-        "robots in", "workers", "evaluations", "evaluations/s", "of ideal", "farm wall"
+        "{:>10} {:>8} {:>12} {:>9} {:>14} {:>10} {:>10}",
+        "robots in", "workers", "evaluations", "frames", "frames/s", "of ideal", "farm wall"
     );
-    println!("(evaluations/s from the first job's start to the last commit; farm wall from start to exit)");
+    println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
     for &simulation in &args.simulation {
         for &workers in &args.workers {
             let dir = tempfile::tempdir()?;
@@ -90,13 +85,15 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             }
             let store =
                 gaitfarm_coordinator::evolution::store::Store::open(&dir.path().join("run").join("run.sqlite"))?;
-            let evaluations = store.evaluation_count()?;
+            let evaluations = store.evaluations_from(1)?;
+            let frames: u64 = evaluations.iter().map(|e| e.outcome.frames).sum();
             // From the first job's start (its commit less its own duration) to the last commit.
-            let first = store.evaluations_from(1)?.first().map_or(0.0, |e| e.outcome.wall_s);
+            let first = evaluations.first().map_or(0.0, |e| e.outcome.wall_s);
             let span = store.commit_span_s()? + first;
-            let rate = evaluations as f64 / span;
+            let rate = frames as f64 / span;
             println!(
-                "{simulation_name:>10} {workers:>8} {evaluations:>12} {rate:>14.3} {:>9.0} % {wall:>8.1} s",
+                "{simulation_name:>10} {workers:>8} {:>12} {frames:>9} {rate:>14.1} {:>9.0} % {wall:>8.1} s",
+                evaluations.len(),
                 100.0 * rate / ideal
             );
         }

@@ -3,6 +3,7 @@
 //! Each prints its figures with the settings it ran under; `examples/` and `scripts/` beside
 //! it measure too.
 
+pub mod chaos;
 mod coordinator_cost;
 mod cpu_time;
 mod eval_cost;
@@ -24,6 +25,19 @@ mod vibration;
 
 pub use cpu_time::thread_cpu_time;
 
+/// A full evaluation run of the known gait with `seed`, on carpet, both parts always run: what
+/// the speed benchmarks time.
+fn known_gait_job(seed: u64) -> gaitfarm_worker::evaluation::Job {
+    let gait = gaitfarm_protocol::known_gait::known_gait();
+    gaitfarm_worker::evaluation::Job {
+        forward_gait: gait,
+        backward_gait: gait,
+        seed,
+        surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
+        always_run_backward: true,
+    }
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     #[command(subcommand)]
@@ -32,7 +46,7 @@ pub struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Which {
-    /// Simulated seconds per CPU second for one robot walking with its camera
+    /// Simulated seconds per CPU second for one robot racing the course with its camera
     Sim(sim_speed::Args),
     /// The production solver settings against a fine reference: forward speeds and their ranks
     Fidelity(fidelity::Args),
@@ -58,6 +72,9 @@ pub enum Which {
     Mujoco(mujoco::Args),
     /// The fitness's vibration term under each reading of z-ddot, on the course
     Vibration(vibration::Args),
+    /// An hour of random faults over three hosts (network namespaces; needs root): the run
+    /// must end as the same run undisturbed
+    Chaos(chaos::Args),
     /// Runs' best sets and the known gait raced again on fresh seeds: the evolution's result
     /// without the winner's curse
     Reevaluate(reevaluate::Args),
@@ -65,7 +82,7 @@ pub enum Which {
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     match args.which {
-        Which::Sim(args) => sim_speed::run(args),
+        Which::Sim(args) => sim_speed::run(args).await,
         Which::Fidelity(args) => fidelity::run(args),
         Which::Roundtrip(args) => roundtrip::run(args).await,
         Which::Localization(args) => localization::run(args),
@@ -78,5 +95,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Mujoco(args) => mujoco::run(args),
         Which::Vibration(args) => vibration::run(args).await,
         Which::Reevaluate(args) => reevaluate::run(args).await,
+        Which::Chaos(args) => chaos::run(args).await,
     }
 }

@@ -29,9 +29,15 @@ pub struct Args {
     /// The Python that has the `mujoco` package
     #[arg(long, default_value = "python3")]
     pub python: String,
-    /// Also write the MJCF model here, to look at or load in MuJoCo's viewer
+    /// Also write the MJCF model here (with the first --armature), to look at or load in
+    /// MuJoCo's viewer
     #[arg(long, value_name = "FILE")]
     pub write_model: Option<std::path::PathBuf>,
+    /// MuJoCo's rotor inertia at every joint, kg m^2 (comma-separated, one run each). rapier3d
+    /// has none: 0 is the same body on both sides; 0.001 is what this benchmark gave MuJoCo
+    /// before (about 1.5 times a whole leg's inertia about J1)
+    #[arg(long, value_delimiter = ',', default_value = "0,0.001")]
+    pub armature: Vec<f64>,
 }
 
 /// The 14 joint targets at `t`: a trot-like swing of every leg and a slow head pan. The same
@@ -70,8 +76,9 @@ fn sphere_inertia(kg: f64, radius_m: f64) -> f64 {
     0.4 * kg * radius_m * radius_m
 }
 
-/// The ERS-7's body as MJCF, in metres, with position servos of the ERS-7's gains and torques.
-fn mjcf() -> String {
+/// The ERS-7's body as MJCF, in metres, with position servos of the ERS-7's gains and torques,
+/// and `armature` kg m^2 of rotor inertia at every joint.
+fn mjcf(armature: f64) -> String {
     let m = |mm: f64| mm / 1000.0;
     let [hx, hy, hz] = ers7::TORSO_HALF.map(m);
     let height = m(ers7::KNEE.along + ers7::PAW_HIND.along + ers7::PAW_RADIUS) + 0.005;
@@ -82,7 +89,7 @@ fn mjcf() -> String {
         xml,
         r#"<mujoco model="ers7">
   <compiler angle="radian" autolimits="true"/>
-  <default><joint armature="0.001" limited="true"/></default>
+  <default><joint armature="{armature}" limited="true"/></default>
   <option timestep="0.004" gravity="0 0 -9.81" integrator="implicitfast"/>
   <worldbody>
     <geom type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001"/>
@@ -202,10 +209,10 @@ struct MujocoRun {
     mean_torso_height_mm: f64,
 }
 
-fn run_mujoco(args: &Args) -> anyhow::Result<MujocoRun> {
+fn run_mujoco(args: &Args, armature: f64) -> anyhow::Result<MujocoRun> {
     let dir = tempfile::tempdir()?;
     let (model, script) = (dir.path().join("ers7.xml"), dir.path().join("mujoco_ers7.py"));
-    std::fs::write(&model, mjcf())?;
+    std::fs::write(&model, mjcf(armature))?;
     std::fs::write(&script, SCRIPT)?;
     let output = std::process::Command::new(&args.python)
         .arg(&script)
@@ -233,26 +240,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !(args.seconds > 0.0 && args.seconds <= 600.0) {
         bail!("--seconds must be in (0, 600]");
     }
+    if args.armature.iter().any(|a| !(0.0..=1.0).contains(a)) {
+        bail!("--armature must be in [0, 1] kg m^2");
+    }
     let settings = args.solver.settings();
     let steps = mujoco_steps_per_frame(&settings);
     println!("the ERS-7's body, {} simulated s, joint targets every 8 ms frame", args.seconds);
     println!("rapier3d: {settings}");
     println!("MuJoCo: {steps} step(s) of {:.2} ms per frame", MOTOR_FRAME_SECONDS * 1000.0 / steps as f64);
     if let Some(path) = &args.write_model {
-        std::fs::write(path, mjcf()).with_context(|| format!("cannot write {}", path.display()))?;
+        let armature = args.armature.first().copied().unwrap_or(0.0);
+        std::fs::write(path, mjcf(armature)).with_context(|| format!("cannot write {}", path.display()))?;
     }
     let (rapier_cpu, rapier_height) = run_rapier(args.seconds, settings);
     let rapier_rate = args.seconds / rapier_cpu;
     println!(
         "rapier3d (gaitfarm's):   {rapier_rate:7.1} simulated s per CPU s ({rapier_cpu:.3} CPU s), mean torso height {rapier_height:.0} mm"
     );
-    let mujoco = run_mujoco(&args)?;
-    let mujoco_rate = mujoco.simulated_s / mujoco.cpu_s;
-    println!(
-        "MuJoCo {}:            {mujoco_rate:7.1} simulated s per CPU s ({:.3} CPU s), mean torso height {:.0} mm",
-        mujoco.mujoco, mujoco.cpu_s, mujoco.mean_torso_height_mm
-    );
-    println!("MuJoCo is {:.1} times as fast on this robot", mujoco_rate / rapier_rate);
+    for &armature in &args.armature {
+        let mujoco = run_mujoco(&args, armature)?;
+        let mujoco_rate = mujoco.simulated_s / mujoco.cpu_s;
+        let body = if armature == 0.0 { "the same body" } else { "a rotor inertia rapier3d lacks" };
+        let label = format!("MuJoCo {}, armature {armature} kg m^2 ({body})", mujoco.mujoco);
+        // The torso stands about 140 mm high; far from that the simulation blew up.
+        if !(50.0..=300.0).contains(&mujoco.mean_torso_height_mm) {
+            println!(
+                "{label}: unstable (mean torso height {:.0} mm); a smaller step may hold it: --iterations 4 gives 2 ms in both",
+                mujoco.mean_torso_height_mm
+            );
+            continue;
+        }
+        println!(
+            "{label}: {mujoco_rate:7.1} simulated s per CPU s ({:.3} CPU s), mean torso height {:.0} mm: {:.2} times as fast",
+            mujoco.cpu_s,
+            mujoco.mean_torso_height_mm,
+            mujoco_rate / rapier_rate
+        );
+    }
     Ok(())
 }
 
@@ -262,7 +286,7 @@ mod tests {
 
     #[test]
     fn the_model_has_every_joint_servo_and_paw_of_the_robot() {
-        let model = mjcf();
+        let model = mjcf(0.0);
         assert_eq!(model.matches("<position ").count(), ers7::JOINTS);
         assert_eq!(model.matches("type=\"hinge\"").count(), ers7::JOINTS);
         assert_eq!(model.matches("type=\"sphere\"").count(), 4);

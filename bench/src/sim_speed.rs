@@ -1,40 +1,42 @@
-//! How fast one robot simulates: simulated seconds per CPU second, walking the known gait with
-//! the camera rendering every frame, and the camera's share on its own; with the ERS-7's
+//! How fast one robot simulates: simulated seconds per CPU second, racing the evaluation's own
+//! course with the known gait (both parts, in front of the pattern, as `gaitfarm eval` does)
+//! with the camera rendering every frame, and the camera's share on its own; with the ERS-7's
 //! camera and, for comparison, with the data sheet's exact pinhole.
 
 use super::cpu_time::thread_cpu_time;
 use gaitfarm_cli::solver_args::SolverArgs;
-use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::camera::{Camera, CameraPose, PoseHistory};
 use gaitfarm_robot_sim::lens::CameraModel;
-use gaitfarm_robot_sim::robot::SimRobot;
-use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::world::SolverSettings;
+use gaitfarm_worker::evaluation::{Settings, evaluate};
+use gaitfarm_worker::in_process::InProcess;
 use nalgebra::{Translation3, UnitQuaternion};
 use rand::SeedableRng;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Simulated seconds to walk
-    #[arg(long, default_value_t = 20.0)]
-    pub seconds: f64,
+    /// Evaluation runs of the course (seeds 0, 1, ...)
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u64).range(1..))]
+    pub runs: u64,
     #[command(flatten)]
     pub solver: SolverArgs,
 }
 
-/// One robot walking with `camera`: simulated seconds per CPU second and how far it walked.
-fn walk(settings: SolverSettings, camera: CameraModel, seconds: f64) -> anyhow::Result<(f64, f64, u64)> {
-    let mut robot = SimRobot::with_camera(default_config(), settings, camera)?;
-    let walk = WalkRequest { forward_mm_s: 250.0, ..WalkRequest::STAND };
-    let frames = (seconds * 30.0).round() as u64;
+/// `runs` evaluation runs of the known gait with `camera`, in this thread: CPU seconds, frames
+/// and the forward part's mean speed.
+async fn course(settings: SolverSettings, camera: CameraModel, runs: u64) -> anyhow::Result<(f64, u64, f64)> {
+    let mut robot = InProcess::with_camera(settings, camera);
+    let scoring = Settings::default();
+    let (mut frames, mut xdot) = (0, 0.0);
     let start = thread_cpu_time();
-    let mut last = None;
-    for _ in 0..frames {
-        last = Some(robot.step(walk, HeadRequest::default()));
+    for seed in 0..runs {
+        let job = super::known_gait_job(seed);
+        // InProcess never waits: the run is this thread's work alone.
+        let outcome = evaluate(&mut robot, &job, &scoring, None).await?;
+        frames += outcome.frames;
+        xdot += outcome.forward.xdot_mm_s / runs as f64;
     }
-    let cpu = (thread_cpu_time() - start).as_secs_f64();
-    let walked = last.map(|f| f.ground_truth.planar.x_mm - default_config().start.x_mm).unwrap_or(0.0);
-    Ok((cpu, walked, frames))
+    Ok(((thread_cpu_time() - start).as_secs_f64(), frames, xdot))
 }
 
 /// CPU seconds per rendered frame of `camera` looking at the pattern from 1.2 m while the head
@@ -61,19 +63,22 @@ fn render_cost(camera: CameraModel, renders: usize) -> f64 {
     (thread_cpu_time() - start).as_secs_f64() / renders as f64
 }
 
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub async fn run(args: Args) -> anyhow::Result<()> {
     let settings = args.solver.settings();
     println!("settings: {settings}");
-    let simulated = (args.seconds * 30.0).round() / 30.0;
     for (name, camera) in
         [("ERS-7 camera", CameraModel::ERS7), ("data-sheet pinhole", CameraModel::data_sheet_pinhole())]
     {
-        let (cpu, walked, frames) = walk(settings, camera, args.seconds)?;
+        let (cpu, frames, xdot) = course(settings, camera, args.runs).await?;
+        let simulated = frames as f64 / 30.0;
         let per_render = render_cost(camera, 300);
-        println!("{name}: walked {walked:.0} mm forward in {simulated:.1} simulated s, {frames} camera frames");
+        println!(
+            "{name}: {} runs of the course, {frames} camera frames ({simulated:.1} simulated s), forward xdot {xdot:.0} mm/s",
+            args.runs
+        );
         println!("    CPU time {cpu:.3} s: {:.1} simulated seconds per CPU second", simulated / cpu);
         println!(
-            "    camera alone: {:.0} us per 208 x 160 frame ({:.0} % of the total)",
+            "    camera alone: {:.0} us per 208 x 160 frame from 1.2 m ({:.0} % of the total)",
             per_render * 1e6,
             100.0 * per_render * frames as f64 / cpu
         );

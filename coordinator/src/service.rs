@@ -87,8 +87,9 @@ pub trait Board {
     fn is_finished(&self) -> bool;
     /// What was turned away, counted by the loop and shown in the status.
     fn rejections(&mut self) -> &mut Rejections;
-    /// The status, as published on `keys::run_status` (JSON).
-    fn status_json(&self, run: &str) -> Vec<u8>;
+    /// The status, as published on `keys::run_status` (JSON), with why the run is paused
+    /// while it is.
+    fn status_json(&self, run: &str, paused: Option<&str>) -> Vec<u8>;
     /// Everything committed from sequence number `from` on (JSON).
     fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, Self::Error>;
     /// After the store failed: does what the failure left undone and checks that the store
@@ -236,12 +237,12 @@ pub async fn serve<B: Board>(
     let _token =
         session.liveliness().declare_token(alive_key.clone()).await.map_err(|e| declare_error(&alive_key, e))?;
     tracing::info!(run = %id, "coordinator serving");
-    put(&streams.status, run.status_json(id.as_str())).await;
+    put(&streams.status, run.status_json(id.as_str(), None)).await;
 
     let mut stats = ServiceStats::default();
     // The last status published: the tick republishes it when anything in it changed since
     // (rejections, leases), at most at the tick's pace however fast they change.
-    let mut published_status = run.status_json(id.as_str());
+    let mut published_status = run.status_json(id.as_str(), None);
     let mut held: Vec<Held> = Vec::new();
     let mut paused: Option<Paused> = None;
     let mut finished_at = run.is_finished().then(Instant::now);
@@ -292,7 +293,7 @@ pub async fn serve<B: Board>(
                                     for (stream, message) in published.messages {
                                         put(streams.of(stream), message).await;
                                     }
-                                    published_status = run.status_json(id.as_str());
+                                    published_status = run.status_json(id.as_str(), paused.as_ref().map(|p| p.reason.as_str()));
                                     put(&streams.status, published_status.clone()).await;
                                 }
                                 ResultReply::Refused { reason } => {
@@ -375,7 +376,7 @@ pub async fn serve<B: Board>(
                 for h in stale {
                     reply_bincode(&h.query, &LeaseReply::<Settings>::NoJobYet).await;
                 }
-                let status = run.status_json(id.as_str());
+                let status = run.status_json(id.as_str(), paused.as_ref().map(|p| p.reason.as_str()));
                 if status != published_status {
                     published_status = status;
                     put(&streams.status, published_status.clone()).await;

@@ -102,6 +102,7 @@ function drawStatus() {
   let text = "waiting for the coordinator", cls = "";
   if (s && s.state === "finished") { text = "finished"; cls = "finished"; }
   else if (presence && !presence.coordinator && s) { text = "coordinator gone"; cls = "gone"; }
+  else if (s && s.paused) { text = "paused: " + s.paused; cls = "gone"; }
   else if (s) { text = "running"; cls = "running"; }
   state.textContent = text;
   state.className = cls;

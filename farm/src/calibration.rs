@@ -124,7 +124,10 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
             };
             progress.set_length(status.phase_jobs as u64);
             progress.set_position(status.phase_done as u64);
-            progress.set_message(phase_name(status.phase));
+            match &status.paused {
+                Some(reason) => progress.set_message(format!("{}; paused: {reason}", phase_name(status.phase))),
+                None => progress.set_message(phase_name(status.phase)),
+            }
         }
     });
     let options = ServiceOptions::new(farm.run.clone());

@@ -23,16 +23,38 @@ pub enum Log<'a> {
 impl ChildProcess {
     /// Starts `gaitfarm ARGS...`.
     pub fn spawn(name: &str, args: &[String], log: Log) -> anyhow::Result<Self> {
+        Self::spawn_in(name, args, log, None)
+    }
+
+    /// Starts `gaitfarm ARGS...` in the network namespace at `netns` (such as
+    /// `/var/run/netns/NAME`, a host of its own), or in this process's where `None`.
+    pub fn spawn_in(name: &str, args: &[String], log: Log, netns: Option<&Path>) -> anyhow::Result<Self> {
         let exe = std::env::current_exe().context("cannot find the gaitfarm executable")?;
         let mut command = Command::new(exe);
+        // Opened here: the child, between fork and exec, may only make system calls.
+        let netns = match netns {
+            Some(path) => Some(
+                std::fs::File::open(path)
+                    .with_context(|| format!("cannot open the network namespace {}", path.display()))?,
+            ),
+            None => None,
+        };
         #[cfg(target_os = "linux")]
         {
+            use std::os::fd::AsRawFd;
             use std::os::unix::process::CommandExt;
-            // SAFETY: prctl is async-signal-safe; the closure allocates nothing. It makes the
-            // kernel send SIGTERM to the child if this process dies without dropping the handle.
+            let netns = netns.as_ref().map(AsRawFd::as_raw_fd);
+            // SAFETY: prctl and setns are async-signal-safe; the closure allocates nothing.
+            // prctl makes the kernel send SIGTERM to the child if this process dies without
+            // dropping the handle; setns moves the child, alone, into the namespace.
             unsafe {
-                command.pre_exec(|| {
+                command.pre_exec(move || {
                     libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                    if let Some(fd) = netns
+                        && libc::setns(fd, libc::CLONE_NEWNET) != 0
+                    {
+                        return Err(std::io::Error::last_os_error());
+                    }
                     Ok(())
                 });
             }

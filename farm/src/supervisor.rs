@@ -23,6 +23,8 @@ pub struct Supervised {
     /// The arguments of every start after the first (a coordinator resumes its run).
     restart_args: Vec<String>,
     log: PathBuf,
+    /// The network namespace every start runs in, where not this process's.
+    netns: Option<PathBuf>,
     child: Option<ChildProcess>,
     started: Instant,
     /// When a failed child is to be started again.
@@ -36,11 +38,23 @@ pub struct Supervised {
 impl Supervised {
     /// Starts `gaitfarm ARGS...`, logging to `LOGS/NAME.log`.
     pub fn start(name: &str, args: Vec<String>, restart_args: Vec<String>, logs: &Path) -> anyhow::Result<Self> {
+        Self::start_in(name, args, restart_args, logs, None)
+    }
+
+    /// [`Supervised::start`] in the network namespace at `netns`, every restart too.
+    pub fn start_in(
+        name: &str,
+        args: Vec<String>,
+        restart_args: Vec<String>,
+        logs: &Path,
+        netns: Option<&Path>,
+    ) -> anyhow::Result<Self> {
         let mut supervised = Self {
             name: name.to_owned(),
             args,
             restart_args,
             log: logs.join(format!("{name}.log")),
+            netns: netns.map(Path::to_owned),
             child: None,
             started: Instant::now(),
             restart_at: None,
@@ -55,7 +69,7 @@ impl Supervised {
     }
 
     fn spawn(&mut self, args: &[String]) -> anyhow::Result<()> {
-        let child = ChildProcess::spawn(&self.name, args, Log::File(&self.log))?;
+        let child = ChildProcess::spawn_in(&self.name, args, Log::File(&self.log), self.netns.as_deref())?;
         let pid_file = self.log.with_extension("pid");
         if let Err(error) = std::fs::write(&pid_file, format!("{}\n", child.id())) {
             tracing::warn!(file = %pid_file.display(), %error, "cannot write the pid file");
@@ -66,8 +80,22 @@ impl Supervised {
         Ok(())
     }
 
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
     pub fn log(&self) -> &Path {
         &self.log
+    }
+
+    /// The running child's process id (none while it waits to be started again).
+    pub fn pid(&self) -> Option<u32> {
+        self.child.as_ref().map(ChildProcess::id)
+    }
+
+    /// Whether the child has exited successfully, its part done, and stays stopped.
+    pub fn is_done(&self) -> bool {
+        self.done
     }
 
     /// The child's exit status if it has exited since the last look (and is not restarted yet).
@@ -142,14 +170,18 @@ impl Children {
     /// Watches the children until one fails for good; returns why.
     pub async fn supervise(&mut self) -> anyhow::Error {
         loop {
-            let now = Instant::now();
-            for child in &mut self.0 {
-                if let Err(error) = child.check(now) {
-                    return error;
-                }
+            if let Err(error) = self.check() {
+                return error;
             }
             tokio::time::sleep(CHECK_EVERY).await;
         }
+    }
+
+    /// Looks at every child once (see [`Children::supervise`]), for a caller with a loop of
+    /// its own; errors when one fails for good.
+    pub fn check(&mut self) -> anyhow::Result<()> {
+        let now = Instant::now();
+        self.0.iter_mut().try_for_each(|child| child.check(now))
     }
 
     /// How often each child that was restarted was, by name.

@@ -70,8 +70,9 @@ impl RunView for View {
     fn status(&mut self, status: &RunStatus) {
         self.bar.set_length(status.expected_evaluations);
         let best: Vec<String> = status.best.iter().map(|(name, f)| format!("{name} {f:.1}")).collect();
+        let paused = status.paused.as_ref().map(|reason| format!("; PAUSED: {reason}")).unwrap_or_default();
         self.bar.set_message(format!(
-            "generation {}/{}, best: {}",
+            "generation {}/{}, best: {}{paused}",
             status.generation + 1,
             status.generations,
             if best.is_empty() { "-".into() } else { best.join(", ") }

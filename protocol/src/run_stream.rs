@@ -71,6 +71,9 @@ pub struct RunStatus {
     /// The jobs leased right now and to whom, in job order: what each worker is doing.
     #[serde(default)]
     pub leased: Vec<Leased>,
+    /// Why the run is paused (its store cannot write), while it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paused: Option<String>,
 }
 
 /// One open job in a worker's hands.

@@ -8,6 +8,7 @@
 //! starting each frame on a cold core. In this process and through robot-sim the same
 //! sequence of targets gives the same frames, bit for bit.
 
+use crate::lens::CameraModel;
 use crate::robot::SimRobot;
 use crate::world::SolverSettings;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
@@ -33,7 +34,12 @@ const STANDING: Next = Next::Targets(WalkRequest::STAND, HeadRequest { tilt_rad:
 
 impl PipelinedRobot {
     pub fn new(config: RobotConfig, settings: SolverSettings) -> Result<Self, ParamError> {
-        Ok(Self { robot: SimRobot::new(config, settings)?, next: STANDING, delivered_s: 0.0 })
+        Self::with_camera(config, settings, CameraModel::ERS7)
+    }
+
+    /// A robot whose camera forms its images as `camera` says (for comparing camera models).
+    pub fn with_camera(config: RobotConfig, settings: SolverSettings, camera: CameraModel) -> Result<Self, ParamError> {
+        Ok(Self { robot: SimRobot::with_camera(config, settings, camera)?, next: STANDING, delivered_s: 0.0 })
     }
 
     /// Delivers the frame taken with the previous step's targets (standing, for the first step

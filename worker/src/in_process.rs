@@ -5,24 +5,31 @@ use crate::link::{LinkError, RobotLink};
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
+use gaitfarm_robot_sim::lens::CameraModel;
 use gaitfarm_robot_sim::pipeline::PipelinedRobot;
 use gaitfarm_robot_sim::world::SolverSettings;
 
 /// A simulated robot in this process.
 pub struct InProcess {
     settings: SolverSettings,
+    camera: CameraModel,
     robot: Option<PipelinedRobot>,
 }
 
 impl InProcess {
     pub fn new(settings: SolverSettings) -> Self {
-        Self { settings, robot: None }
+        Self::with_camera(settings, CameraModel::ERS7)
+    }
+
+    /// A robot whose camera forms its images as `camera` says (for comparing camera models).
+    pub fn with_camera(settings: SolverSettings, camera: CameraModel) -> Self {
+        Self { settings, camera, robot: None }
     }
 }
 
 impl RobotLink for InProcess {
     async fn configure(&mut self, config: RobotConfig) -> Result<(), LinkError> {
-        self.robot = Some(PipelinedRobot::new(config, self.settings)?);
+        self.robot = Some(PipelinedRobot::with_camera(config, self.settings, self.camera)?);
         Ok(())
     }
     async fn set_gait(&mut self, gait: GaitParams) -> Result<(), LinkError> {

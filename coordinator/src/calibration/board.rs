@@ -41,6 +41,9 @@ pub struct CalibrationStatus {
     pub errors: Vec<f64>,
     /// What this coordinator turned away since it started.
     pub rejected: Rejections,
+    /// Why the calibration is paused (its store cannot write), while it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paused: Option<String>,
 }
 
 #[derive(Serialize)]
@@ -86,7 +89,7 @@ impl CalibrationBoard {
         self.open = jobs.into_iter().map(|(id, job)| (job_id(&id), (id, job))).collect();
     }
 
-    fn status(&self, run: &str) -> Vec<u8> {
+    fn status(&self, run: &str, paused: Option<&str>) -> Vec<u8> {
         let jobs = self.calibration.jobs().len();
         let status = CalibrationStatus {
             run: run.to_owned(),
@@ -96,6 +99,7 @@ impl CalibrationBoard {
             phase_jobs: jobs,
             errors: self.calibration.errors().to_vec(),
             rejected: self.rejected,
+            paused: paused.map(String::from),
         };
         serde_json::to_vec(&status).unwrap_or_default()
     }
@@ -194,8 +198,8 @@ impl Board for CalibrationBoard {
         &mut self.rejected
     }
 
-    fn status_json(&self, run: &str) -> Vec<u8> {
-        self.status(run)
+    fn status_json(&self, run: &str, paused: Option<&str>) -> Vec<u8> {
+        self.status(run, paused)
     }
 
     fn recover(&mut self) -> Result<Vec<(Stream, Vec<u8>)>, StoreError> {

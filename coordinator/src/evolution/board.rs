@@ -4,7 +4,7 @@ use super::run::{Run, RunError, Submitted};
 use crate::service::{Board, Published, Stream, json};
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
-use gaitfarm_protocol::run_stream::Rejections;
+use gaitfarm_protocol::run_stream::{Rejections, RunStatus};
 use gaitfarm_protocol::worker_to_coordinator::JobResult;
 use gaitfarm_scoring::settings::Settings;
 use std::time::Instant;
@@ -40,8 +40,8 @@ impl Board for Run {
     fn is_finished(&self) -> bool {
         Run::is_finished(self)
     }
-    fn status_json(&self, run: &str) -> Vec<u8> {
-        json(&self.status(run))
+    fn status_json(&self, run: &str, paused: Option<&str>) -> Vec<u8> {
+        json(&RunStatus { paused: paused.map(String::from), ..self.status(run) })
     }
     fn history_json(&self, run: &str, from: u64) -> Result<Vec<u8>, RunError> {
         Ok(json(&self.history(run, from)?))

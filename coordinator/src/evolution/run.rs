@@ -477,6 +477,8 @@ impl Run {
                 .into_iter()
                 .map(|(job_id, worker)| Leased { job_id, worker: worker.to_string() })
                 .collect(),
+            // The service knows; it sets this when it publishes.
+            paused: None,
         }
     }
 
