@@ -170,6 +170,11 @@ impl Paused {
         Self { reason, since: now, tried: now, said: now }
     }
 
+    /// Why the run is paused, while it is: what its status says.
+    fn reason_of(paused: &Option<Self>) -> Option<&str> {
+        paused.as_ref().map(|p| p.reason.as_str())
+    }
+
     fn reply(&self) -> LeaseReply<Settings> {
         LeaseReply::Paused { reason: format!("the coordinator cannot store leases now: {}", self.reason) }
     }
@@ -293,7 +298,7 @@ pub async fn serve<B: Board>(
                                     for (stream, message) in published.messages {
                                         put(streams.of(stream), message).await;
                                     }
-                                    published_status = run.status_json(id.as_str(), paused.as_ref().map(|p| p.reason.as_str()));
+                                    published_status = run.status_json(id.as_str(), Paused::reason_of(&paused));
                                     put(&streams.status, published_status.clone()).await;
                                 }
                                 ResultReply::Refused { reason } => {
@@ -376,7 +381,7 @@ pub async fn serve<B: Board>(
                 for h in stale {
                     reply_bincode(&h.query, &LeaseReply::<Settings>::NoJobYet).await;
                 }
-                let status = run.status_json(id.as_str(), paused.as_ref().map(|p| p.reason.as_str()));
+                let status = run.status_json(id.as_str(), Paused::reason_of(&paused));
                 if status != published_status {
                     published_status = status;
                     put(&streams.status, published_status.clone()).await;

@@ -125,7 +125,7 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
             progress.set_length(status.phase_jobs as u64);
             progress.set_position(status.phase_done as u64);
             match &status.paused {
-                Some(reason) => progress.set_message(format!("{}; paused: {reason}", phase_name(status.phase))),
+                Some(reason) => progress.set_message(format!("{}; PAUSED: {reason}", phase_name(status.phase))),
                 None => progress.set_message(phase_name(status.phase)),
             }
         }
