@@ -3,7 +3,7 @@
 //! coordinator resuming its run), and the faults of a [`schedule`](super::schedule) done to
 //! them and undone when they end.
 
-use super::hosts::{HOST_LETTERS, Hosts, WORKER_HOSTS, netns_path, router_address};
+use super::hosts::{HOST_LETTERS, HOST_PROCESSES, Hosts, WORKER_HOSTS, netns_path, router_address};
 use super::relay::{self, Delay};
 use super::schedule::{Fault, Kind, Target};
 use gaitfarm_farm::supervisor::{Children, Supervised};
@@ -71,17 +71,14 @@ impl HostsFarm {
             &logs,
             Some(&router_host),
         )?);
-        for (i, letter) in HOST_LETTERS.iter().enumerate() {
+        for (i, (letter, (robot_sim, worker))) in HOST_LETTERS.iter().zip(HOST_PROCESSES).enumerate() {
             let host = netns_path(&hosts.workers[i]);
             let endpoint = format!("tcp/{}:{}", router_address(i), RELAY_PORT + i as u16);
             let sim = strings(&["robot-sim", "--name", letter, "--robots", "1", "--connect", &endpoint]);
-            let name = format!("robot-sim-{letter}");
-            children.push(Supervised::start_in(&name, sim.clone(), sim, &logs, Some(&host))?);
+            children.push(Supervised::start_in(robot_sim, sim.clone(), sim, &logs, Some(&host))?);
             let robot = format!("{letter}-0");
-            let worker =
-                strings(&["worker", "--name", &format!("w{letter}"), "--robot", &robot, "--connect", &endpoint]);
-            let name = format!("worker-{letter}");
-            children.push(Supervised::start_in(&name, worker.clone(), worker, &logs, Some(&host))?);
+            let args = strings(&["worker", "--name", &format!("w{letter}"), "--robot", &robot, "--connect", &endpoint]);
+            children.push(Supervised::start_in(worker, args.clone(), args, &logs, Some(&host))?);
         }
         Ok(Self { children, delays, hosts, run_dir })
     }
@@ -103,7 +100,7 @@ impl HostsFarm {
 
     /// Whether every worker has exited after the run.
     pub fn workers_done(&mut self) -> bool {
-        HOST_LETTERS.iter().all(|l| self.children.find(&format!("worker-{l}")).is_some_and(|c| c.is_done()))
+        HOST_PROCESSES.iter().all(|(_, worker)| self.children.find(worker).is_some_and(|c| c.is_done()))
     }
 
     /// Does `fault`.

@@ -8,11 +8,13 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Worker hosts: each has a link of its own to the router host.
 pub const WORKER_HOSTS: usize = 2;
-/// The worker hosts' names in the farm's processes (`robot-sim-a`, `worker-b`).
+/// The worker hosts' names in the farm's processes.
 pub const HOST_LETTERS: [&str; WORKER_HOSTS] = ["a", "b"];
+/// Each worker host's robot-sim and worker, by their names in the logs and the fault schedule.
+pub const HOST_PROCESSES: [(&str, &str); WORKER_HOSTS] = [("robot-sim-a", "worker-a"), ("robot-sim-b", "worker-b")];
 
 /// Runs a command; its standard error is the error.
-pub fn sh(command: &[&str]) -> Result<(), String> {
+fn sh(command: &[&str]) -> Result<(), String> {
     let output = Command::new(command[0]).args(&command[1..]).output().map_err(|e| format!("{command:?}: {e}"))?;
     match output.status.success() {
         true => Ok(()),

@@ -28,7 +28,10 @@ pub const KINDS: [Kind; 5] = [Kind::Kill, Kind::Freeze, Kind::Cut, Kind::Delay, 
 
 /// The farm's processes, by their names in the logs: the router host's router and
 /// coordinator, and each worker host's robot-sim and worker.
-pub const PROCESSES: [&str; 6] = ["router", "coordinator", "robot-sim-a", "worker-a", "robot-sim-b", "worker-b"];
+pub fn processes() -> Vec<&'static str> {
+    let hosts = super::hosts::HOST_PROCESSES.iter().flat_map(|&(robot_sim, worker)| [robot_sim, worker]);
+    ["router", "coordinator"].into_iter().chain(hosts).collect()
+}
 
 /// A process is struck at most once in this long: its supervisor allows six restarts a minute.
 const SAME_PROCESS_SPACING: Duration = Duration::from_secs(20);
@@ -39,7 +42,7 @@ pub struct Fault {
     #[serde(serialize_with = "seconds")]
     pub at: Duration,
     pub kind: Kind,
-    /// A process of [`PROCESSES`] (kill, freeze) or a worker host, 0 or 1 (cut, delay, loss).
+    /// A process of [`processes`] (kill, freeze) or a worker host, 0 or 1 (cut, delay, loss).
     pub target: Target,
     /// How long it lasts (nothing for a kill).
     #[serde(serialize_with = "seconds")]
@@ -95,7 +98,7 @@ pub fn draw(seed: u64, length: Duration, mean_gap: Duration) -> Vec<Fault> {
         }
         let Some(kind) = deck.pop() else { continue };
         let targets: Vec<Target> = match kind {
-            Kind::Kill | Kind::Freeze => PROCESSES.iter().map(|&p| Target::Process(p)).collect(),
+            Kind::Kill | Kind::Freeze => processes().into_iter().map(Target::Process).collect(),
             Kind::Cut | Kind::Delay | Kind::Loss => (0..super::hosts::WORKER_HOSTS).map(Target::Host).collect(),
         };
         // A process's kills and freezes share one clock: a frozen one is not killed.
@@ -147,7 +150,7 @@ mod tests {
             let n = hour.iter().filter(|f| f.kind == kind).count();
             assert!(n > 40, "{kind:?}: {n} in an hour");
         }
-        for process in PROCESSES {
+        for process in processes() {
             assert!(hour.iter().any(|f| f.target == Target::Process(process)), "{process} never struck");
         }
     }
@@ -155,7 +158,7 @@ mod tests {
     #[test]
     fn a_process_is_struck_again_only_once_free_and_twenty_seconds_on() {
         let hour = draw(3, HOUR, Duration::from_secs(2));
-        for process in PROCESSES {
+        for process in processes() {
             let strikes: Vec<&Fault> = hour.iter().filter(|f| f.target == Target::Process(process)).collect();
             for pair in strikes.windows(2) {
                 let free = pair[0].at + pair[0].lasts.max(SAME_PROCESS_SPACING);
