@@ -84,6 +84,8 @@ async fn the_dashboard_shows_each_evaluation_once_as_committed_and_replays_one()
             std::thread::sleep(Duration::from_millis(150));
         }
         assert!(workers_seen >= 2, "the page listed the workers");
+        let optimizer = page.eval("document.getElementById('optimizer').textContent");
+        assert_eq!(optimizer, json!("ga"), "the header names the run's optimizer");
         let points = page.eval("document.querySelectorAll('#fitness-chart circle.point').length");
         assert_eq!(points, json!(2 * expected), "the fitness chart has a point per evaluation and population");
         page.screenshot(&artefacts.join("finished.png"));

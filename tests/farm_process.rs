@@ -171,6 +171,54 @@ async fn a_coordinator_killed_and_resumed_ends_like_an_uninterrupted_run() {
     assert_eq!(resumed, reference, "the resumed run must end exactly as the uninterrupted one");
 }
 
+/// Each optimizer's stored state at the end of the run in `run`.
+fn stored_optimizers(run: &std::path::Path) -> serde_json::Value {
+    let store = Store::open(&run.join("run.sqlite")).unwrap();
+    let state: serde_json::Value = serde_json::from_str(&store.database().meta("state").unwrap().unwrap()).unwrap();
+    state["optimizers"].clone()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn every_optimizer_resumed_after_a_sigkilled_coordinator_ends_like_an_uninterrupted_run() {
+    // Small batches, three generations: 13, 13 and 12 evaluations. The GA's own test is above.
+    let optimizers = [
+        r#"{"method": "cmaes", "population": 4}"#,
+        r#"{"method": "policy-gradient", "perturbations": 4}"#,
+        r#"{"method": "hill-climber", "children": 3}"#,
+    ];
+    for optimizer in optimizers {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("config.json");
+        std::fs::write(&config, format!(r#"{{"optimizer": {optimizer}, "generations": 3, "seed": 12}}"#)).unwrap();
+        let args = |run: &std::path::Path| {
+            ["--run-dir", run.to_str().unwrap(), "--config", config.to_str().unwrap()].map(String::from).to_vec()
+        };
+        let reference_run = dir.path().join("reference");
+        {
+            let mut deployment = Deployment::new().await;
+            farm(&mut deployment, 2, &args(&reference_run), &[]).await;
+            assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "{optimizer}: the coordinator failed");
+        }
+        let run = dir.path().join("killed");
+        let mut deployment = Deployment::new().await;
+        let evaluations = deployment.router.declare_subscriber("gaitfarm/run/main/evaluations").await.unwrap();
+        farm(&mut deployment, 2, &args(&run), &[]).await;
+        // Killed in the second generation.
+        for _ in 0..7 {
+            tokio::time::timeout(RUN_TIMEOUT, evaluations.recv_async()).await.unwrap().unwrap();
+        }
+        deployment.kill("coordinator");
+        deployment.spawn("coordinator", &["coordinator", "--run-dir", run.to_str().unwrap(), "--resume"]);
+        assert!(deployment.wait("coordinator", RUN_TIMEOUT).await, "{optimizer}: the resumed coordinator failed");
+
+        let (resumed, reference) = (results(&run), results(&reference_run));
+        assert!(resumed.1.len() >= 10, "{optimizer}: {} evaluations", resumed.1.len());
+        assert_eq!(resumed, reference, "{optimizer}: the resumed run must end exactly as the uninterrupted one");
+        assert_eq!(stored_optimizers(&run), stored_optimizers(&reference_run), "{optimizer}");
+        assert!(stored_optimizers(&run).as_array().is_some_and(|o| o.len() == 2), "{optimizer}: one per population");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn one_worker_and_three_workers_give_identical_results() {
     let mut outcomes = Vec::new();

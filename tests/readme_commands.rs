@@ -232,6 +232,21 @@ fn every_readme_command_starts() {
     fast.wait_for("combined");
     fast.stop();
     cover(line);
+    let line = "gaitfarm farm --optimizer cmaes|policy-gradient|hill-climber --budget 500";
+    let optimizer_dir = dir("farm-optimizer");
+    let cmaes = words(line, &[("cmaes|policy-gradient|hill-climber", "cmaes".into())]);
+    let mut optimized = Running::start(line, &cmaes, &optimizer_dir);
+    optimized.wait_for("combined");
+    optimized.stop();
+    cover(line);
+    let line = "gaitfarm report --out DIR runs/run-A runs/run-B";
+    let compared = [
+        ("DIR", dir("compared").display().to_string()),
+        ("runs/run-A", run.display().to_string()),
+        ("runs/run-B", run_dir(&optimizer_dir, "run-").display().to_string()),
+    ];
+    Running::start(line, &words(line, &compared), &farm_dir).wait_for("report: ");
+    cover(line);
     let line = "gaitfarm farm --dashboard";
     let mut watched = Running::start(line, &words(line, &[]), &dir("farm-dashboard"));
     let page = fetch_page(&watched.wait_for("dashboard at http://"));

@@ -65,8 +65,8 @@ async fn a_farm_writes_figures_that_hold_every_evaluation() {
     }
     let page = read(&report.join("report.html"));
     assert_eq!(page.matches("the same outcome as stored").count(), 2, "a replay is the stored evaluation:\n{page}");
-    assert_eq!(page.matches("<svg").count(), 3, "every figure is on the page itself");
-    for name in ["fitness", "terms", "course"] {
+    assert_eq!(page.matches("<svg").count(), 4, "every figure is on the page itself");
+    for name in ["fitness", "terms", "learning-curves", "course"] {
         assert!(is_png(&report.join(format!("{name}.png"))), "{name}.png is a picture");
     }
 
@@ -77,6 +77,14 @@ async fn a_farm_writes_figures_that_hold_every_evaluation() {
     assert!(deployment.wait("report", TIMEOUT).await, "gaitfarm report failed");
     assert_eq!(read(&again.join("fitness.svg")), fitness, "the same store, the same figure");
     assert!(!again.join("course.svg").exists(), "--no-course leaves the course out");
+
+    // Several runs: their learning curves in one figure, the runs of one optimizer together.
+    let compared = dir.path().join("compared");
+    let args = ["report", "--out", compared.to_str().unwrap(), run.to_str().unwrap(), run.to_str().unwrap()];
+    deployment.spawn_alone("compare", &args);
+    assert!(deployment.wait("compare", TIMEOUT).await, "gaitfarm report of several runs failed");
+    assert!(read(&compared.join("learning-curves.svg")).contains("ga (2 seeds)"), "one curve for both runs");
+    assert!(read(&compared.join("report.html")).contains("Best fitness at the end, by optimizer"));
 }
 
 const PLAN: &str = r#"{"first_pass_speeds": [0.2, 0.4, 0.6], "iterations": 2,

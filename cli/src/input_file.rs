@@ -27,7 +27,7 @@ pub fn read_json<T: DeserializeOwned>(path: &Path, what: &str, hint: &str) -> an
 }
 
 /// A check of what was read from `path` (a value out of its range, say), as a mistake in it.
-pub fn check<E: std::fmt::Display>(path: &Path, checked: Result<(), E>) -> anyhow::Result<()> {
+pub fn check<T, E: std::fmt::Display>(path: &Path, checked: Result<T, E>) -> anyhow::Result<T> {
     checked.map_err(|e| BadInput(format!("{}: {e}", path.display())).into())
 }
 

@@ -3,6 +3,7 @@
 
 use crate::input_file::{check, read_json};
 use gaitfarm_coordinator::evolution::config::{Populations, RunConfig};
+use gaitfarm_coordinator::evolution::optimizer::{Method, OptimizerSettings};
 use gaitfarm_protocol::RunId;
 use std::path::{Path, PathBuf};
 
@@ -25,8 +26,16 @@ pub struct RunArgs {
     #[arg(long, conflicts_with = "resume")]
     pub seed: Option<u64>,
     /// Generations to evaluate, the first included [default: the configuration's, 10]
-    #[arg(long, conflicts_with = "resume")]
+    #[arg(long, conflicts_with_all = ["resume", "budget"])]
     pub generations: Option<u32>,
+    /// What evolves the populations: the paper's GA, or another optimizer with its default
+    /// settings (the configuration's `optimizer` sets them) [default: the configuration's, ga]
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub optimizer: Option<Method>,
+    /// Evaluations the run may make: as many whole generations as fit (instead of
+    /// --generations), so that optimizers compare on one budget
+    #[arg(long, value_name = "EVALUATIONS", conflicts_with = "resume")]
+    pub budget: Option<u64>,
     /// Two populations (forward and backward part) or one for both [default: two]
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub populations: Option<Populations>,
@@ -45,8 +54,15 @@ impl RunArgs {
         config.seed = self.seed.unwrap_or(config.seed);
         config.generations = self.generations.unwrap_or(config.generations);
         config.populations = self.populations.unwrap_or(config.populations);
+        if let Some(method) = self.optimizer.filter(|m| *m != config.optimizer.method()) {
+            config.optimizer = OptimizerSettings::default_for(method);
+        }
         let source = self.config.as_deref().unwrap_or(Path::new("the run configuration"));
         check(source, config.validate())?;
+        if let Some(budget) = self.budget {
+            config.generations = check(source, config.generations_within(budget))?;
+            check(source, config.validate())?;
+        }
         Ok(config)
     }
 
@@ -65,6 +81,12 @@ impl RunArgs {
         }
         if let Some(generations) = self.generations {
             out.extend(["--generations".into(), generations.to_string()]);
+        }
+        if let Some(method) = self.optimizer {
+            out.extend(["--optimizer".into(), method.name().into()]);
+        }
+        if let Some(budget) = self.budget {
+            out.extend(["--budget".into(), budget.to_string()]);
         }
         if let Some(populations) = self.populations {
             let name = match populations {

@@ -186,3 +186,90 @@ fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
         "the holder's lease outlived its coordinator"
     );
 }
+
+/// A small run of every optimizer: four generations of small batches.
+fn optimizer_configs() -> Vec<RunConfig> {
+    use gaitfarm_coordinator::evolution::optimizer::OptimizerSettings;
+    use gaitfarm_coordinator::evolution::optimizer::{
+        cmaes::CmaesSettings, hill_climber::HillClimberSettings, policy_gradient::PolicyGradientSettings,
+    };
+    [
+        OptimizerSettings::Ga,
+        OptimizerSettings::Cmaes(CmaesSettings { population: 5, ..CmaesSettings::default() }),
+        OptimizerSettings::PolicyGradient(PolicyGradientSettings { perturbations: 5, ..Default::default() }),
+        OptimizerSettings::HillClimber(HillClimberSettings { children: 3, ..Default::default() }),
+    ]
+    .into_iter()
+    .map(|optimizer| RunConfig { optimizer, ..config(Populations::Two, false) })
+    .collect()
+}
+
+/// The stored state of the run at `path`: populations, optimizers and the random generator.
+fn stored_state(run: &Run) -> serde_json::Value {
+    serde_json::from_str(&run.store().database().meta("state").unwrap().unwrap()).unwrap()
+}
+
+#[test]
+fn every_optimizer_resumed_after_any_number_of_results_ends_exactly_like_an_uninterrupted_run() {
+    let dir = tempfile::tempdir().unwrap();
+    for config in optimizer_configs() {
+        let name = config.optimizer.method().name();
+        let mut reference = Run::start(config.clone(), &dir.path().join(format!("{name}.sqlite"))).unwrap();
+        drive(&mut reference, usize::MAX, false);
+        let total = config.expected_evaluations() as usize;
+        assert_eq!(reference.store().evaluation_count().unwrap() as usize, total, "{name}");
+        for stop_after in [0, 1, total / 2, total - 1] {
+            let path = dir.path().join(format!("{name}-stopped-{stop_after}.sqlite"));
+            {
+                let mut run = Run::start(config.clone(), &path).unwrap();
+                drive(&mut run, stop_after, true);
+            }
+            let mut run = Run::resume(&path).unwrap();
+            drive(&mut run, usize::MAX, false);
+            assert_eq!(run.populations(), reference.populations(), "{name} stopped after {stop_after}");
+            assert_eq!(stored_state(&run), stored_state(&reference), "{name} stopped after {stop_after}");
+        }
+    }
+}
+
+#[test]
+fn every_optimizer_learns_on_the_synthetic_landscape() {
+    let dir = tempfile::tempdir().unwrap();
+    for mut config in optimizer_configs() {
+        let name = config.optimizer.method().name();
+        config.generations = 30;
+        let mut run = Run::start(config, &dir.path().join(format!("{name}.sqlite"))).unwrap();
+        drive(&mut run, usize::MAX, false);
+        let generations = run.store().generations().unwrap();
+        let best = |generation: u32| {
+            generations.iter().find(|s| s.population == "forward" && s.generation == generation).unwrap().best_fitness
+        };
+        // The known gait is far from the landscape's top (the middle of the bounds).
+        assert!(best(29) > best(0) + 5.0, "{name}: from {} to {}", best(0), best(29));
+        let status = run.status("main");
+        let optimizer = status.optimizer.expect("the status names its optimizer");
+        assert_eq!(optimizer.method, name);
+        if name != "ga" {
+            assert!(optimizer.state.iter().any(|v| v.population == "backward"), "{name}: {optimizer:?}");
+        }
+    }
+}
+
+#[test]
+fn a_store_from_before_the_other_optimizers_resumes_as_the_ga() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("old.sqlite");
+    let config = config(Populations::Two, false);
+    let reference = finished_populations(&dir.path().join("reference.sqlite"), config.clone(), false);
+    {
+        let mut run = Run::start(config, &path).unwrap();
+        drive(&mut run, 8, false);
+        // As the GA-only coordinator stored it: no optimizers.
+        let mut state = stored_state(&run);
+        state.as_object_mut().unwrap().remove("optimizers");
+        run.store().database().set_meta("state", &state.to_string()).unwrap();
+    }
+    let mut run = Run::resume(&path).unwrap();
+    drive(&mut run, usize::MAX, false);
+    assert_eq!(run.populations(), &reference[..]);
+}

@@ -98,6 +98,7 @@ function drawStatus() {
     $("progress").textContent = `generation ${s.generation + 1} of ${s.generations}, ` +
       `${s.evaluations} of ${s.expected_evaluations} evaluations` +
       (s.best.length ? "; best " + s.best.map(([n, f]) => `${n} ${f.toFixed(1)}`).join(", ") : "");
+    $("optimizer").textContent = optimizerLine(s.optimizer);
   }
   let text = "waiting for the coordinator", cls = "";
   if (s && s.state === "finished") { text = "finished"; cls = "finished"; }
@@ -109,6 +110,13 @@ function drawStatus() {
   for (const row of $("evaluations").children) {
     row.classList.toggle("current", s !== null && Number(row.dataset.generation) === s.generation);
   }
+}
+
+// The optimizer and what it is at: "cmaes: forward sigma 0.028, backward sigma 0.031".
+function optimizerLine(optimizer) {
+  if (!optimizer) return "";
+  const values = optimizer.state.map((v) => `${v.population} ${v.name} ${v.value.toPrecision(3)}`);
+  return optimizer.method + (values.length ? ": " + values.join(", ") : "");
 }
 
 function drawFarm() {

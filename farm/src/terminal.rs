@@ -71,8 +71,19 @@ impl RunView for View {
         self.bar.set_length(status.expected_evaluations);
         let best: Vec<String> = status.best.iter().map(|(name, f)| format!("{name} {f:.1}")).collect();
         let paused = status.paused.as_ref().map(|reason| format!("; PAUSED: {reason}")).unwrap_or_default();
+        // What a learning optimizer is at: "; cmaes forward sigma 0.028, backward sigma 0.031".
+        let optimizer = status
+            .optimizer
+            .as_ref()
+            .filter(|o| !o.state.is_empty())
+            .map(|o| {
+                let values: Vec<String> =
+                    o.state.iter().map(|v| format!("{} {} {:.3}", v.population, v.name, v.value)).collect();
+                format!("; {} {}", o.method, values.join(", "))
+            })
+            .unwrap_or_default();
         self.bar.set_message(format!(
-            "generation {}/{}, best: {}{paused}",
+            "generation {}/{}, best: {}{optimizer}{paused}",
             status.generation + 1,
             status.generations,
             if best.is_empty() { "-".into() } else { best.join(", ") }

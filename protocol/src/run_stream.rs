@@ -74,6 +74,27 @@ pub struct RunStatus {
     /// Why the run is paused (its store cannot write), while it is.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paused: Option<String>,
+    /// The optimizer that evolves the run and what it is at; absent from coordinators that
+    /// knew only the GA.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub optimizer: Option<OptimizerStatus>,
+}
+
+/// A run's optimizer, as people watch it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerStatus {
+    /// `ga`, `cmaes`, `policy-gradient` or `hill-climber`.
+    pub method: String,
+    /// What changes as it learns, per population: CMA-ES's and the hill climber's `sigma`,
+    /// the policy gradient's `eta` and `last_step` (shares of the genes' ranges).
+    pub state: Vec<OptimizerValue>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OptimizerValue {
+    pub population: String,
+    pub name: String,
+    pub value: f64,
 }
 
 /// One open job in a worker's hands.

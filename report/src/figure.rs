@@ -96,6 +96,23 @@ pub fn legend_line(color: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, 
     move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
 }
 
+/// The legend of a panel whose data fill its top: boxed, in the lower right corner.
+pub fn lower_right_legend<'a, DB: DrawingBackend + 'a>(
+    chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+) -> anyhow::Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK.mix(0.4))
+        .label_font((FONT, 14))
+        .draw()?;
+    Ok(())
+}
+
 /// A panel with the generations along x (0 to `generations - 1`, one label each) and `y`.
 pub fn generation_chart<'a, DB: DrawingBackend>(
     area: &'a DrawingArea<DB, Shift>,

@@ -1,7 +1,8 @@
 //! The paper's figure 4: fitness over generations for each population, every evaluated
-//! individual a point coloured by the operator that made it, the best and mean as lines.
+//! individual a point coloured by the operator that made it (the GA's, or another optimizer's),
+//! the best and mean as lines.
 
-use crate::figure::{FONT, Figure, generation_chart, legend_line, legend_square, padded_range};
+use crate::figure::{Figure, generation_chart, legend_line, legend_square, lower_right_legend, padded_range};
 use crate::run_data::RunData;
 use gaitfarm_coordinator::evolution::generation::Origin;
 use plotters::coord::Shift;
@@ -14,6 +15,9 @@ pub struct FitnessFigure<'a> {
 const KNOWN: RGBColor = RGBColor(30, 30, 30);
 const MUTATION: RGBColor = RGBColor(31, 119, 180);
 const RECOMBINATION: RGBColor = RGBColor(255, 127, 14);
+const SAMPLE: RGBColor = RGBColor(23, 190, 207);
+const PERTURBATION: RGBColor = RGBColor(140, 86, 75);
+const LINE_SEARCH: RGBColor = RGBColor(227, 119, 194);
 const BEST: RGBColor = RGBColor(44, 160, 44);
 const MEAN: RGBColor = RGBColor(148, 103, 189);
 
@@ -22,6 +26,9 @@ fn operator(origin: Option<Origin>) -> (&'static str, RGBColor) {
         Some(Origin::Known) | None => ("known set", KNOWN),
         Some(Origin::Mutation { .. }) => ("mutation", MUTATION),
         Some(Origin::Recombination { .. }) => ("recombination", RECOMBINATION),
+        Some(Origin::Sample) => ("sample", SAMPLE),
+        Some(Origin::Perturbation) => ("perturbation", PERTURBATION),
+        Some(Origin::LineSearch { .. }) => ("line search", LINE_SEARCH),
     }
 }
 
@@ -50,7 +57,15 @@ impl Figure for FitnessFigure<'_> {
             let mut chart = generation_chart(panel, &caption, 22, self.run.config.generations, y, "fitness F(P)")?;
             // Spread each generation's points a little so that equal fitnesses stay visible.
             let mut in_generation = std::collections::HashMap::<u32, usize>::new();
-            for (label, color) in [("known set", KNOWN), ("mutation", MUTATION), ("recombination", RECOMBINATION)] {
+            let operators = [
+                ("known set", KNOWN),
+                ("mutation", MUTATION),
+                ("recombination", RECOMBINATION),
+                ("sample", SAMPLE),
+                ("perturbation", PERTURBATION),
+                ("line search", LINE_SEARCH),
+            ];
+            for (label, color) in operators {
                 let of_operator: Vec<(f64, f64)> = points
                     .iter()
                     .filter(|p| operator(p.origin).0 == label)
@@ -79,13 +94,7 @@ impl Figure for FitnessFigure<'_> {
                 .draw_series(LineSeries::new(line(|s| s.mean_fitness), MEAN.stroke_width(2)))?
                 .label("mean")
                 .legend(legend_line(MEAN));
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK.mix(0.4))
-                .label_font((FONT, 14))
-                .draw()?;
+            lower_right_legend(&mut chart)?;
         }
         Ok(())
     }

@@ -12,6 +12,7 @@ mod course_figure;
 mod figure;
 mod fitness_figure;
 mod html;
+pub mod learning_curves;
 pub mod replay;
 pub mod run_data;
 pub mod snapshot;
@@ -28,6 +29,7 @@ use gaitfarm_cli::input_file::BadInput;
 use gaitfarm_coordinator::evolution::config::Populations;
 use gaitfarm_protocol::evaluation::{Job, Outcome};
 use html::{Section, escape, json_block, table};
+use learning_curves::LearningCurves;
 use run_data::RunData;
 use std::path::{Path, PathBuf};
 use terms_figure::TermsFigure;
@@ -91,6 +93,9 @@ pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Writte
         let run = RunData::load(&run_store)?;
         figures.push(render(&FitnessFigure { run: &run }, &options.out)?);
         figures.push(render(&TermsFigure { run: &run }, &options.out)?);
+        let runs = [run];
+        figures.push(render(&LearningCurves { runs: &runs }, &options.out)?);
+        let [run] = runs;
         if options.course {
             let (course, notes) = course_replays(&run).await?;
             figures.push(render(&course, &options.out)?);
@@ -125,6 +130,76 @@ pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Writte
     let title = format!("gaitfarm report: {}", dir.display());
     let page = options.out.join("report.html");
     std::fs::write(&page, html::page(&title, &figures, &sections))
+        .with_context(|| format!("cannot write {}", page.display()))?;
+    Ok(Written { page, figures })
+}
+
+/// Several runs side by side (optimizers over seeds, say): their learning curves in one figure
+/// and each run's best fitness, in `out/report.html`.
+pub fn write_comparison(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Written> {
+    let mut runs = Vec::new();
+    for dir in dirs {
+        let store = dir.join(gaitfarm_coordinator::evolution::run_dir::STORE_FILE);
+        if !store.exists() {
+            return Err(BadInput(format!("{} holds no run ({} is not there)", dir.display(), store.display())).into());
+        }
+        runs.push(RunData::load(&store)?);
+    }
+    let Some(first) = runs.first() else {
+        return Err(BadInput("no run directory given".into()).into());
+    };
+    let populations = first.populations();
+    if let Some((dir, _)) = dirs.iter().zip(&runs).find(|(_, r)| r.populations() != populations) {
+        return Err(BadInput(format!(
+            "{} has other populations than {}: runs compare only with the same populations",
+            dir.display(),
+            dirs[0].display()
+        ))
+        .into());
+    }
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let figures = vec![render(&LearningCurves { runs: &runs }, out)?];
+    let mut header = vec!["run", "optimizer", "seed", "evaluations"];
+    let best_headers: Vec<String> = populations.iter().map(|p| format!("best {p}")).collect();
+    header.extend(best_headers.iter().map(String::as_str));
+    let final_best = |run: &RunData, population: &str| {
+        learning_curves::best_so_far(run, population).last().copied().unwrap_or(f64::NAN)
+    };
+    let rows: Vec<Vec<String>> = dirs
+        .iter()
+        .zip(&runs)
+        .map(|(dir, run)| {
+            let mut row = vec![
+                dir.display().to_string(),
+                run.config.optimizer.method().name().to_owned(),
+                run.config.seed.to_string(),
+                run.evaluations.len().to_string(),
+            ];
+            row.extend(populations.iter().map(|p| format!("{:.1}", final_best(run, p))));
+            row
+        })
+        .collect();
+    let mut summary_rows = Vec::new();
+    for (method, group) in learning_curves::by_method(&runs) {
+        let mut row = vec![method.name().to_owned(), group.len().to_string()];
+        for population in populations {
+            let finals: Vec<Vec<f64>> = group.iter().map(|r| vec![final_best(r, population)]).collect();
+            let (mean, spread) = learning_curves::mean_and_spread(&finals)[0];
+            row.push(format!("{mean:.1} +- {spread:.1}"));
+        }
+        summary_rows.push(row);
+    }
+    let mut summary_header = vec!["optimizer", "runs"];
+    summary_header.extend(best_headers.iter().map(String::as_str));
+    let sections = vec![
+        Section {
+            heading: "Best fitness at the end, by optimizer (mean +- standard deviation)".into(),
+            html: table(&summary_header, &summary_rows),
+        },
+        Section { heading: "Runs".into(), html: table(&header, &rows) },
+    ];
+    let page = out.join("report.html");
+    std::fs::write(&page, html::page("gaitfarm: runs compared", &figures, &sections))
         .with_context(|| format!("cannot write {}", page.display()))?;
     Ok(Written { page, figures })
 }

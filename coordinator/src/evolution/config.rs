@@ -2,6 +2,7 @@
 //! JSON file, checked before anything starts.
 
 use super::generation::GaSettings;
+use super::optimizer::{OptimizerSettings, SettingError};
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_scoring::settings::{Settings, SettingsError};
@@ -25,6 +26,9 @@ pub struct RunConfig {
     /// Generations evaluated, the first (initial) population included.
     pub generations: u32,
     pub populations: Populations,
+    /// What evolves the populations: the paper's GA (with `ga`'s settings) or another
+    /// optimizer with its own.
+    pub optimizer: OptimizerSettings,
     pub ga: GaSettings,
     /// Evaluate the survivors again every generation and average their fitness (for noisy
     /// evaluations; off in the paper).
@@ -44,6 +48,7 @@ impl Default for RunConfig {
             seed: 1,
             generations: 10,
             populations: Populations::Two,
+            optimizer: OptimizerSettings::Ga,
             ga: GaSettings::default(),
             reevaluate_survivors: false,
             surface: Surface::Carpet,
@@ -60,6 +65,10 @@ pub enum ConfigError {
     Value { name: &'static str, value: f64, rule: &'static str },
     #[error("scoring: {0}")]
     Scoring(#[from] SettingsError),
+    #[error(transparent)]
+    Optimizer(#[from] SettingError),
+    #[error("a budget of {budget} evaluations is less than the first generation's {first}")]
+    Budget { budget: u64, first: u64 },
     #[error("known_gait: {0}")]
     KnownGait(#[from] gaitfarm_protocol::ParamError),
 }
@@ -80,6 +89,7 @@ impl RunConfig {
         let extrapolation = ops.extrapolation;
         check("ga.operators.extrapolation", extrapolation, (0.0..=10.0).contains(&extrapolation), "0 to 10")?;
         check("lease_s", self.lease_s, (1.0..=86_400.0).contains(&self.lease_s), "1 to 86400 seconds")?;
+        self.optimizer.validate()?;
         self.scoring.validate()?;
         if let Some(gait) = &self.known_gait {
             gait.validate()?;
@@ -99,15 +109,31 @@ impl RunConfig {
         }
     }
 
+    /// Whether what a generation keeps is evaluated again: asked for the whole run, or by its
+    /// optimizer (the hill climber's parent).
+    pub fn reevaluates_kept(&self) -> bool {
+        self.reevaluate_survivors || self.optimizer.reevaluates_kept()
+    }
+
     /// Jobs of one generation after the first.
     pub fn jobs_per_generation(&self) -> u64 {
-        let size = self.ga.population as u64;
-        if self.reevaluate_survivors { size } else { size / 2 }
+        let (kept, made) = self.optimizer.kept_and_made(&self.ga);
+        if self.reevaluates_kept() { kept + made } else { made }
     }
 
     /// Evaluations the whole run makes.
     pub fn expected_evaluations(&self) -> u64 {
-        self.ga.population as u64 + (self.generations as u64 - 1) * self.jobs_per_generation()
+        self.optimizer.first_batch(&self.ga) + (self.generations as u64 - 1) * self.jobs_per_generation()
+    }
+
+    /// The most generations whose evaluations fit in `budget`.
+    pub fn generations_within(&self, budget: u64) -> Result<u32, ConfigError> {
+        let first = self.optimizer.first_batch(&self.ga);
+        if budget < first {
+            return Err(ConfigError::Budget { budget, first });
+        }
+        let more = (budget - first) / self.jobs_per_generation().max(1);
+        Ok(u32::try_from(1 + more).unwrap_or(u32::MAX))
     }
 }
 
@@ -122,6 +148,25 @@ mod tests {
         // Ten individuals, then five offspring a generation for nine more: 55 parameter sets
         // per population, as the paper's 50 to 60.
         assert_eq!(config.expected_evaluations(), 55);
+    }
+
+    #[test]
+    fn a_budget_of_five_hundred_evaluations_in_whole_generations() {
+        use super::super::optimizer::{Method, OptimizerSettings};
+        // Each first generation, then each later one, in evaluations.
+        for (method, first, per, generations) in [
+            (Method::Ga, 10, 5, 99),
+            (Method::Cmaes, 13, 12, 41),
+            (Method::PolicyGradient, 16, 15, 33),
+            (Method::HillClimber, 6, 6, 83),
+        ] {
+            let mut config = RunConfig { optimizer: OptimizerSettings::default_for(method), ..RunConfig::default() };
+            config.generations = config.generations_within(500).unwrap();
+            assert_eq!(config.generations, generations, "{method:?}");
+            assert_eq!(config.expected_evaluations(), first + (generations as u64 - 1) * per, "{method:?}");
+            assert!(config.expected_evaluations() <= 500);
+        }
+        assert!(RunConfig::default().generations_within(9).unwrap_err().to_string().contains("first generation's 10"));
     }
 
     #[test]

@@ -36,6 +36,15 @@ pub enum Origin {
         better: u64,
         worse: u64,
     },
+    /// Drawn from CMA-ES's search distribution.
+    Sample,
+    /// The policy gradient's policy with each gene moved by -epsilon, 0 or +epsilon.
+    Perturbation,
+    /// The hill climber's line search: as far again beyond `through` as it lies from `from`.
+    LineSearch {
+        from: u64,
+        through: u64,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -92,6 +101,27 @@ impl Population {
             });
         }
         Ok(Self { generation: 0, individuals, next_id: settings.population as u64 })
+    }
+
+    /// A first population of `made`, numbered from 0.
+    pub fn first(made: Vec<(GaitParams, Origin)>) -> Self {
+        let individuals: Vec<Individual> = made
+            .into_iter()
+            .zip(0..)
+            .map(|((gait, origin), id)| Individual { id, gait, origin, fitness: None, evaluations: 0 })
+            .collect();
+        Self { generation: 0, next_id: individuals.len() as u64, individuals }
+    }
+
+    /// The next generation: `kept` as they are, then `made`, unevaluated and numbered on.
+    pub fn successor(&self, kept: Vec<Individual>, made: Vec<(GaitParams, Origin)>) -> Self {
+        let mut individuals = kept;
+        let mut next_id = self.next_id;
+        for (gait, origin) in made {
+            individuals.push(Individual { id: next_id, gait, origin, fitness: None, evaluations: 0 });
+            next_id += 1;
+        }
+        Self { generation: self.generation + 1, individuals, next_id }
     }
 
     /// The individuals from best to worst; all must be evaluated.
@@ -201,7 +231,7 @@ mod tests {
                         assert!(rank(b) < rank(w), "the better parent is listed first");
                         recombinations += 1;
                     }
-                    Origin::Known => panic!("offspring cannot be the known set"),
+                    other => panic!("the GA's offspring cannot be {other:?}"),
                 }
             }
             population = evaluated(next, &mut rng);

@@ -34,7 +34,7 @@ pub fn job_seed(run_seed: u64, generation: u32, forward_id: u64, backward_id: u6
 /// Who needs evaluating this generation: the unevaluated (the offspring, or everyone in the
 /// first generation), or everyone when survivors are evaluated again.
 fn to_evaluate<'a>(population: &'a Population, config: &RunConfig) -> Vec<&'a Individual> {
-    let everyone = config.reevaluate_survivors;
+    let everyone = config.reevaluates_kept();
     population.individuals.iter().filter(|i| everyone || i.fitness.is_none()).collect()
 }
 

@@ -1,5 +1,5 @@
 //! The paper's evolution: a run's [`config`], the genetic operators ([`operators`]) and
-//! populations ([`generation`]), each generation's evaluation [`jobs`], the [`run`] that ties
+//! populations ([`generation`]), the other optimizers a run may use instead ([`optimizer`]), each generation's evaluation [`jobs`], the [`run`] that ties
 //! them into a resumable state machine over its [`store`], the [`board`] the service serves,
 //! the [`run_dir`] a run lives in, and the [`follower`] with which others watch it.
 //! [`synthetic`] is a stand-in evaluation for measuring the coordinator without robots.
@@ -10,6 +10,7 @@ pub mod follower;
 pub mod generation;
 pub mod jobs;
 pub mod operators;
+pub mod optimizer;
 pub mod run;
 pub mod run_dir;
 pub mod store;

@@ -10,13 +10,15 @@
 use super::config::{ConfigError, Populations, RunConfig};
 use super::generation::{GenerationError, Individual, Population};
 use super::jobs::{JobSpec, generation_jobs};
+use super::optimizer::{Optimizer, OptimizerSettings};
 use super::store::{IndividualRecord, Store};
 use crate::leases::{Leases, not_a_lease_holder};
 use crate::sqlite::StoreError;
 use gaitfarm_protocol::ClientId;
 use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::run_stream::{
-    CommittedEvaluation, GenerationSummary, History, Leased, Rejections, RunState, RunStatus,
+    CommittedEvaluation, GenerationSummary, History, Leased, OptimizerStatus, OptimizerValue, Rejections, RunState,
+    RunStatus,
 };
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, TaskOutcome};
 use gaitfarm_scoring::settings::Settings;
@@ -81,6 +83,10 @@ impl RngState {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct SavedState {
     populations: Vec<Population>,
+    /// One per population; absent in stores from before there were other optimizers than the
+    /// GA, whose whole state is its population.
+    #[serde(default)]
+    optimizers: Vec<Optimizer>,
     rng: RngState,
     finished: bool,
 }
@@ -102,6 +108,8 @@ pub struct Run {
     config: RunConfig,
     store: Store,
     populations: Vec<Population>,
+    /// Each population's optimizer.
+    optimizers: Vec<Optimizer>,
     rng: ChaCha8Rng,
     finished: bool,
     jobs: HashMap<String, JobSpec>,
@@ -126,11 +134,13 @@ impl Run {
         let store = Store::create(path, &config_json)?;
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let known = config.known_gait();
-        let mut populations = Vec::new();
+        let (mut optimizers, mut populations) = (Vec::new(), Vec::new());
         for _ in config.population_names() {
-            populations.push(Population::initial(known, &config.ga, &mut rng)?);
+            let (optimizer, population) = Optimizer::start(&config.optimizer, &config.ga, known, &mut rng)?;
+            optimizers.push(optimizer);
+            populations.push(population);
         }
-        let mut run = Self::assemble(config, store, populations, rng, false)?;
+        let mut run = Self::assemble(config, store, populations, optimizers, rng, false)?;
         let individuals = run.new_individual_records(&[]);
         let state = run.saved_state()?;
         run.store.begin_generation(&state, &individuals, &[])?;
@@ -148,8 +158,17 @@ impl Run {
         if state.populations.len() != config.population_names().len() {
             return Err(RunError::State("the number of populations does not match the configuration".into()));
         }
+        let mut optimizers = state.optimizers;
+        if optimizers.is_empty() && config.optimizer == OptimizerSettings::Ga {
+            optimizers = vec![Optimizer::Ga(config.ga); state.populations.len()];
+        }
+        if optimizers.len() != state.populations.len()
+            || optimizers.iter().any(|o| o.method() != config.optimizer.method())
+        {
+            return Err(RunError::State("the stored optimizers do not match the configuration".into()));
+        }
         let rng = state.rng.restore()?;
-        let mut run = Self::assemble(config, store, state.populations, rng, state.finished)?;
+        let mut run = Self::assemble(config, store, state.populations, optimizers, rng, state.finished)?;
         run.evaluations = run.store.evaluation_count()?;
         run.open_generation();
         for job_id in run.jobs.keys() {
@@ -176,6 +195,7 @@ impl Run {
         config: RunConfig,
         store: Store,
         populations: Vec<Population>,
+        optimizers: Vec<Optimizer>,
         rng: ChaCha8Rng,
         finished: bool,
     ) -> Result<Self, RunError> {
@@ -183,6 +203,7 @@ impl Run {
             config,
             store,
             populations,
+            optimizers,
             rng,
             finished,
             jobs: HashMap::new(),
@@ -234,8 +255,12 @@ impl Run {
     }
 
     fn saved_state(&self) -> Result<String, RunError> {
-        let state =
-            SavedState { populations: self.populations.clone(), rng: RngState::of(&self.rng), finished: self.finished };
+        let state = SavedState {
+            populations: self.populations.clone(),
+            optimizers: self.optimizers.clone(),
+            rng: RngState::of(&self.rng),
+            finished: self.finished,
+        };
         serde_json::to_string(&state).map_err(|e| RunError::State(e.to_string()))
     }
 
@@ -394,10 +419,10 @@ impl Run {
     /// next, or ends the run. If that cannot be stored nothing changes, the random generator's
     /// position included, so that a later try draws the same offspring.
     fn finish_generation(&mut self, last_seq: u64) -> Result<Vec<GenerationSummary>, RunError> {
-        let before = (self.populations.clone(), self.rng.clone(), self.finished);
+        let before = (self.populations.clone(), self.optimizers.clone(), self.rng.clone(), self.finished);
         let finished = self.start_next_generation(last_seq);
         if finished.is_err() {
-            (self.populations, self.rng, self.finished) = before;
+            (self.populations, self.optimizers, self.rng, self.finished) = before;
         }
         finished
     }
@@ -422,8 +447,8 @@ impl Run {
             self.finished = true;
         } else {
             let mut next = Vec::new();
-            for population in &self.populations {
-                next.push(population.next(&self.config.ga, &mut self.rng)?);
+            for (population, optimizer) in self.populations.iter().zip(&mut self.optimizers) {
+                next.push(optimizer.next(population, &mut self.rng)?);
             }
             self.populations = next;
         }
@@ -479,7 +504,18 @@ impl Run {
                 .collect(),
             // The service knows; it sets this when it publishes.
             paused: None,
+            optimizer: Some(self.optimizer_status()),
         }
+    }
+
+    fn optimizer_status(&self) -> OptimizerStatus {
+        let mut state = Vec::new();
+        for (optimizer, population) in self.optimizers.iter().zip(self.config.population_names()) {
+            for (name, value) in optimizer.state_values() {
+                state.push(OptimizerValue { population: (*population).to_owned(), name: name.to_owned(), value });
+            }
+        }
+        OptimizerStatus { method: self.config.optimizer.method().name().to_owned(), state }
     }
 
     /// Everything committed from sequence number `from` on.

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Issue 27: the optimizers side by side on one farm, one course and one budget. Each optimizer
+# evolves SEEDS seeds on BUDGET evaluations (robots simulated inside the workers, the fastest
+# farm); a run already finished in DIR is kept, a stopped one resumed. Then the learning curves
+# of every run in one figure (DIR/report), and each run's best sets and the known gait raced
+# again on fresh seeds, per optimizer.
+#
+#   bench/scripts/optimizers.sh [DIR] [SEEDS] [BUDGET]     # defaults: runs/optimizers 5 500
+#
+# On two cores the whole of it takes about 75 minutes.
+set -euo pipefail
+gaitfarm=${GAITFARM:-target/release/gaitfarm}
+dir=${1:-runs/optimizers}
+seeds=${2:-5}
+budget=${3:-500}
+optimizers=(ga cmaes policy-gradient hill-climber)
+mkdir -p "$dir"
+for seed in $(seq 1 "$seeds"); do
+    for optimizer in "${optimizers[@]}"; do
+        run="$dir/$optimizer-seed$seed"
+        if [ -e "$run/best-forward.json" ]; then
+            continue
+        elif [ -e "$run/run.sqlite" ]; then
+            "$gaitfarm" farm --resume --run-dir "$run" --simulation worker --no-report --json >> "$run.jsonl"
+        else
+            "$gaitfarm" farm --optimizer "$optimizer" --budget "$budget" --seed "$seed" --run-dir "$run" \
+                --simulation worker --no-report --json > "$run.jsonl"
+        fi
+        echo "$run: $(tail -n 2 "$run.jsonl" | head -n 1 | cut -c 1-160)"
+    done
+done
+"$gaitfarm" report --out "$dir/report" "$dir"/*-seed*/
+for optimizer in "${optimizers[@]}"; do
+    echo "== $optimizer"
+    "$gaitfarm" bench reevaluate "$dir/$optimizer"-seed*/
+done | tee "$dir/reevaluate.txt"
