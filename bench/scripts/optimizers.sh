@@ -7,7 +7,7 @@
 #
 #   bench/scripts/optimizers.sh [DIR] [SEEDS] [BUDGET]     # defaults: runs/optimizers 5 500
 #
-# On two cores the whole of it takes about 75 minutes.
+# On two cores the whole of it took 50 minutes (docs/benchmarks.md, "Issue 27").
 set -euo pipefail
 gaitfarm=${GAITFARM:-target/release/gaitfarm}
 dir=${1:-runs/optimizers}
