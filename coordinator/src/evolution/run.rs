@@ -1,6 +1,6 @@
-//! One evolution run as a state machine, without any networking: the populations, the random
-//! generator, the current generation's jobs and their leases, and the run store under all of
-//! it. Every change that matters is committed to the store before it is acted on, so that a
+//! One evolution run as a state machine, without any networking: the populations and their
+//! optimizers, the random generator, the current generation's jobs and their leases, and the
+//! run store under all of it. Every change that matters is committed to the store before it is acted on, so that a
 //! run resumed from its store continues exactly where the killed one was.
 //!
 //! The random generator is drawn from only when a generation is complete, and every job's
