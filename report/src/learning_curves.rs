@@ -30,12 +30,17 @@ pub fn mean_and_spread(curves: &[Vec<f64>]) -> Vec<(f64, f64)> {
     (0..length)
         .map(|k| {
             let values: Vec<f64> = curves.iter().filter_map(|c| c.get(k).or(c.last()).copied()).collect();
-            let n = values.len() as f64;
-            let mean = values.iter().sum::<f64>() / n;
-            let variance = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
-            (mean, variance.sqrt())
+            mean_and_sd(&values)
         })
         .collect()
+}
+
+/// The mean and (population) standard deviation of `values`.
+pub fn mean_and_sd(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let variance = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, variance.sqrt())
 }
 
 /// The runs by optimizer, in `Method`'s order.

@@ -183,8 +183,8 @@ pub fn write_comparison(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Written>
     for (method, group) in learning_curves::by_method(&runs) {
         let mut row = vec![method.name().to_owned(), group.len().to_string()];
         for population in populations {
-            let finals: Vec<Vec<f64>> = group.iter().map(|r| vec![final_best(r, population)]).collect();
-            let (mean, spread) = learning_curves::mean_and_spread(&finals)[0];
+            let finals: Vec<f64> = group.iter().map(|r| final_best(r, population)).collect();
+            let (mean, spread) = learning_curves::mean_and_sd(&finals);
             row.push(format!("{mean:.1} +- {spread:.1}"));
         }
         summary_rows.push(row);

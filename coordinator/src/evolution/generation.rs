@@ -88,19 +88,11 @@ impl Population {
         if settings.population < 4 {
             return Err(GenerationError::TooSmall(settings.population));
         }
-        let mut individuals =
-            vec![Individual { id: 0, gait: known, origin: Origin::Known, fitness: None, evaluations: 0 }];
-        for id in 1..settings.population as u64 {
-            let gait = mutate(&known, &settings.operators, rng);
-            individuals.push(Individual {
-                id,
-                gait,
-                origin: Origin::Mutation { parent: 0 },
-                fitness: None,
-                evaluations: 0,
-            });
+        let mut made = vec![(known, Origin::Known)];
+        for _ in 1..settings.population {
+            made.push((mutate(&known, &settings.operators, rng), Origin::Mutation { parent: 0 }));
         }
-        Ok(Self { generation: 0, individuals, next_id: settings.population as u64 })
+        Ok(Self::first(made))
     }
 
     /// A first population of `made`, numbered from 0.
@@ -151,8 +143,7 @@ impl Population {
         let survivors: Vec<Individual> = ranked[..keep].iter().map(|i| (*i).clone()).collect();
         let offspring_count = ranked.len() - keep;
         let mutations = (offspring_count as f64 * settings.mutation_share).round() as usize;
-        let mut next_id = self.next_id;
-        let mut individuals = survivors.clone();
+        let mut made = Vec::with_capacity(offspring_count);
         for k in 0..offspring_count {
             let (gait, origin) = if k < mutations {
                 let parent = survivors.choose(rng).unwrap_or_else(|| unreachable!("at least two survivors"));
@@ -172,10 +163,9 @@ impl Population {
                     Origin::Recombination { better: better.id, worse: worse.id },
                 )
             };
-            individuals.push(Individual { id: next_id, gait, origin, fitness: None, evaluations: 0 });
-            next_id += 1;
+            made.push((gait, origin));
         }
-        Ok(Self { generation: self.generation + 1, individuals, next_id })
+        Ok(self.successor(survivors, made))
     }
 }
 

@@ -131,13 +131,9 @@ impl Cmaes {
     pub fn next(&mut self, evaluated: &Population, rng: &mut impl Rng) -> Result<Population, GenerationError> {
         let ranked = evaluated.ranked()?;
         let incumbent = ranked[0].clone();
-        let mut samples: Vec<&Individual> = evaluated.individuals.iter().skip(1).collect();
-        samples.sort_by(|a, b| {
-            b.fitness
-                .unwrap_or(f64::NEG_INFINITY)
-                .total_cmp(&a.fitness.unwrap_or(f64::NEG_INFINITY))
-                .then(a.id.cmp(&b.id))
-        });
+        // Ranked best first; the kept individual is not one of this generation's samples.
+        let kept = evaluated.individuals[0].id;
+        let samples: Vec<&Individual> = ranked.into_iter().filter(|i| i.id != kept).collect();
         self.update(&samples);
         let made = self.samples(rng);
         Ok(evaluated.successor(vec![incumbent], made))

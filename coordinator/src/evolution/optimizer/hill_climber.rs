@@ -46,9 +46,9 @@ impl HillClimber {
     /// The known set as the parent and its first children.
     pub fn start(settings: HillClimberSettings, known: GaitParams, rng: &mut impl Rng) -> (Self, Population) {
         let climber = Self { settings, sigma: settings.sigma };
-        let known_individual = Individual { id: 0, gait: known, origin: Origin::Known, fitness: None, evaluations: 0 };
         let mut made = vec![(known, Origin::Known)];
-        made.extend(climber.children(&known_individual, None, rng));
+        // The known set is individual 0 of the first population.
+        made.extend(climber.children(0, &known, None, rng));
         (climber, Population::first(made))
     }
 
@@ -56,26 +56,28 @@ impl HillClimber {
         self.sigma
     }
 
-    /// `children` new sets from `parent`, the first along `line` when there is one.
+    /// `children` new sets from the parent (`parent_id`, `parent`), the first along `line` (from
+    /// the parent before) when there is one.
     fn children(
         &self,
-        parent: &Individual,
+        parent_id: u64,
+        parent: &GaitParams,
         line: Option<&Individual>,
         rng: &mut impl Rng,
     ) -> Vec<(GaitParams, Origin)> {
-        let centre = unit_cube::to_unit(&parent.gait);
+        let centre = unit_cube::to_unit(parent);
         let mut made = Vec::new();
         if let Some(from) = line {
             let start = unit_cube::to_unit(&from.gait);
             let mut point: Point = centre.iter().zip(&start).map(|(c, s)| 2.0 * c - s).collect();
             unit_cube::clamp(&mut point);
-            made.push((unit_cube::from_unit(&point), Origin::LineSearch { from: from.id, through: parent.id }));
+            made.push((unit_cube::from_unit(&point), Origin::LineSearch { from: from.id, through: parent_id }));
         }
         while made.len() < self.settings.children {
             let step = unit_cube::standard_normal(rng);
             let mut point: Point = centre.iter().zip(&step).map(|(c, z)| c + self.sigma * z).collect();
             unit_cube::clamp(&mut point);
-            made.push((unit_cube::from_unit(&point), Origin::Mutation { parent: parent.id }));
+            made.push((unit_cube::from_unit(&point), Origin::Mutation { parent: parent_id }));
         }
         made
     }
@@ -92,7 +94,7 @@ impl HillClimber {
         self.sigma = (self.sigma * ((share - 0.2) / 0.8 / 2.0).exp()).clamp(SIGMA_RANGE.0, SIGMA_RANGE.1);
         let best = ranked[0];
         let (kept, line) = if best.id == parent.id { (parent, None) } else { (best, Some(parent)) };
-        let made = self.children(kept, line, rng);
+        let made = self.children(kept.id, &kept.gait, line, rng);
         Ok(evaluated.successor(vec![kept.clone()], made))
     }
 }
