@@ -152,14 +152,55 @@ async fn raw_steps(session: &zenoh::Session, robot: &gaitfarm_protocol::RobotId,
     while !steps.matching_status().await.unwrap().matching() {
         tokio::time::sleep(Duration::from_millis(5)).await;
     }
+    // Each ask's answer, if any: the robot keeps its holder's query open after answering it
+    // (the stream's later steps may come as puts), and ends any other query without an answer.
     let mut received = Vec::new();
     for bytes in asks {
         let replies = steps.get().payload(bytes).await.unwrap();
-        while let Ok(reply) = replies.recv_async().await {
+        if let Ok(reply) = replies.recv_async().await {
             received.push(codec::decode::<Stepped>(&reply.result().unwrap().payload().to_bytes()).unwrap());
         }
     }
     received
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_streams_later_steps_travel_as_puts_and_no_observer_sees_a_frame() {
+    let mut deployment = Deployment::new().await;
+    let robot = deployment.robot_sim("streamer", 1, &[]).await.remove(0);
+    let observer = deployment.client("observer").await;
+    let everything = observer.session.declare_subscriber("gaitfarm/**").await.unwrap();
+    let client = deployment.client("holder").await;
+    let mut rc = client.robot(&robot).await;
+    rc.claim().await.unwrap();
+    for i in 0..20 {
+        let frame = rc.step(walk(i), HeadRequest::default()).await.unwrap();
+        assert_eq!(frame.frame, i as u64 + 1);
+    }
+    // What the observer saw: the steps after the first, as puts on the steps key, and not
+    // one frame (the answers travel on the holder's query alone).
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let mut put_steps = Vec::new();
+    while let Ok(Some(sample)) = everything.try_recv() {
+        assert_eq!(sample.key_expr().as_str(), keys::robot_steps(&robot), "the observer drew robot traffic");
+        let step: Step = codec::decode(&sample.payload().to_bytes()).unwrap();
+        put_steps.push(step.number);
+    }
+    assert_eq!(put_steps, (2..=20).collect::<Vec<u64>>(), "the first step opens the stream by query");
+
+    // A put of a stream the robot holds no query of (a stranger's, or the holder's own new
+    // one) is answered nowhere and moves nothing; its sender would ask it by query.
+    let before = rc.describe().await.unwrap().time_s;
+    let holder = client.presence.client.clone();
+    let stranger = observer.presence.client.clone();
+    for (client, stream) in [(holder.clone(), 12345), (stranger, 1)] {
+        let step = Step { client, stream, number: 1, walk: walk(0), head: HeadRequest::default() };
+        observer.session.put(keys::robot_steps(&robot), codec::encode(&step).unwrap()).await.unwrap();
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(rc.describe().await.unwrap().time_s, before, "a step outside the open stream walked the robot");
+    // The holder's own stream goes on where it was.
+    assert_eq!(rc.step(walk(20), HeadRequest::default()).await.unwrap().frame, 21);
 }
 
 #[tokio::test(flavor = "multi_thread")]

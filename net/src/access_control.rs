@@ -155,6 +155,8 @@ fn shared_rules() -> Vec<Value> {
             &["query"],
             &keys(&["gaitfarm/run/*/lease", "gaitfarm/run/*/result", "gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"]),
         ),
+        // A lockstep stream's later steps are puts, answered on the step query the robot keeps.
+        rule("step-robots", "ingress", &["put"], &keys(&["gaitfarm/robot/*/steps"])),
         rule("be-driven", "egress", &["query"], &robot_queries),
         rule("route", "ingress", &ROUTED, &everything),
         rule("route-out", "egress", &ROUTED, &everything),
@@ -220,7 +222,7 @@ pub fn access_control(users: &[String], router_interfaces: &[String]) -> Result<
                 [&follower[..], &["serve-run", "publish-run", "announce-run", "be-asked-for-jobs"]].concat()
             }
             Identity::Watcher => follower.to_vec(),
-            Identity::Worker { .. } => [&follower[..], &["take-jobs"]].concat(),
+            Identity::Worker { .. } => [&follower[..], &["take-jobs", "step-robots"]].concat(),
             Identity::RobotSim { .. } => [&follower[..], &["be-driven"]].concat(),
             Identity::Router { site } => {
                 if router_interfaces.is_empty() {

@@ -2,8 +2,8 @@
 //! thread that owns it, so that robots run in parallel and a robot's requests are handled in
 //! order.
 //!
-//! Per robot: a queryable on `keys::robot_rpc` for requests, a queryable on `keys::robot_steps`
-//! for lockstep steps, in `--realtime` mode a publisher on
+//! Per robot: a queryable on `keys::robot_rpc` for requests, a queryable and a subscriber on
+//! `keys::robot_steps` for lockstep steps (see [`OpenStream`]), in `--realtime` mode a publisher on
 //! `keys::robot_sensors`, and a liveliness token on `keys::robot_alive`, declared last so that
 //! whoever sees it can be sure the queryable is there. A claim is a lease that the holder's
 //! own messages renew (`robot_to_client::CLAIM_LEASE`): the robot frees it when its holder has
@@ -23,6 +23,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 use zenoh::bytes::ZBytes;
 use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Subscriber;
 use zenoh::query::{Query, Queryable};
 use zenoh::{Session, Wait};
 
@@ -46,6 +47,8 @@ pub enum ServeError {
 enum Input {
     Query(Query),
     Step(Query),
+    /// A step sent as a put: one of the stream whose query the robot holds open.
+    StepPut(ZBytes),
     Shutdown,
 }
 
@@ -61,6 +64,7 @@ struct ServedRobot {
     thread: Option<JoinHandle<()>>,
     _queryable: Queryable<()>,
     _steps: Queryable<()>,
+    _step_puts: Subscriber<()>,
     _token: LivelinessToken,
 }
 
@@ -93,6 +97,7 @@ impl RobotServer {
                 holder_heard: Instant::now(),
                 drive: (WalkRequest::STAND, HeadRequest::default()),
                 last_answer: None,
+                open_stream: None,
                 malformed: 0,
             };
             let thread = std::thread::Builder::new()
@@ -117,6 +122,14 @@ impl RobotServer {
                 })
                 .await
                 .map_err(|e| declare_error(&steps_key, e))?;
+            let to_robot = inputs.clone();
+            let step_puts = session
+                .declare_subscriber(steps_key.clone())
+                .callback(move |sample| {
+                    let _ = to_robot.send(Input::StepPut(sample.payload().clone()));
+                })
+                .await
+                .map_err(|e| declare_error(&steps_key, e))?;
             let alive_key = keys::robot_alive(&id);
             let token = session
                 .liveliness()
@@ -130,6 +143,7 @@ impl RobotServer {
                 thread: Some(thread),
                 _queryable: queryable,
                 _steps: steps,
+                _step_puts: step_puts,
                 _token: token,
             });
         }
@@ -165,7 +179,20 @@ struct RobotThread {
     drive: (WalkRequest, HeadRequest),
     /// The holder's last step (stream, number) and its encoded answer, for a repeat.
     last_answer: Option<(u64, u64, ZBytes)>,
+    open_stream: Option<OpenStream>,
     malformed: u64,
+}
+
+/// The holder's last step query, kept open: the later steps of its stream come as puts and are
+/// answered on it, one message each way, where a query per step costs zenoh a third message
+/// and a timeout task in each session. The answers still go to the stepping client alone. A
+/// put of any other stream, or from anyone else, has nowhere to be answered and is dropped;
+/// its sender asks again by query. The query ends (and its client asks the next step by
+/// query) when the holder asks by query again, or loses the robot, or the query's own timeout
+/// ends it at the client.
+struct OpenStream {
+    stream: u64,
+    query: Query,
 }
 
 impl RobotThread {
@@ -203,6 +230,7 @@ impl RobotThread {
                 }
                 Some(Input::Query(query)) => self.answer(query),
                 Some(Input::Step(query)) => self.step(query),
+                Some(Input::StepPut(payload)) => self.step_put(&payload),
                 Some(Input::Shutdown) => return,
             }
             if self.holder.is_none() {
@@ -246,12 +274,12 @@ impl RobotThread {
         self.holder = None;
         self.drive = (WalkRequest::STAND, HeadRequest::default());
         self.last_answer = None;
+        self.open_stream = None;
     }
 
-    /// A lockstep step, asked as a query so that only the stepping client ever sees the
-    /// answer (no subscriber can draw a robot's traffic, nor hold it back); answered from
-    /// memory if it is a repeat; a step older than the last of its stream is a late repeat and
-    /// gets no answer.
+    /// A lockstep step asked as a query, so that only the stepping client ever sees the
+    /// answer (no subscriber can draw a robot's traffic, nor hold it back). The holder's query
+    /// stays open for the stream's later steps ([`OpenStream`]); any other ends once answered.
     fn step(&mut self, query: Query) {
         let decoded = match query.payload() {
             Some(payload) => {
@@ -262,14 +290,50 @@ impl RobotThread {
         let step = match decoded {
             Ok(step) => step,
             Err(reason) => {
-                self.count_malformed(&query, &reason);
+                self.count_malformed(query.key_expr().as_str(), &reason);
                 let refusal = Stepped { stream: 0, number: 0, reply: Reply::Error(RobotError::Malformed(reason)) };
                 if let Ok(bytes) = codec::encode(&refusal) {
-                    self.answer_step(query, ZBytes::from(bytes));
+                    self.answer_step(&query, ZBytes::from(bytes));
                 }
                 return;
             }
         };
+        let Some((answer, from_holder)) = self.answer_to(&step) else { return };
+        self.answer_step(&query, answer);
+        if from_holder && self.clock == Clock::Lockstep {
+            // Whatever stream was open before ends here (zenoh's final message to it).
+            self.open_stream = Some(OpenStream { stream: step.stream, query });
+            self.robot.advance();
+        }
+    }
+
+    /// A lockstep step sent as a put: answered on the holder's open query of its stream, or
+    /// dropped if there is none.
+    fn step_put(&mut self, payload: &ZBytes) {
+        let step = match codec::decode_within::<Step>(&payload.to_bytes(), ROBOT_MESSAGE_LIMIT) {
+            Ok(step) => step,
+            Err(error) => return self.count_malformed(&keys::robot_steps(&self.id), &error.to_string()),
+        };
+        let open = self.holder.as_ref() == Some(&step.client)
+            && self.open_stream.as_ref().is_some_and(|open| open.stream == step.stream);
+        if !open {
+            // Its sender hears nothing and asks again by query, which opens a stream.
+            self.heard_from(&step.client);
+            tracing::debug!(robot = %self.id, client = %step.client, number = step.number, "a step put outside an open stream dropped");
+            return;
+        }
+        let Some((answer, _)) = self.answer_to(&step) else { return };
+        if let Some(open) = &self.open_stream {
+            self.answer_step(&open.query, answer);
+        }
+        if self.clock == Clock::Lockstep {
+            self.robot.advance();
+        }
+    }
+
+    /// The encoded answer to a decoded step, and whether it came from the holder: from memory
+    /// for a repeat, none for a step older than the last of its stream (a late repeat).
+    fn answer_to(&mut self, step: &Step) -> Option<(ZBytes, bool)> {
         self.heard_from(&step.client);
         let from_holder = self.holder.as_ref() == Some(&step.client);
         if from_holder
@@ -277,34 +341,28 @@ impl RobotThread {
             && step.stream == *stream
         {
             if step.number == *number {
-                let answer = answer.clone();
-                self.answer_step(query, answer);
-                return;
+                return Some((answer.clone(), true));
             }
             if step.number < *number {
                 tracing::debug!(robot = %self.id, number = step.number, "late repeat of a step dropped");
-                return;
+                return None;
             }
         }
         let reply = match from_holder {
-            true => self.take_step(&step),
+            true => self.take_step(step),
             false => Reply::Error(self.stranger_refusal(step.client.clone())),
         };
         let answer = match codec::encode(&Stepped { stream: step.stream, number: step.number, reply }) {
             Ok(bytes) => ZBytes::from(bytes),
             Err(error) => {
                 tracing::error!(robot = %self.id, %error, "cannot encode a step's answer");
-                return;
+                return None;
             }
         };
         if from_holder {
             self.last_answer = Some((step.stream, step.number, answer.clone()));
         }
-        self.answer_step(query, answer);
-        // The holder is busy with the frame now: simulate the one it will ask for next.
-        if from_holder && self.clock == Clock::Lockstep {
-            self.robot.advance();
-        }
+        Some((answer, from_holder))
     }
 
     /// The holder's step, or why its targets cannot be taken.
@@ -322,21 +380,19 @@ impl RobotThread {
 
     /// Sent at once; under congestion dropped rather than waited for, as the client's query
     /// asks (`CongestionControl::Drop`): a client that hears nothing asks again and is
-    /// answered from memory.
-    fn answer_step(&self, query: Query, answer: ZBytes) {
+    /// answered from memory. A query not kept open ends when its owner drops it, at once.
+    fn answer_step(&self, query: &Query, answer: ZBytes) {
         let reply = query.reply(query.key_expr().clone(), answer).express(true).wait();
         if let Err(error) = reply {
             tracing::warn!(robot = %self.id, %error, "cannot answer a step");
         }
-        // Dropping the query ends it (zenoh's final message) now, not after the next frame.
-        drop(query);
     }
 
     /// A request or step that did not decode: counted (`RobotInfo::malformed`) and logged.
-    fn count_malformed(&mut self, query: &Query, reason: &str) {
+    fn count_malformed(&mut self, key: &str, reason: &str) {
         self.malformed += 1;
         if codec::worth_a_warning(self.malformed) {
-            tracing::warn!(robot = %self.id, key = %query.key_expr(), reason, malformed = self.malformed, "malformed request refused");
+            tracing::warn!(robot = %self.id, key, reason, malformed = self.malformed, "malformed request refused");
         }
     }
 
@@ -347,7 +403,7 @@ impl RobotThread {
         };
         let reply = match decoded {
             Err(reason) => {
-                self.count_malformed(&query, &reason);
+                self.count_malformed(query.key_expr().as_str(), &reason);
                 Reply::Error(RobotError::Malformed(reason))
             }
             Ok(request) => self.handle(request),
@@ -451,6 +507,7 @@ impl RobotThread {
             None => {}
         }
         self.last_answer = None;
+        self.open_stream = None;
         tracing::info!(robot = %self.id, %client, "claimed");
         self.holder = Some(client);
         self.holder_heard = Instant::now();

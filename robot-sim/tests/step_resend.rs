@@ -70,3 +70,66 @@ async fn an_unanswered_step_is_asked_again() {
     }
     assert!(started.elapsed() >= Duration::from_millis(800), "the client waited before asking a step again");
 }
+
+/// A robot that keeps each step query open and answers the stream's puts on it, but loses
+/// one put: the client hears nothing for a while, asks that step again by query, and goes on
+/// with puts on the new query.
+#[tokio::test(flavor = "multi_thread")]
+async fn a_lost_step_put_is_asked_again_by_query() {
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let robot_side = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
+        .open()
+        .await
+        .unwrap();
+    let client_side = ConnectArgs::connecting_to(endpoint).open().await.unwrap();
+    let robot = RobotId::new("lossy-0").unwrap();
+    let frame = SimRobot::new(default_config(), SolverSettings::PRODUCTION)
+        .unwrap()
+        .step(WalkRequest::STAND, HeadRequest::default());
+    let answer = move |query: &zenoh::query::Query, step: &Step| {
+        let stepped =
+            Stepped { stream: step.stream, number: step.number, reply: Reply::Sensors(Box::new(frame.clone())) };
+        query.reply(query.key_expr().clone(), codec::encode(&stepped).unwrap()).wait().unwrap();
+    };
+    let open: Arc<Mutex<Option<zenoh::query::Query>>> = Arc::default();
+    let (asked, put) = (Arc::new(Mutex::new(Vec::new())), Arc::new(Mutex::new(Vec::new())));
+    let (kept, answer_query, asked_log) = (open.clone(), answer.clone(), asked.clone());
+    let _queries = robot_side
+        .declare_queryable(keys::robot_steps(&robot))
+        .callback(move |query| {
+            let step: Step = codec::decode(&query.payload().unwrap().to_bytes()).unwrap();
+            asked_log.lock().unwrap().push(step.number);
+            answer_query(&query, &step);
+            *kept.lock().unwrap() = Some(query);
+        })
+        .await
+        .unwrap();
+    let put_log = put.clone();
+    let _puts = robot_side
+        .declare_subscriber(keys::robot_steps(&robot))
+        .callback(move |sample| {
+            let step: Step = codec::decode(&sample.payload().to_bytes()).unwrap();
+            let mut seen = put_log.lock().unwrap();
+            seen.push(step.number);
+            // The first put of step 3 is lost.
+            if step.number == 3 && seen.iter().filter(|&&n| n == 3).count() == 1 {
+                return;
+            }
+            if let Some(query) = open.lock().unwrap().as_ref() {
+                answer(query, &step);
+            }
+        })
+        .await
+        .unwrap();
+
+    let presence = Presence::declare(&client_side, ClientId::new("steady").unwrap()).await.unwrap();
+    let mut robot_client = RobotClient::new(&client_side, &presence, robot);
+    let started = Instant::now();
+    for _ in 1..=5 {
+        robot_client.step(WalkRequest::STAND, HeadRequest::default()).await.unwrap();
+    }
+    assert_eq!(*asked.lock().unwrap(), [1, 3], "the stream opened by query, and step 3 asked again so");
+    assert_eq!(*put.lock().unwrap(), [2, 3, 4, 5], "the other steps went as puts");
+    assert!(started.elapsed() >= Duration::from_millis(500), "the client waited before asking step 3 again");
+}

@@ -10,13 +10,18 @@ use std::time::Duration;
 use tokio::time::Instant;
 use zenoh::Session;
 use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
 use zenoh::query::{ConsolidationMode, Querier};
+use zenoh::sample::Sample;
 
 /// How long a request may take; a step of a simulated robot takes about a millisecond.
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(10);
 /// A step unanswered for this long is asked again (the robot answers a repeat from memory).
 const STEP_RESEND_AFTER: Duration = Duration::from_millis(500);
+/// How long a step query the robot keeps open may carry the stream's answers: zenoh ends it
+/// then, and the next step is asked by query, which opens the stream again.
+const STEP_STREAM_LIFETIME: Duration = Duration::from_secs(60);
 /// How often an idle holder renews its claim: well inside `CLAIM_LEASE`.
 const RENEW_EVERY: Duration = Duration::from_secs(1);
 
@@ -72,13 +77,27 @@ pub struct RobotClient {
     steps: Option<StepStream>,
 }
 
-/// One client's lockstep steps to one robot: queries, so that the answers go to this client
-/// alone.
+/// One client's lockstep steps to one robot. A step is asked as a query, whose answers go to
+/// this client alone; the robot keeps its holder's query open, and while it is open the next
+/// steps go as puts and are answered on it (robot-sim's `OpenStream`): one message each way.
 struct StepStream {
     key: String,
     steps: Querier<'static>,
+    puts: Publisher<'static>,
+    /// The answers of the last query, while it is open.
+    open: Option<Answers>,
     stream: u64,
     last_number: u64,
+}
+
+type Answers = tokio::sync::mpsc::UnboundedReceiver<Sample>;
+
+/// How waiting for a step's answer ended.
+enum Heard {
+    Answer(Reply),
+    /// The query ended without it.
+    Ended,
+    TimedOut,
 }
 
 impl RobotClient {
@@ -220,7 +239,13 @@ impl StepStream {
             .consolidation(ConsolidationMode::None)
             .congestion_control(CongestionControl::Drop)
             .express(true)
-            .timeout(STEP_RESEND_AFTER)
+            .timeout(STEP_STREAM_LIFETIME)
+            .await
+            .map_err(zenoh_error)?;
+        let puts = session
+            .declare_publisher(key.clone())
+            .congestion_control(CongestionControl::Drop)
+            .express(true)
             .await
             .map_err(zenoh_error)?;
         let deadline = Instant::now() + timeout;
@@ -232,39 +257,72 @@ impl StepStream {
         }
         // A fresh random number from the standard library's per-process random keys.
         let stream = std::hash::BuildHasher::hash_one(&std::hash::RandomState::new(), Instant::now());
-        Ok(Self { key, steps, stream, last_number: 0 })
+        Ok(Self { key, steps, puts, open: None, stream, last_number: 0 })
     }
 
-    /// Asks the step (again, while unanswered) and returns the robot's answer to it; answers
+    /// Sends the step (again, while unanswered) and returns the robot's answer to it; answers
     /// to other steps or streams are skipped.
     async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
-        let key = &self.key;
-        let codec_error = |source| RpcError::Codec { key: key.clone(), source };
+        let key = self.key.clone();
+        let bytes = codec::encode(step).map_err(|source| RpcError::Codec { key: key.clone(), source })?;
         let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
-        let bytes = codec::encode(step).map_err(codec_error)?;
         let deadline = Instant::now() + timeout;
         loop {
             let asked_at = Instant::now();
-            // Through a callback rather than zenoh's channel: a reply that comes after this
-            // loop has moved on is dropped quietly.
-            let (replies_in, mut replies) = tokio::sync::mpsc::unbounded_channel();
-            let query = self.steps.get().payload(bytes.clone()).callback(move |reply| {
-                let _ = replies_in.send(reply);
-            });
-            query.await.map_err(zenoh_error)?;
-            while let Some(reply) = replies.recv().await {
-                let Ok(sample) = reply.result() else { continue };
-                let stepped: Stepped = codec::decode(&sample.payload().to_bytes()).map_err(codec_error)?;
-                if stepped.stream == step.stream && stepped.number == step.number {
-                    return Ok(stepped.reply);
+            let give_up = (asked_at + STEP_RESEND_AFTER).min(deadline);
+            let heard = match self.open.take().filter(|answers| !answers.is_closed()) {
+                Some(answers) => {
+                    self.puts.put(bytes.clone()).await.map_err(zenoh_error)?;
+                    match self.answer(answers, step, give_up).await? {
+                        // The stream ended (its lifetime, or the robot lost it): ask at once.
+                        Heard::Ended => self.ask(&bytes, step, give_up).await?,
+                        heard => heard,
+                    }
                 }
+                None => self.ask(&bytes, step, give_up).await?,
+            };
+            match heard {
+                Heard::Answer(reply) => return Ok(reply),
+                // A query that ended early without the answer is not asked again at once.
+                Heard::Ended => tokio::time::sleep_until(give_up).await,
+                Heard::TimedOut => {}
             }
             if Instant::now() >= deadline {
-                return Err(RpcError::NoReply { key: key.clone(), timeout });
+                return Err(RpcError::NoReply { key: self.key.clone(), timeout });
             }
-            tracing::debug!(key = %key, number = step.number, "step unanswered; asking again");
-            // A query that ended early without the answer is not asked again at once.
-            tokio::time::sleep_until((asked_at + STEP_RESEND_AFTER).min(deadline)).await;
+            tracing::debug!(key = %self.key, number = step.number, "step unanswered; asking again");
+        }
+    }
+
+    /// Asks the step as a query, which the robot may keep open for the stream.
+    async fn ask(&mut self, bytes: &[u8], step: &Step, give_up: Instant) -> Result<Heard, RpcError> {
+        // Through a callback rather than zenoh's channel: an answer that comes after this
+        // client has moved on is dropped quietly.
+        let (answers_in, answers) = tokio::sync::mpsc::unbounded_channel();
+        let query = self.steps.get().payload(bytes.to_vec()).callback(move |reply| {
+            if let Ok(sample) = reply.into_result() {
+                let _ = answers_in.send(sample);
+            }
+        });
+        query.await.map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+        self.answer(answers, step, give_up).await
+    }
+
+    /// Waits until `give_up` for the answer to `step` among `answers`; keeps them for the
+    /// next step if they brought it.
+    async fn answer(&mut self, mut answers: Answers, step: &Step, give_up: Instant) -> Result<Heard, RpcError> {
+        loop {
+            let sample = match tokio::time::timeout_at(give_up, answers.recv()).await {
+                Err(_) => return Ok(Heard::TimedOut),
+                Ok(None) => return Ok(Heard::Ended),
+                Ok(Some(sample)) => sample,
+            };
+            let stepped: Stepped = codec::decode(&sample.payload().to_bytes())
+                .map_err(|source| RpcError::Codec { key: self.key.clone(), source })?;
+            if stepped.stream == step.stream && stepped.number == step.number {
+                self.open = Some(answers);
+                return Ok(Heard::Answer(stepped.reply));
+            }
         }
     }
 }
