@@ -62,8 +62,13 @@ enum Role {
 }
 
 fn main() -> ExitCode {
-    gaitfarm_cli::logging::init();
     let cli = Cli::parse();
+    // The ends of a robot link (and the benchmarks that play one) take one wake-up per message.
+    if matches!(cli.command, Role::Worker(_) | Role::RobotSim(_) | Role::Demo(_) | Role::Bench(_)) {
+        // SAFETY: no thread has been started yet: clap parses, logging and the runtime come after.
+        unsafe { gaitfarm_net::reactor_threads::share_reactor_threads() };
+    }
+    gaitfarm_cli::logging::init();
     let runtime = match tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build() {
         Ok(runtime) => runtime,
         Err(error) => {

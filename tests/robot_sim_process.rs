@@ -346,3 +346,29 @@ async fn a_realtime_robot_publishes_frames_as_wall_time_passes() {
     let last = received.last().unwrap();
     assert!(last.ground_truth.planar.x_mm > default_config().start.x_mm + 50.0, "the robot did not walk");
 }
+
+/// The names of a process's threads (zenoh names its runtimes' threads `rx-0`, `acc-0`, ...).
+fn thread_names(pid: u32) -> Vec<String> {
+    let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).unwrap();
+    tasks
+        .filter_map(|task| std::fs::read_to_string(task.ok()?.path().join("comm")).ok())
+        .map(|n| n.trim().to_owned())
+        .collect()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_ends_of_a_robot_link_watch_sockets_on_zenohs_reader_threads_and_a_router_keeps_its_pools() {
+    let mut deployment = Deployment::new().await;
+    deployment.robot_sim("threads", 1, &[]).await;
+    let listen = harness::free_endpoint();
+    deployment.spawn_alone("router", &["router", "--listen", &listen]);
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let robot_sim = thread_names(deployment.pid("threads").unwrap());
+    assert!(robot_sim.iter().any(|n| n.starts_with("rx-")), "zenoh's readers run: {robot_sim:?}");
+    assert!(
+        !robot_sim.iter().any(|n| n.starts_with("acc-") || n.starts_with("net-")),
+        "robot-sim watches its sockets on the readers' threads: {robot_sim:?}"
+    );
+    let router = thread_names(deployment.pid("router").unwrap());
+    assert!(router.iter().any(|n| n.starts_with("net-")), "the router keeps zenoh's own pools: {router:?}");
+}

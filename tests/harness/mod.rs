@@ -147,6 +147,11 @@ impl Deployment {
         self.signal(name, libc::SIGINT);
     }
 
+    /// A running child's process id.
+    pub fn pid(&self, name: &str) -> Option<u32> {
+        self.children.iter().find(|(n, _)| n == name).map(|(_, child)| child.id())
+    }
+
     /// Sends a signal to a child (SIGSTOP freezes it, SIGCONT thaws it).
     pub fn signal(&mut self, name: &str, signal: i32) {
         if let Some((_, child)) = self.children.iter_mut().find(|(n, _)| n == name) {
