@@ -14,15 +14,20 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 use zenoh::Wait;
 
-#[tokio::test(flavor = "multi_thread")]
-async fn an_unanswered_step_is_asked_again() {
+/// Two sessions over loopback: the robot's side (a router) and a client's.
+async fn sessions() -> (zenoh::Session, zenoh::Session) {
     let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let robot_side = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
         .open()
         .await
         .unwrap();
-    let client_side = ConnectArgs::connecting_to(endpoint).open().await.unwrap();
+    (robot_side, ConnectArgs::connecting_to(endpoint).open().await.unwrap())
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn an_unanswered_step_is_asked_again() {
+    let (robot_side, client_side) = sessions().await;
     let robot = RobotId::new("flaky-0").unwrap();
     let client = ClientId::new("patient").unwrap();
 
@@ -76,13 +81,7 @@ async fn an_unanswered_step_is_asked_again() {
 /// with puts on the new query.
 #[tokio::test(flavor = "multi_thread")]
 async fn a_lost_step_put_is_asked_again_by_query() {
-    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
-    let endpoint = format!("tcp/127.0.0.1:{port}");
-    let robot_side = ConnectArgs { mode: Some(Mode::Router), listen: vec![endpoint.clone()], ..ConnectArgs::default() }
-        .open()
-        .await
-        .unwrap();
-    let client_side = ConnectArgs::connecting_to(endpoint).open().await.unwrap();
+    let (robot_side, client_side) = sessions().await;
     let robot = RobotId::new("lossy-0").unwrap();
     let frame = SimRobot::new(default_config(), SolverSettings::PRODUCTION)
         .unwrap()
