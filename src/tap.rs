@@ -12,7 +12,8 @@ use std::time::Duration;
 pub struct Args {
     #[command(flatten)]
     pub connect: ConnectArgs,
-    /// The key expression to follow, e.g. gaitfarm/run/main/** or gaitfarm/**
+    /// The key expression to follow, e.g. gaitfarm/run/main/** (the run alone) or gaitfarm/**
+    /// (everything, every lockstep step the workers send included)
     #[arg(default_value = "gaitfarm/**")]
     pub key_expr: String,
     /// Also print each message's first bytes when they are text (the run's JSON streams)
