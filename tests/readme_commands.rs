@@ -269,7 +269,7 @@ fn every_readme_command_starts() {
     cover(line);
     let line = "gaitfarm eval --params default|FILE.json";
     let mut eval = Running::start(line, &words(line, &[("default|FILE.json", "default".into())]), &dir("eval"));
-    eval.wait_for("combined fitness");
+    eval.wait_for("servo-frames at full duty");
     cover(line);
 
     // The calibration's commands: each to its first stored measurement.

@@ -12,7 +12,7 @@ pub fn write(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
     let mut out = std::io::BufWriter::new(file);
     writeln!(
         out,
-        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,path_x_mm,path_y_mm,path_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad"
+        "part,t_s,target_x_mm,target_y_mm,target_theta_rad,path_x_mm,path_y_mm,path_theta_rad,estimate_x_mm,estimate_y_mm,estimate_theta_rad,true_x_mm,true_y_mm,true_theta_rad,servo_saturations"
     )?;
     for r in rows {
         let e = r
@@ -21,7 +21,7 @@ pub fn write(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
             .unwrap_or_else(|| ",,".into());
         writeln!(
             out,
-            "{:?},{:.4},{:.1},{:.1},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4}",
+            "{:?},{:.4},{:.1},{:.1},{:.4},{:.1},{:.1},{:.4},{e},{:.1},{:.1},{:.4},{}",
             r.part,
             r.t_s,
             r.target.x_mm,
@@ -32,7 +32,8 @@ pub fn write(path: &Path, rows: &[TrajectoryRow]) -> anyhow::Result<()> {
             r.on_path.theta_rad,
             r.truth.x_mm,
             r.truth.y_mm,
-            r.truth.theta_rad
+            r.truth.theta_rad,
+            r.servo_saturations
         )?;
     }
     out.flush()?;

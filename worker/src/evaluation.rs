@@ -30,6 +30,8 @@ pub struct TrajectoryRow {
     pub on_path: Pose2,
     pub estimate: Option<Pose2>,
     pub truth: Pose2,
+    /// The robot's count of joint-frames at full duty so far (`SensorFrame::speed_clamps`).
+    pub servo_saturations: u64,
 }
 
 /// Frames in a row the accelerometer must say "fallen" before the run is aborted: a single
@@ -179,6 +181,7 @@ async fn run_part(
                 on_path: part.point_at(scorer.progress_mm()),
                 estimate,
                 truth: frame.ground_truth.planar,
+                servo_saturations: frame.speed_clamps,
             });
         }
         tipped_frames = if tipped(&frame) { tipped_frames + 1 } else { 0 };
