@@ -7,7 +7,8 @@ use super::top_speeds::{Motion, measure};
 use anyhow::Context;
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_protocol::HeadRequest;
-use gaitfarm_robot_sim::ers7::ServoGains;
+use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
+use gaitfarm_robot_sim::ers7::{JOINTS, ServoGains};
 use gaitfarm_robot_sim::real_walks::skelliptical::{self, Skelliptical, StepLengths};
 use gaitfarm_robot_sim::real_walks::upenn::{self, UPennWalk, UpdateMotion};
 use gaitfarm_robot_sim::robot::default_config;
@@ -295,6 +296,9 @@ pub struct Played {
     pub real: f64,
     pub ratio: f64,
     pub fell: bool,
+    /// Share of the joints' motor frames, run-up and timed span together, in which a servo was
+    /// at full duty (`SensorFrame::speed_clamps`).
+    pub servo_saturation: f64,
     pub source: &'static str,
 }
 
@@ -314,8 +318,15 @@ pub fn play(
         }
     }
     let mut robot = SimRobot::with_servos(default_config(), settings, servos).context("the robot's configuration")?;
-    let motion =
-        measure(&mut robot, |robot| robot.step_with(engine.as_mut(), HeadRequest::default()), run_up_s, timed_s)?;
+    let mut last = (0, 0.0);
+    let step = |robot: &mut SimRobot| {
+        let frame = robot.step_with(engine.as_mut(), HeadRequest::default());
+        last = (frame.speed_clamps, frame.time_s);
+        frame
+    };
+    let motion = measure(&mut robot, step, run_up_s, timed_s)?;
+    let (saturations, seconds) = last;
+    let servo_saturation = saturations as f64 / (seconds / MOTOR_FRAME_SECONDS * JOINTS as f64);
     let simulated = walk.direction.speed(&motion);
     Ok(Played {
         walk: walk.walk,
@@ -325,6 +336,7 @@ pub fn play(
         real: walk.real,
         ratio: simulated / walk.real,
         fell: motion.fell,
+        servo_saturation,
         source: walk.source,
     })
 }
@@ -391,20 +403,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "real ERS-7 walks on the simulated robot ({settings}): {} s run-up, {} s timed, from ground truth",
         args.run_up, args.timed
     );
-    println!("{:<14} {:<10} {:<34} {:>10} {:>10} {:>6}", "walk", "direction", "command", "simulated", "real", "ratio");
+    println!(
+        "{:<14} {:<10} {:<34} {:>10} {:>10} {:>6} {:<5} {:>9}",
+        "walk", "direction", "command", "simulated", "real", "ratio", "unit", "full duty"
+    );
     for p in &played {
         let simulated = if p.fell { "fell".to_owned() } else { format!("{:.2}", p.simulated) };
         println!(
-            "{:<14} {:<10} {:<34} {:>10} {:>10.2} {:>6.2} {}",
+            "{:<14} {:<10} {:<34} {:>10} {:>10.2} {:>6.2} {:<5} {:>7.0} %",
             p.walk,
             format!("{:?}", p.direction),
             p.command,
             simulated,
             p.real,
             p.ratio,
-            p.direction.unit()
+            p.direction.unit(),
+            100.0 * p.servo_saturation
         );
     }
+    println!("full duty: the share of the {JOINTS} joints' motor frames in which a servo was at full duty");
     println!("real figures: the fastest entry of each of the {RUNSWIFT_LOGS}; UPenn's design speed");
     Ok(())
 }
