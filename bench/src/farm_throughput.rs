@@ -43,7 +43,12 @@ struct Totals {
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut ideal_total = Totals::default();
-    let mut layouts: Vec<((Simulation, u16), Totals)> = Vec::new();
+    // Every round runs the same layouts in the same order.
+    let mut layouts: Vec<((Simulation, u16), Totals)> = args
+        .simulation
+        .iter()
+        .flat_map(|&simulation| args.workers.iter().map(move |&workers| ((simulation, workers), Totals::default())))
+        .collect();
     for round in 1..=args.rounds {
         if args.rounds > 1 {
             println!("round {round} of {}", args.rounds);
@@ -62,30 +67,20 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             "robots in", "workers", "evaluations", "frames", "frames/s", "of ideal", "farm wall"
         );
         println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
-        for &simulation in &args.simulation {
-            for &workers in &args.workers {
-                let run = farm_run(simulation, workers, args.generations).await?;
-                let rate = run.frames as f64 / run.span_s;
-                println!(
-                    "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>9.0} % {:>8.1} s",
-                    simulation_name(simulation),
-                    run.evaluations,
-                    run.frames,
-                    100.0 * rate / ideal,
-                    run.wall_s
-                );
-                let index = match layouts.iter().position(|(layout, _)| *layout == (simulation, workers)) {
-                    Some(index) => index,
-                    None => {
-                        layouts.push(((simulation, workers), Totals::default()));
-                        layouts.len() - 1
-                    }
-                };
-                let totals = &mut layouts[index].1;
-                totals.frames += run.frames;
-                totals.span_s += run.span_s;
-                totals.wall_s += run.wall_s;
-            }
+        for &mut ((simulation, workers), ref mut totals) in &mut layouts {
+            let run = farm_run(simulation, workers, args.generations).await?;
+            let rate = run.frames as f64 / run.span_s;
+            println!(
+                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>9.0} % {:>8.1} s",
+                simulation_name(simulation),
+                run.evaluations,
+                run.frames,
+                100.0 * rate / ideal,
+                run.wall_s
+            );
+            totals.frames += run.frames;
+            totals.span_s += run.span_s;
+            totals.wall_s += run.wall_s;
         }
     }
     if args.rounds > 1 {
