@@ -4,8 +4,8 @@ use gaitfarm_bench::thread_cpu_time;
 use gaitfarm_cli::input_file::{load_params, load_settings};
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_cli::surface_arg::SurfaceArg;
-use gaitfarm_protocol::walk::{CAMERA_FPS, MOTOR_FRAME_SECONDS};
-use gaitfarm_robot_sim::ers7::JOINTS;
+use gaitfarm_protocol::walk::CAMERA_FPS;
+use gaitfarm_robot_sim::ers7::{JOINTS, full_duty_share};
 use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, TrajectoryRow, evaluate};
 use gaitfarm_worker::fitness::Terms;
 use gaitfarm_worker::in_process::InProcess;
@@ -122,8 +122,7 @@ fn servo_saturations(rows: &[TrajectoryRow]) -> Vec<(PartName, u64, f64)> {
             let start = if first.servo_saturations >= before { before } else { 0 };
             before = last.servo_saturations;
             let count = last.servo_saturations - start;
-            let joint_frames = part.len() as f64 / CAMERA_FPS / MOTOR_FRAME_SECONDS * JOINTS as f64;
-            (first.part, count, count as f64 / joint_frames)
+            (first.part, count, full_duty_share(count, part.len() as f64 / CAMERA_FPS))
         })
         .collect()
 }

@@ -7,8 +7,7 @@ use super::top_speeds::{Motion, measure};
 use anyhow::Context;
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_protocol::HeadRequest;
-use gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS;
-use gaitfarm_robot_sim::ers7::{JOINTS, ServoGains};
+use gaitfarm_robot_sim::ers7::{JOINTS, ServoGains, full_duty_share};
 use gaitfarm_robot_sim::real_walks::skelliptical::{self, Skelliptical, StepLengths};
 use gaitfarm_robot_sim::real_walks::upenn::{self, UPennWalk, UpdateMotion};
 use gaitfarm_robot_sim::robot::default_config;
@@ -325,8 +324,7 @@ pub fn play(
         frame
     };
     let motion = measure(&mut robot, step, run_up_s, timed_s)?;
-    let (saturations, seconds) = last;
-    let servo_saturation = saturations as f64 / (seconds / MOTOR_FRAME_SECONDS * JOINTS as f64);
+    let servo_saturation = full_duty_share(last.0, last.1);
     let simulated = walk.direction.speed(&motion);
     Ok(Played {
         walk: walk.walk,

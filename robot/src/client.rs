@@ -263,16 +263,14 @@ impl StepStream {
     /// Sends the step (again, while unanswered) and returns the robot's answer to it; answers
     /// to other steps or streams are skipped.
     async fn exchange(&mut self, step: &Step, timeout: Duration) -> Result<Reply, RpcError> {
-        let key = self.key.clone();
-        let bytes = codec::encode(step).map_err(|source| RpcError::Codec { key: key.clone(), source })?;
-        let zenoh_error = |e: zenoh::Error| RpcError::Zenoh { key: key.clone(), reason: e.to_string() };
+        let bytes = codec::encode(step).map_err(|source| self.codec_error(source))?;
         let deadline = Instant::now() + timeout;
         loop {
             let asked_at = Instant::now();
             let give_up = (asked_at + STEP_RESEND_AFTER).min(deadline);
             let heard = match self.open.take().filter(|answers| !answers.is_closed()) {
                 Some(answers) => {
-                    self.puts.put(bytes.clone()).await.map_err(zenoh_error)?;
+                    self.puts.put(bytes.clone()).await.map_err(|e| self.zenoh_error(e))?;
                     match self.answer(answers, step, give_up).await? {
                         // The stream ended (its lifetime, or the robot lost it): ask at once.
                         Heard::Ended => self.ask(&bytes, step, give_up).await?,
@@ -294,6 +292,14 @@ impl StepStream {
         }
     }
 
+    fn zenoh_error(&self, error: zenoh::Error) -> RpcError {
+        RpcError::Zenoh { key: self.key.clone(), reason: error.to_string() }
+    }
+
+    fn codec_error(&self, source: gaitfarm_protocol::codec::CodecError) -> RpcError {
+        RpcError::Codec { key: self.key.clone(), source }
+    }
+
     /// Asks the step as a query, which the robot may keep open for the stream.
     async fn ask(&mut self, bytes: &[u8], step: &Step, give_up: Instant) -> Result<Heard, RpcError> {
         // Through a callback rather than zenoh's channel: an answer that comes after this
@@ -304,7 +310,7 @@ impl StepStream {
                 let _ = answers_in.send(sample);
             }
         });
-        query.await.map_err(|e| RpcError::Zenoh { key: self.key.clone(), reason: e.to_string() })?;
+        query.await.map_err(|e| self.zenoh_error(e))?;
         self.answer(answers, step, give_up).await
     }
 
@@ -317,8 +323,8 @@ impl StepStream {
                 Ok(None) => return Ok(Heard::Ended),
                 Ok(Some(sample)) => sample,
             };
-            let stepped: Stepped = codec::decode(&sample.payload().to_bytes())
-                .map_err(|source| RpcError::Codec { key: self.key.clone(), source })?;
+            let stepped: Stepped =
+                codec::decode(&sample.payload().to_bytes()).map_err(|source| self.codec_error(source))?;
             if stepped.stream == step.stream && stepped.number == step.number {
                 self.open = Some(answers);
                 return Ok(Heard::Answer(stepped.reply));

@@ -82,6 +82,12 @@ pub const JOINTS: usize = 14;
 pub const NECK_TILT: usize = 12;
 pub const HEAD_PAN: usize = 13;
 
+/// The share of the joints' motor frames over `seconds` of a robot's time in which a servo was
+/// at full duty, from the count of such joint-frames (`SensorFrame::speed_clamps`).
+pub fn full_duty_share(joint_frames_at_full_duty: u64, seconds: f64) -> f64 {
+    joint_frames_at_full_duty as f64 / (seconds / gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS * JOINTS as f64)
+}
+
 /// Each joint's recommended speed, in the order of [`JOINTS`].
 pub const RECOMMENDED_JOINT_SPEED: [f64; JOINTS] = per_joint([
     J1_RECOMMENDED_SPEED,
