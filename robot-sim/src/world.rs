@@ -17,8 +17,9 @@ const GRAVITY: f32 = -9.81;
 /// Physics step and solver effort. The walk depends on them, so the production settings were
 /// chosen against a fine reference (see `docs/benchmarks.md`), not by speed alone.
 ///
-/// rapier's solver splits each physics step into `iterations` substeps and rebuilds the
-/// multibody's mass matrix at each: that rebuild is most of the physics' cost, so the time
+/// rapier's solver splits each physics step into `iterations` substeps and rebuilds and
+/// factorises the multibody's mass matrix at each: about half the physics' cost even with the
+/// vendored patch that does it along the kinematic tree (vendor/README.md), so the time
 /// resolution is `substeps * iterations` per motor frame. Friction and the servos converge in
 /// the projected Gauss-Seidel passes within a substep, which are cheap.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -408,5 +409,31 @@ pub fn lower_leg_shell(leg: Leg) -> Vec<(Vector, Vector, f32)> {
         let length = du.hypot(dd);
         let end = LegPoint { bend: toes.bend - du / length * RADIUS, along: toes.along - dd / length * RADIUS };
         vec![(at(paw), at(end), RADIUS as f32 * MM)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The vendored rapier's patch (vendor/README.md) factorises the ERS-7's mass matrix along
+    /// its DoF tree. Were it to fall back on the dense LU, the robot would walk the same and
+    /// its physics cost half as much again, without a word.
+    #[test]
+    fn the_mass_matrix_is_factorised_along_the_dof_tree() {
+        let mut world = World::build(
+            Surface::Carpet,
+            Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 },
+            SolverSettings::PRODUCTION,
+        );
+        for _ in 0..50 {
+            world.step();
+        }
+        let (multibody, _) = world.physics.multibody_joints.get(world.neck_tilt).expect("the neck is a multibody joint");
+        assert_eq!(multibody.ndofs(), 20, "a free torso, four legs of three joints, neck and head");
+        assert!(
+            matches!(multibody.inv_augmented_mass(), MassFactorization::Tree(_)),
+            "the ERS-7's mass matrix was factorised densely: is the [patch.crates-io] of vendor/rapier3d in effect?"
+        );
     }
 }
