@@ -421,15 +421,13 @@ mod tests {
     /// its physics cost half as much again, without a word.
     #[test]
     fn the_mass_matrix_is_factorised_along_the_dof_tree() {
-        let mut world = World::build(
-            Surface::Carpet,
-            Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 },
-            SolverSettings::PRODUCTION,
-        );
+        let mut world =
+            World::build(Surface::Carpet, Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 }, SolverSettings::PRODUCTION);
         for _ in 0..50 {
             world.step();
         }
-        let (multibody, _) = world.physics.multibody_joints.get(world.neck_tilt).expect("the neck is a multibody joint");
+        let (multibody, _) =
+            world.physics.multibody_joints.get(world.neck_tilt).expect("the neck is a multibody joint");
         assert_eq!(multibody.ndofs(), 20, "a free torso, four legs of three joints, neck and head");
         assert!(
             matches!(multibody.inv_augmented_mass(), MassFactorization::Tree(_)),
