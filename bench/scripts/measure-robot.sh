@@ -28,7 +28,8 @@ done
 step "fidelity, straight and on the course"
 "$gaitfarm" bench fidelity --course > fidelity.txt 2>&1
 step "MuJoCo (skipped without pip's mujoco)"
-for i in 1 2 3; do "$gaitfarm" bench mujoco > "mujoco-$i.txt" 2>&1 || true; done
+"$gaitfarm" bench mujoco --rounds 5 > mujoco.txt 2>&1 || true
+"$gaitfarm" bench mujoco --rounds 5 --iterations 4 --armature 0 > mujoco-equal.txt 2>&1 || true
 step "the evolution over five seeds"
 rm -rf runs/seed-*
 for s in 1 2 3 4 5; do "$gaitfarm" farm --seed "$s" --run-dir "runs/seed-$s" --no-report > "farm-$s.txt" 2>&1; done

@@ -1,13 +1,26 @@
-//! The farm's throughput against the ideal, and the wall time of a whole run: the ideal is
-//! twice the rate at which one core simulates camera frames in this process, evaluating with
-//! nothing else running; the farm is `gaitfarm farm` as a child process (coordinator,
-//! robot-sim, workers, all separate processes), timed from its start to its exit. Both count
-//! frames, not evaluations: a farm's evaluations include aborted and short runs, the ideal's
-//! full runs of the known gait. With `--rounds`, the ideal is measured again before each
-//! round's farms, so that a machine whose speed drifts compares each farm with its own time.
+//! The farm's throughput against the ideal, and the wall time of a whole run: the farm is
+//! `gaitfarm farm` as a child process (coordinator, robot-sim, workers, all separate
+//! processes), timed from its start to its exit. Two ideals, both twice the rate at which one
+//! core simulates camera frames in this process with nothing else running:
+//!
+//! - the known gait's: full runs of the known gait, measured before each round's farms;
+//! - the same work's: every job the round's first farm evaluated, evaluated again here one
+//!   after the other. A farm's evaluations are of other gaits than the known one, with
+//!   aborted and short runs, resets and other costs per frame; the jobs themselves are the same
+//!   work. Runs are deterministic, so each replay must end as the farm's evaluation did, and
+//!   every farm of a round, whatever its layout, must evaluate the same jobs.
+//!
+//! Both count frames, not evaluations. With `--rounds`, both ideals are measured again in each
+//! round, so that a machine whose speed drifts compares each farm with its own time.
 
+use super::cpu_time::thread_cpu_time;
+use super::proc_counters::{TreeCpu, TreeCpuWatch};
+use anyhow::Context;
+use gaitfarm_coordinator::evolution::config::RunConfig;
+use gaitfarm_coordinator::evolution::store::Store;
 use gaitfarm_farm::children::{ChildProcess, Log};
 use gaitfarm_farm::farm::Simulation;
+use gaitfarm_protocol::evaluation::{Job, Outcome};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Settings, evaluate};
 use gaitfarm_worker::in_process::InProcess;
@@ -43,6 +56,7 @@ struct Totals {
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut ideal_total = Totals::default();
+    let mut same_work_total = Totals::default();
     // Every round runs the same layouts in the same order.
     let mut layouts: Vec<((Simulation, u16), Totals)> = args
         .simulation
@@ -62,43 +76,129 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             ideal / 2.0,
             args.runs as f64 / seconds
         );
-        println!(
-            "{:>10} {:>8} {:>12} {:>9} {:>14} {:>10} {:>10}",
-            "robots in", "workers", "evaluations", "frames", "frames/s", "of ideal", "farm wall"
-        );
-        println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
+        let mut round_jobs: Option<Vec<(Job, Outcome)>> = None;
+        let mut round_runs = Vec::new();
         for &mut ((simulation, workers), ref mut totals) in &mut layouts {
             let run = farm_run(simulation, workers, args.generations).await?;
-            let rate = run.frames as f64 / run.span_s;
-            println!(
-                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>9.0} % {:>8.1} s",
-                simulation_name(simulation),
-                run.evaluations,
-                run.frames,
-                100.0 * rate / ideal,
-                run.wall_s
-            );
+            match &round_jobs {
+                None => round_jobs = Some(run.jobs.clone()),
+                Some(first) => same_jobs(first, &run.jobs).with_context(|| {
+                    format!("the farm with robots in {} and {workers} workers", simulation_name(simulation))
+                })?,
+            }
             totals.frames += run.frames;
             totals.span_s += run.span_s;
             totals.wall_s += run.wall_s;
+            round_runs.push((simulation, workers, run));
+        }
+        let Some((jobs, scoring)) = round_jobs.zip(round_runs.first().map(|(_, _, run)| run.scoring.clone())) else {
+            anyhow::bail!("no farm ran: give --workers and --simulation at least one value each");
+        };
+        let (frames, seconds, same_work_cpu_s) = same_work(&jobs, &scoring).await?;
+        let same_work_ideal = 2.0 * frames as f64 / seconds;
+        same_work_total.frames += frames;
+        same_work_total.span_s += seconds;
+        println!(
+            "the farm's own {} jobs again in process, one core: {:.1} frames/s ({same_work_cpu_s:.1} CPU s), every outcome as the farm's; ideal for two cores {same_work_ideal:.1} frames/s",
+            jobs.len(),
+            same_work_ideal / 2.0
+        );
+        println!(
+            "{:>10} {:>8} {:>12} {:>9} {:>14} {:>14} {:>16} {:>10}",
+            "robots in",
+            "workers",
+            "evaluations",
+            "frames",
+            "frames/s",
+            "of the ideal",
+            "of the same work",
+            "farm wall"
+        );
+        println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
+        for (simulation, workers, run) in &round_runs {
+            let rate = run.frames as f64 / run.span_s;
+            println!(
+                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>8.1} s",
+                simulation_name(*simulation),
+                run.jobs.len(),
+                run.frames,
+                100.0 * rate / ideal,
+                100.0 * rate / same_work_ideal,
+                run.wall_s
+            );
+        }
+        println!("CPU of the farm's processes against the same jobs in process ({same_work_cpu_s:.1} CPU s):");
+        for (simulation, workers, run) in &round_runs {
+            let cpu = run.cpu;
+            println!(
+                "{:>10} {workers:>8}   {:.1} CPU s, {:+.1} %: robots and workers {:.1}, zenoh's threads {:.1} ({:+.1} %), the rest {:.1}",
+                simulation_name(*simulation),
+                cpu.total_s(),
+                100.0 * (cpu.total_s() / same_work_cpu_s - 1.0),
+                cpu.robots_and_workers_s,
+                cpu.zenoh_s,
+                100.0 * cpu.zenoh_s / same_work_cpu_s,
+                cpu.rest_s
+            );
         }
     }
     if args.rounds > 1 {
         let ideal = 2.0 * ideal_total.frames as f64 / ideal_total.span_s;
-        println!("over the {} rounds: ideal {ideal:.1} frames/s", args.rounds);
+        let same_work_ideal = 2.0 * same_work_total.frames as f64 / same_work_total.span_s;
+        println!(
+            "over the {} rounds: ideal {ideal:.1} frames/s (the known gait), {same_work_ideal:.1} frames/s (the same work)",
+            args.rounds
+        );
         for ((simulation, workers), totals) in &layouts {
             let rate = totals.frames as f64 / totals.span_s;
             println!(
-                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>9.0} % {:>8.1} s (mean)",
+                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>8.1} s (mean)",
                 simulation_name(*simulation),
                 "",
                 totals.frames,
                 100.0 * rate / ideal,
+                100.0 * rate / same_work_ideal,
                 totals.wall_s / f64::from(args.rounds)
             );
         }
     }
     Ok(())
+}
+
+/// Whether two farms evaluated the same jobs with the same outcomes, in any order.
+fn same_jobs(first: &[(Job, Outcome)], other: &[(Job, Outcome)]) -> anyhow::Result<()> {
+    let key = |(job, outcome): &(Job, Outcome)| (job.seed, outcome.frames, outcome.combined.to_bits());
+    let mut a: Vec<_> = first.iter().map(key).collect();
+    let mut b: Vec<_> = other.iter().map(key).collect();
+    a.sort_unstable();
+    b.sort_unstable();
+    anyhow::ensure!(
+        a == b,
+        "evaluated other jobs, or ended them otherwise, than the round's first farm: a run is not deterministic"
+    );
+    Ok(())
+}
+
+/// The farm's own jobs evaluated again in this thread, one after the other: their frames,
+/// wall seconds and CPU seconds; fails if any ends otherwise than it did on the farm.
+async fn same_work(jobs: &[(Job, Outcome)], scoring: &Settings) -> anyhow::Result<(u64, f64, f64)> {
+    let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+    let started = Instant::now();
+    let cpu = thread_cpu_time();
+    let mut frames = 0;
+    for (job, on_the_farm) in jobs {
+        let outcome = evaluate(&mut robot, job, scoring, None).await?;
+        anyhow::ensure!(
+            outcome.frames == on_the_farm.frames && outcome.combined.to_bits() == on_the_farm.combined.to_bits(),
+            "a job evaluated again in process ended in {} frames with fitness {}, on the farm in {} frames with {}: a run is not deterministic",
+            outcome.frames,
+            outcome.combined,
+            on_the_farm.frames,
+            on_the_farm.combined
+        );
+        frames += outcome.frames;
+    }
+    Ok((frames, started.elapsed().as_secs_f64(), (thread_cpu_time() - cpu).as_secs_f64()))
 }
 
 /// Frames of `runs` in-process evaluations of the known gait in one thread, and their seconds.
@@ -122,12 +222,17 @@ fn simulation_name(simulation: Simulation) -> &'static str {
 }
 
 struct FarmRun {
-    evaluations: usize,
+    /// Every evaluation's job and outcome, in commit order.
+    jobs: Vec<(Job, Outcome)>,
+    /// The run's scoring settings, with which its jobs were evaluated.
+    scoring: Settings,
     frames: u64,
     /// From the first job's start to the last commit.
     span_s: f64,
     /// From the farm's start to its exit.
     wall_s: f64,
+    /// Every thread of the farm's processes.
+    cpu: TreeCpu,
 }
 
 /// `gaitfarm farm` as a child process, to its end.
@@ -154,17 +259,26 @@ async fn farm_run(simulation: Simulation, workers: u16, generations: u32) -> any
     .to_vec();
     let started = Instant::now();
     let mut farm = ChildProcess::spawn("farm", &farm_args, Log::Discard)?;
+    let mut cpu = TreeCpuWatch::default();
     while farm.is_running() {
-        tokio::time::sleep(Duration::from_millis(20)).await;
+        cpu.read(farm.id());
+        tokio::time::sleep(Duration::from_millis(50)).await;
     }
     let wall_s = started.elapsed().as_secs_f64();
     if farm.exited().is_none_or(|status| !status.success()) {
         anyhow::bail!("the farm with {workers} workers failed");
     }
-    let store = gaitfarm_coordinator::evolution::store::Store::open(&dir.path().join("run").join("run.sqlite"))?;
+    let store = Store::open(&dir.path().join("run").join("run.sqlite"))?;
+    let config: RunConfig =
+        serde_json::from_value(store.config()?).context("the farm's run configuration cannot be read")?;
     let evaluations = store.evaluations_from(1)?;
     let frames: u64 = evaluations.iter().map(|e| e.outcome.frames).sum();
     // From the first job's start (its commit less its own duration) to the last commit.
     let first = evaluations.first().map_or(0.0, |e| e.outcome.wall_s);
-    Ok(FarmRun { evaluations: evaluations.len(), frames, span_s: store.commit_span_s()? + first, wall_s })
+    let span_s = store.commit_span_s()? + first;
+    let jobs = evaluations
+        .into_iter()
+        .map(|e| e.job.map(|job| (job, e.outcome)).context("an evaluation was stored without its job"))
+        .collect::<anyhow::Result<_>>()?;
+    Ok(FarmRun { jobs, scoring: config.scoring, frames, span_s, wall_s, cpu: cpu.by_kind() })
 }

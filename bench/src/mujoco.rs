@@ -38,6 +38,11 @@ pub struct Args {
     /// before (about 1.5 times a whole leg's inertia about J1)
     #[arg(long, value_delimiter = ',', default_value = "0,0.001")]
     pub armature: Vec<f64>,
+    /// Rounds of rapier3d then MuJoCo, one after the other: this machine's speed can change
+    /// by half within a minute, so each round's ratio is of two runs seconds apart, and the
+    /// summary gives their median
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=50))]
+    pub rounds: u32,
 }
 
 /// The 14 joint targets at `t`: a trot-like swing of every leg and a slow head pan. The same
@@ -252,30 +257,52 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let armature = args.armature.first().copied().unwrap_or(0.0);
         std::fs::write(path, mjcf(armature)).with_context(|| format!("cannot write {}", path.display()))?;
     }
-    let (rapier_cpu, rapier_height) = run_rapier(args.seconds, settings);
-    let rapier_rate = args.seconds / rapier_cpu;
-    println!(
-        "rapier3d (gaitfarm's):   {rapier_rate:7.1} simulated s per CPU s ({rapier_cpu:.3} CPU s), mean torso height {rapier_height:.0} mm"
-    );
-    for &armature in &args.armature {
-        let mujoco = run_mujoco(&args, armature)?;
-        let mujoco_rate = mujoco.simulated_s / mujoco.cpu_s;
-        let body = if armature == 0.0 { "the same body" } else { "a rotor inertia rapier3d lacks" };
-        let label = format!("MuJoCo {}, armature {armature} kg m^2 ({body})", mujoco.mujoco);
-        // The torso stands about 140 mm high; far from that the simulation blew up.
-        if !(50.0..=300.0).contains(&mujoco.mean_torso_height_mm) {
-            println!(
-                "{label}: unstable (mean torso height {:.0} mm); a smaller step may hold it: --iterations 4 gives 2 ms in both",
-                mujoco.mean_torso_height_mm
-            );
-            continue;
+    // Each armature's ratios (MuJoCo's rate over rapier's), round by round.
+    let mut ratios: Vec<Vec<f64>> = vec![Vec::new(); args.armature.len()];
+    for round in 1..=args.rounds {
+        if args.rounds > 1 {
+            println!("round {round} of {}", args.rounds);
         }
+        let (rapier_cpu, rapier_height) = run_rapier(args.seconds, settings);
+        let rapier_rate = args.seconds / rapier_cpu;
         println!(
-            "{label}: {mujoco_rate:7.1} simulated s per CPU s ({:.3} CPU s), mean torso height {:.0} mm: {:.2} times as fast",
-            mujoco.cpu_s,
-            mujoco.mean_torso_height_mm,
-            mujoco_rate / rapier_rate
+            "rapier3d (gaitfarm's):   {rapier_rate:7.1} simulated s per CPU s ({rapier_cpu:.3} CPU s), mean torso height {rapier_height:.0} mm"
         );
+        for (&armature, ratios) in args.armature.iter().zip(&mut ratios) {
+            let mujoco = run_mujoco(&args, armature)?;
+            let mujoco_rate = mujoco.simulated_s / mujoco.cpu_s;
+            let body = if armature == 0.0 { "the same body" } else { "a rotor inertia rapier3d lacks" };
+            let label = format!("MuJoCo {}, armature {armature} kg m^2 ({body})", mujoco.mujoco);
+            // The torso stands about 140 mm high; far from that the simulation blew up.
+            if !(50.0..=300.0).contains(&mujoco.mean_torso_height_mm) {
+                println!(
+                    "{label}: unstable (mean torso height {:.0} mm); a smaller step may hold it: --iterations 4 gives 2 ms in both",
+                    mujoco.mean_torso_height_mm
+                );
+                continue;
+            }
+            println!(
+                "{label}: {mujoco_rate:7.1} simulated s per CPU s ({:.3} CPU s), mean torso height {:.0} mm: {:.2} times as fast",
+                mujoco.cpu_s,
+                mujoco.mean_torso_height_mm,
+                mujoco_rate / rapier_rate
+            );
+            ratios.push(mujoco_rate / rapier_rate);
+        }
+    }
+    if args.rounds > 1 {
+        for (armature, ratios) in args.armature.iter().zip(&mut ratios) {
+            ratios.sort_by(f64::total_cmp);
+            let (Some(lowest), Some(highest)) = (ratios.first(), ratios.last()) else {
+                println!("armature {armature} kg m^2: MuJoCo was unstable in every round");
+                continue;
+            };
+            println!(
+                "armature {armature} kg m^2, over {} rounds: MuJoCo {:.2} times as fast as rapier3d (median; from {lowest:.2} to {highest:.2})",
+                ratios.len(),
+                ratios[ratios.len() / 2]
+            );
+        }
     }
     Ok(())
 }

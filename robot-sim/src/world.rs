@@ -18,8 +18,8 @@ const GRAVITY: f32 = -9.81;
 /// chosen against a fine reference (see `docs/benchmarks.md`), not by speed alone.
 ///
 /// rapier's solver splits each physics step into `iterations` substeps and rebuilds and
-/// factorises the multibody's mass matrix at each: about half the physics' cost even with the
-/// vendored patch that does it along the kinematic tree (vendor/README.md), so the time
+/// factorises the multibody's mass matrix at each: about two fifths of the physics' cost even
+/// with the vendored patch that does it along the kinematic tree (vendor/README.md), so the time
 /// resolution is `substeps * iterations` per motor frame. Friction and the servos converge in
 /// the projected Gauss-Seidel passes within a substep, which are cheap.
 #[derive(Debug, Clone, Copy, PartialEq)]
