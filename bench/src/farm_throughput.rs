@@ -76,25 +76,24 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             ideal / 2.0,
             args.runs as f64 / seconds
         );
-        let mut round_jobs: Option<Vec<(Job, Outcome)>> = None;
-        let mut round_runs = Vec::new();
+        let mut round_runs: Vec<(Simulation, u16, FarmRun)> = Vec::new();
         for &mut ((simulation, workers), ref mut totals) in &mut layouts {
             let run = farm_run(simulation, workers, args.generations).await?;
-            match &round_jobs {
-                None => round_jobs = Some(run.jobs.clone()),
-                Some(first) => same_jobs(first, &run.jobs).with_context(|| {
+            if let Some((_, _, first)) = round_runs.first() {
+                same_jobs(&first.jobs, &run.jobs).with_context(|| {
                     format!("the farm with robots in {} and {workers} workers", simulation_name(simulation))
-                })?,
+                })?;
             }
             totals.frames += run.frames;
             totals.span_s += run.span_s;
             totals.wall_s += run.wall_s;
             round_runs.push((simulation, workers, run));
         }
-        let Some((jobs, scoring)) = round_jobs.zip(round_runs.first().map(|(_, _, run)| run.scoring.clone())) else {
+        let Some((_, _, first)) = round_runs.first() else {
             anyhow::bail!("no farm ran: give --workers and --simulation at least one value each");
         };
-        let (frames, seconds, same_work_cpu_s) = same_work(&jobs, &scoring).await?;
+        let jobs = &first.jobs;
+        let (frames, seconds, same_work_cpu_s) = same_work(jobs, &first.scoring).await?;
         let same_work_ideal = 2.0 * frames as f64 / seconds;
         same_work_total.frames += frames;
         same_work_total.span_s += seconds;
@@ -165,9 +164,14 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Whether two farms evaluated the same jobs with the same outcomes, in any order.
+/// What tells one evaluation's end from another's: its frames and its fitness, to the bit.
+fn ending(outcome: &Outcome) -> (u64, u64) {
+    (outcome.frames, outcome.combined.to_bits())
+}
+
+/// Whether two farms evaluated the same jobs (by seed) to the same ends, in any order.
 fn same_jobs(first: &[(Job, Outcome)], other: &[(Job, Outcome)]) -> anyhow::Result<()> {
-    let key = |(job, outcome): &(Job, Outcome)| (job.seed, outcome.frames, outcome.combined.to_bits());
+    let key = |(job, outcome): &(Job, Outcome)| (job.seed, ending(outcome));
     let mut a: Vec<_> = first.iter().map(key).collect();
     let mut b: Vec<_> = other.iter().map(key).collect();
     a.sort_unstable();
@@ -189,7 +193,7 @@ async fn same_work(jobs: &[(Job, Outcome)], scoring: &Settings) -> anyhow::Resul
     for (job, on_the_farm) in jobs {
         let outcome = evaluate(&mut robot, job, scoring, None).await?;
         anyhow::ensure!(
-            outcome.frames == on_the_farm.frames && outcome.combined.to_bits() == on_the_farm.combined.to_bits(),
+            ending(&outcome) == ending(on_the_farm),
             "a job evaluated again in process ended in {} frames with fitness {}, on the farm in {} frames with {}: a run is not deterministic",
             outcome.frames,
             outcome.combined,

@@ -83,10 +83,10 @@ impl TreeCpuWatch {
             let read_role = std::fs::read(format!("/proc/{pid}/cmdline")).ok().and_then(|cmdline| {
                 cmdline.split(|&b| b == 0).nth(1).map(|arg| String::from_utf8_lossy(arg).into_owned())
             });
-            let role = match read_role {
-                Some(role) => self.roles.entry(pid).insert_entry(role).get().clone(),
-                None => self.roles.get(&pid).cloned().unwrap_or_default(),
-            };
+            if let Some(role) = read_role {
+                self.roles.insert(pid, role);
+            }
+            let role = self.roles.get(&pid).cloned().unwrap_or_default();
             // A process gone between the listing and the reading keeps its last reading.
             let Ok(threads) = threads_of(pid) else { continue };
             for thread in threads {
