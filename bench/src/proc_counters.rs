@@ -67,9 +67,9 @@ impl TreeCpu {
 /// (at most one period's worth) is missed.
 #[derive(Default)]
 pub struct TreeCpuWatch {
-    /// (pid, tid) -> (role, thread name, CPU seconds), where a role is the process's first
-    /// argument (`worker`, `robot-sim`, ...).
-    seen: std::collections::HashMap<(u32, u32), (String, String, f64)>,
+    /// (pid, tid) -> (thread name, CPU seconds).
+    seen: std::collections::HashMap<(u32, u32), (String, f64)>,
+    /// pid -> the process's first argument (`worker`, `robot-sim`, ...).
     roles: std::collections::HashMap<u32, String>,
 }
 
@@ -86,25 +86,24 @@ impl TreeCpuWatch {
             if let Some(role) = read_role {
                 self.roles.insert(pid, role);
             }
-            let role = self.roles.get(&pid).cloned().unwrap_or_default();
             // A process gone between the listing and the reading keeps its last reading.
             let Ok(threads) = threads_of(pid) else { continue };
             for thread in threads {
-                self.seen.insert((pid, thread.tid), (role.clone(), thread.name, thread.cpu_s));
+                self.seen.insert((pid, thread.tid), (thread.name, thread.cpu_s));
             }
         }
     }
 
     pub fn by_kind(&self) -> TreeCpu {
         let mut cpu = TreeCpu::default();
-        for (role, name, seconds) in self.seen.values() {
+        for ((pid, _), (name, seconds)) in &self.seen {
             let zenoh = ["rx", "tx", "acc", "net", "app"]
                 .iter()
                 .any(|runtime| name.strip_prefix(runtime).is_some_and(|rest| rest.is_empty() || rest.starts_with('-')));
             // A robot-sim's robots run on threads named after them; a worker's own work (and
             // its robot, in the worker) on its main thread.
-            let robot_or_worker =
-                name.starts_with("robot ") || (role == "worker" && !zenoh && !name.starts_with("tokio"));
+            let in_worker = self.roles.get(pid).is_some_and(|role| role == "worker");
+            let robot_or_worker = name.starts_with("robot ") || (in_worker && !name.starts_with("tokio"));
             if zenoh {
                 cpu.zenoh_s += seconds;
             } else if robot_or_worker {
@@ -161,17 +160,20 @@ mod tests {
     #[test]
     fn threads_are_sorted_by_what_they_do() {
         let mut watch = TreeCpuWatch::default();
-        for (tid, role, name, seconds) in [
-            (1, "robot-sim", "robot farm-0", 10.0),
-            (2, "robot-sim", "rx-1", 1.0),
-            (3, "robot-sim", "gaitfarm", 0.5),
-            (4, "worker", "gaitfarm", 3.0),
-            (5, "worker", "tx-0", 2.0),
-            (6, "worker", "tokio-rt-worker", 0.25),
-            (7, "router", "acc-0", 0.125),
-            (8, "coordinator", "txn-writer", 4.0),
+        for (pid, role) in [(100, "robot-sim"), (101, "worker"), (102, "router"), (103, "coordinator")] {
+            watch.roles.insert(pid, role.to_owned());
+        }
+        for (pid, tid, name, seconds) in [
+            (100, 1, "robot farm-0", 10.0),
+            (100, 2, "rx-1", 1.0),
+            (100, 3, "gaitfarm", 0.5),
+            (101, 4, "gaitfarm", 3.0),
+            (101, 5, "tx-0", 2.0),
+            (101, 6, "tokio-rt-worker", 0.25),
+            (102, 7, "acc-0", 0.125),
+            (103, 8, "txn-writer", 4.0),
         ] {
-            watch.seen.insert((100, tid), (role.to_owned(), name.to_owned(), seconds));
+            watch.seen.insert((pid, tid), (name.to_owned(), seconds));
         }
         let cpu = watch.by_kind();
         assert_eq!(cpu.robots_and_workers_s, 13.0);
