@@ -10,7 +10,12 @@
 //!   work. Runs are deterministic, so each replay must end as the farm's evaluation did, and
 //!   every farm of a round, whatever its layout, must evaluate the same jobs.
 //!
-//! Both count frames, not evaluations. With `--rounds`, both ideals are measured again in each
+//! Beside them, what the machine's two cores give for that work: the same jobs again on two
+//! threads of this process at once, generation by generation as the GA must run them. Twice
+//! one thread's rate assumes that two threads do twice the work of one on this machine, and
+//! that no generation's end leaves a core idle; this one measures both.
+//!
+//! All count frames, not evaluations. With `--rounds`, all three are measured again in each
 //! round, so that a machine whose speed drifts compares each farm with its own time.
 
 use super::cpu_time::thread_cpu_time;
@@ -24,6 +29,8 @@ use gaitfarm_protocol::evaluation::{Job, Outcome};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Settings, evaluate};
 use gaitfarm_worker::in_process::InProcess;
+use std::sync::Barrier;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 #[derive(Debug, clap::Args)]
@@ -52,11 +59,14 @@ struct Totals {
     frames: u64,
     span_s: f64,
     wall_s: f64,
+    /// Each round's rate against that round's two threads' rate.
+    of_two_threads: Vec<f64>,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let mut ideal_total = Totals::default();
     let mut same_work_total = Totals::default();
+    let mut two_threads_total = Totals::default();
     // Every round runs the same layouts in the same order.
     let mut layouts: Vec<((Simulation, u16), Totals)> = args
         .simulation
@@ -102,8 +112,19 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             jobs.len(),
             same_work_ideal / 2.0
         );
+        let (two_frames, two_seconds, two_threads_cpu_s) =
+            same_work_on_two_threads(jobs, &first.generation_sizes, &first.scoring)?;
+        anyhow::ensure!(two_frames == frames, "the replay on two threads evaluated other frames than on one");
+        let two_threads = two_frames as f64 / two_seconds;
+        two_threads_total.frames += two_frames;
+        two_threads_total.span_s += two_seconds;
         println!(
-            "{:>10} {:>8} {:>12} {:>9} {:>14} {:>14} {:>16} {:>10}",
+            "the same jobs again on two threads of one process at once, generation by generation: {two_threads:.1} frames/s, {two_seconds:.1} s ({two_threads_cpu_s:.1} CPU s, {:+.1} % against one thread), {:.0} % of twice one thread's rate",
+            100.0 * (two_threads_cpu_s / same_work_cpu_s - 1.0),
+            100.0 * two_threads / same_work_ideal
+        );
+        println!(
+            "{:>10} {:>8} {:>12} {:>9} {:>14} {:>14} {:>16} {:>16} {:>10}",
             "robots in",
             "workers",
             "evaluations",
@@ -111,29 +132,37 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             "frames/s",
             "of the ideal",
             "of the same work",
+            "of two threads'",
             "farm wall"
         );
         println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
+        for ((_, totals), (_, _, run)) in layouts.iter_mut().zip(&round_runs) {
+            totals.of_two_threads.push(run.frames as f64 / run.span_s / two_threads);
+        }
         for (simulation, workers, run) in &round_runs {
             let rate = run.frames as f64 / run.span_s;
             println!(
-                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>8.1} s",
+                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>14.0} % {:>8.1} s",
                 simulation_name(*simulation),
                 run.jobs.len(),
                 run.frames,
                 100.0 * rate / ideal,
                 100.0 * rate / same_work_ideal,
+                100.0 * rate / two_threads,
                 run.wall_s
             );
         }
-        println!("CPU of the farm's processes against the same jobs in process ({same_work_cpu_s:.1} CPU s):");
+        println!(
+            "CPU of the farm's processes against the same jobs in process ({same_work_cpu_s:.1} CPU s on one thread, {two_threads_cpu_s:.1} on two):"
+        );
         for (simulation, workers, run) in &round_runs {
             let cpu = run.cpu;
             println!(
-                "{:>10} {workers:>8}   {:.1} CPU s, {:+.1} %: robots and workers {:.1}, zenoh's threads {:.1} ({:+.1} %), the rest {:.1}",
+                "{:>10} {workers:>8}   {:.1} CPU s, {:+.1} % ({:+.1} % against two threads): robots and workers {:.1}, zenoh's threads {:.1} ({:+.1} %), the rest {:.1}",
                 simulation_name(*simulation),
                 cpu.total_s(),
                 100.0 * (cpu.total_s() / same_work_cpu_s - 1.0),
+                100.0 * (cpu.total_s() / two_threads_cpu_s - 1.0),
                 cpu.robots_and_workers_s,
                 cpu.zenoh_s,
                 100.0 * cpu.zenoh_s / same_work_cpu_s,
@@ -144,24 +173,49 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     if args.rounds > 1 {
         let ideal = 2.0 * ideal_total.frames as f64 / ideal_total.span_s;
         let same_work_ideal = 2.0 * same_work_total.frames as f64 / same_work_total.span_s;
+        let two_threads = two_threads_total.frames as f64 / two_threads_total.span_s;
         println!(
-            "over the {} rounds: ideal {ideal:.1} frames/s (the known gait), {same_work_ideal:.1} frames/s (the same work)",
+            "over the {} rounds: ideal {ideal:.1} frames/s (the known gait), {same_work_ideal:.1} frames/s (the same work), {two_threads:.1} frames/s (the same work on two threads)",
             args.rounds
         );
         for ((simulation, workers), totals) in &layouts {
             let rate = totals.frames as f64 / totals.span_s;
             println!(
-                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>8.1} s (mean)",
+                "{:>10} {workers:>8} {:>12} {:>9} {rate:>14.1} {:>12.0} % {:>14.0} % {:>14.0} % {:>8.1} s (mean)",
                 simulation_name(*simulation),
                 "",
                 totals.frames,
                 100.0 * rate / ideal,
                 100.0 * rate / same_work_ideal,
+                100.0 * rate / two_threads,
                 totals.wall_s / f64::from(args.rounds)
+            );
+        }
+        println!("each round against its own two threads (median of the rounds, lowest, highest):");
+        for ((simulation, workers), totals) in &layouts {
+            let mut ratios = totals.of_two_threads.clone();
+            ratios.sort_by(f64::total_cmp);
+            let (Some(lowest), Some(highest)) = (ratios.first(), ratios.last()) else { continue };
+            println!(
+                "{:>10} {workers:>8}   {:.0} % ({:.0} to {:.0} %)",
+                simulation_name(*simulation),
+                100.0 * median(&ratios),
+                100.0 * lowest,
+                100.0 * highest
             );
         }
     }
     Ok(())
+}
+
+/// The median of sorted values (the mean of the middle two for an even count).
+fn median(sorted: &[f64]) -> f64 {
+    let middle = sorted.len() / 2;
+    match sorted.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => sorted[middle],
+        _ => (sorted[middle - 1] + sorted[middle]) / 2.0,
+    }
 }
 
 /// What tells one evaluation's end from another's: its frames and its fitness, to the bit.
@@ -192,17 +246,95 @@ async fn same_work(jobs: &[(Job, Outcome)], scoring: &Settings) -> anyhow::Resul
     let mut frames = 0;
     for (job, on_the_farm) in jobs {
         let outcome = evaluate(&mut robot, job, scoring, None).await?;
-        anyhow::ensure!(
-            ending(&outcome) == ending(on_the_farm),
-            "a job evaluated again in process ended in {} frames with fitness {}, on the farm in {} frames with {}: a run is not deterministic",
-            outcome.frames,
-            outcome.combined,
-            on_the_farm.frames,
-            on_the_farm.combined
-        );
+        ensure_same_ending(&outcome, on_the_farm)?;
         frames += outcome.frames;
     }
     Ok((frames, started.elapsed().as_secs_f64(), (thread_cpu_time() - cpu).as_secs_f64()))
+}
+
+/// The farm's own jobs evaluated again on two threads of this process at once, generation by
+/// generation: each thread takes the next job of the generation left, and neither starts the
+/// next generation before both are done, as the GA breeds a generation only from the one
+/// before. No processes, no zenoh: what both cores give for this run's work on this machine.
+/// Frames, wall seconds to the last job's end and both threads' CPU seconds; fails as
+/// [`same_work`] does.
+fn same_work_on_two_threads(
+    jobs: &[(Job, Outcome)],
+    generation_sizes: &[usize],
+    scoring: &Settings,
+) -> anyhow::Result<(u64, f64, f64)> {
+    const THREADS: usize = 2;
+    let generations: Vec<&[(Job, Outcome)]> = generation_sizes
+        .iter()
+        .scan(0, |start, &size| {
+            let generation = jobs.get(*start..*start + size);
+            *start += size;
+            generation
+        })
+        .collect();
+    anyhow::ensure!(
+        generations.iter().map(|generation| generation.len()).sum::<usize>() == jobs.len(),
+        "the generations' sizes do not add up to the farm's jobs"
+    );
+    let next: Vec<AtomicUsize> = generations.iter().map(|_| AtomicUsize::new(0)).collect();
+    let generation_done = Barrier::new(THREADS);
+    let failed = AtomicBool::new(false);
+    let started = Instant::now();
+    let threads: Vec<anyhow::Result<(u64, f64)>> = std::thread::scope(|scope| {
+        let replay = || -> anyhow::Result<(u64, f64)> {
+            let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build();
+            let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+            let cpu = thread_cpu_time();
+            let mut frames = 0;
+            let mut error = None;
+            for (generation, next) in generations.iter().zip(&next) {
+                // A thread that failed still meets the other at every generation's end.
+                while let (Ok(runtime), false) = (&runtime, failed.load(Ordering::Relaxed)) {
+                    let Some((job, on_the_farm)) = generation.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
+                    let outcome =
+                        runtime.block_on(evaluate(&mut robot, job, scoring, None)).map_err(anyhow::Error::from);
+                    match outcome.and_then(|outcome| ensure_same_ending(&outcome, on_the_farm).map(|()| outcome)) {
+                        Ok(outcome) => frames += outcome.frames,
+                        Err(e) => {
+                            failed.store(true, Ordering::Relaxed);
+                            error = Some(e);
+                        }
+                    }
+                }
+                generation_done.wait();
+            }
+            match (runtime, error) {
+                (Err(e), _) => Err(e.into()),
+                (Ok(_), Some(e)) => Err(e),
+                (Ok(_), None) => Ok((frames, (thread_cpu_time() - cpu).as_secs_f64())),
+            }
+        };
+        let handles: Vec<_> = (0..THREADS).map(|_| scope.spawn(replay)).collect();
+        handles
+            .into_iter()
+            .map(|handle| handle.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a replay thread panicked"))))
+            .collect()
+    });
+    let wall_s = started.elapsed().as_secs_f64();
+    let (mut frames, mut cpu_s) = (0, 0.0);
+    for thread in threads {
+        let (thread_frames, thread_cpu_s) = thread?;
+        frames += thread_frames;
+        cpu_s += thread_cpu_s;
+    }
+    Ok((frames, wall_s, cpu_s))
+}
+
+fn ensure_same_ending(outcome: &Outcome, on_the_farm: &Outcome) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        ending(outcome) == ending(on_the_farm),
+        "a job evaluated again in process ended in {} frames with fitness {}, on the farm in {} frames with {}: a run is not deterministic",
+        outcome.frames,
+        outcome.combined,
+        on_the_farm.frames,
+        on_the_farm.combined
+    );
+    Ok(())
 }
 
 /// Frames of `runs` in-process evaluations of the known gait in one thread, and their seconds.
@@ -226,8 +358,10 @@ fn simulation_name(simulation: Simulation) -> &'static str {
 }
 
 struct FarmRun {
-    /// Every evaluation's job and outcome, in commit order.
+    /// Every evaluation's job and outcome, generation by generation, in commit order within each.
     jobs: Vec<(Job, Outcome)>,
+    /// How many of `jobs` each generation has, in order.
+    generation_sizes: Vec<usize>,
     /// The run's scoring settings, with which its jobs were evaluated.
     scoring: Settings,
     frames: u64,
@@ -280,9 +414,25 @@ async fn farm_run(simulation: Simulation, workers: u16, generations: u32) -> any
     // From the first job's start (its commit less its own duration) to the last commit.
     let first = evaluations.first().map_or(0.0, |e| e.outcome.wall_s);
     let span_s = store.commit_span_s()? + first;
+    let mut evaluations = evaluations;
+    // A generation's jobs are made once the one before is done, so its commits come after.
+    evaluations.sort_by_key(|e| e.generation);
+    let generation_sizes = evaluations.chunk_by(|a, b| a.generation == b.generation).map(<[_]>::len).collect();
     let jobs = evaluations
         .into_iter()
         .map(|e| e.job.map(|job| (job, e.outcome)).context("an evaluation was stored without its job"))
         .collect::<anyhow::Result<_>>()?;
-    Ok(FarmRun { jobs, scoring: config.scoring, frames, span_s, wall_s, cpu: cpu.by_kind() })
+    Ok(FarmRun { jobs, generation_sizes, scoring: config.scoring, frames, span_s, wall_s, cpu: cpu.by_kind() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::median;
+
+    #[test]
+    fn the_median_of_an_even_count_is_the_mean_of_the_middle_two() {
+        assert_eq!(median(&[0.7, 0.8, 0.9]), 0.8);
+        assert_eq!(median(&[0.6, 0.7, 0.9, 1.0]), 0.8);
+        assert!(median(&[]).is_nan());
+    }
 }

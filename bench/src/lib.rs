@@ -59,7 +59,7 @@ pub enum Which {
     Roundtrip(roundtrip::Args),
     /// The coordinator's cost per job with 1, 10 and 100 worker sessions (synthetic jobs)
     Coordinator(coordinator_cost::Args),
-    /// A whole farm's throughput on this machine against twice one core's in-process rate
+    /// A whole farm's throughput against twice one core's in-process rate and against its own jobs on two threads
     Farm(farm_throughput::Args),
     /// Walking a rectangle on odometry alone, uncalibrated and with a calibration table
     Rectangle(rectangle::Args),
