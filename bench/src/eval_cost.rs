@@ -189,7 +189,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let client = RobotClient::connect(&router, &presence, RobotId::new("cost-0")?, Duration::from_secs(20)).await?;
     client.claim().await?;
     // The in-process runs between the measured ones can outlast the claim's lease.
-    let _keeper = client.keep_claimed();
+    let keeper = client.keep_claimed();
     let mut link = Lockstep { client };
     // One run to warm up the child, then the measured ones.
     evaluate(&mut link, &jobs[0], &settings, None).await?;
@@ -212,6 +212,11 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     place_process(here, &allowed)?;
+    // Released while this session still knows the step query the robot keeps open: the robot
+    // ends it now, not as its process exits after this one has forgotten the query (zenoh then
+    // warns "Received ResponseFinal for unknown Request").
+    drop(keeper);
+    link.client.release().await?;
     if on_one_cpu.robot_thread_s <= 0.0 {
         bail!("could not read the robot-sim child's CPU time from /proc");
     }
