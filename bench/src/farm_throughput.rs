@@ -103,7 +103,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             anyhow::bail!("no farm ran: give --workers and --simulation at least one value each");
         };
         let jobs = &first.jobs;
-        let (frames, seconds, same_work_cpu_s) = same_work(jobs, &first.scoring).await?;
+        let (frames, seconds, same_work_cpu_s) = replay(jobs, &first.generation_sizes, &first.scoring, 1)?;
         let same_work_ideal = 2.0 * frames as f64 / seconds;
         same_work_total.frames += frames;
         same_work_total.span_s += seconds;
@@ -112,8 +112,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             jobs.len(),
             same_work_ideal / 2.0
         );
-        let (two_frames, two_seconds, two_threads_cpu_s) =
-            same_work_on_two_threads(jobs, &first.generation_sizes, &first.scoring)?;
+        let (two_frames, two_seconds, two_threads_cpu_s) = replay(jobs, &first.generation_sizes, &first.scoring, 2)?;
         anyhow::ensure!(two_frames == frames, "the replay on two threads evaluated other frames than on one");
         let two_threads = two_frames as f64 / two_seconds;
         two_threads_total.frames += two_frames;
@@ -237,33 +236,18 @@ fn same_jobs(first: &[(Job, Outcome)], other: &[(Job, Outcome)]) -> anyhow::Resu
     Ok(())
 }
 
-/// The farm's own jobs evaluated again in this thread, one after the other: their frames,
-/// wall seconds and CPU seconds; fails if any ends otherwise than it did on the farm.
-async fn same_work(jobs: &[(Job, Outcome)], scoring: &Settings) -> anyhow::Result<(u64, f64, f64)> {
-    let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-    let started = Instant::now();
-    let cpu = thread_cpu_time();
-    let mut frames = 0;
-    for (job, on_the_farm) in jobs {
-        let outcome = evaluate(&mut robot, job, scoring, None).await?;
-        ensure_same_ending(&outcome, on_the_farm)?;
-        frames += outcome.frames;
-    }
-    Ok((frames, started.elapsed().as_secs_f64(), (thread_cpu_time() - cpu).as_secs_f64()))
-}
-
-/// The farm's own jobs evaluated again on two threads of this process at once, generation by
-/// generation: each thread takes the next job of the generation left, and neither starts the
-/// next generation before both are done, as the GA breeds a generation only from the one
-/// before. No processes, no zenoh: what both cores give for this run's work on this machine.
-/// Frames, wall seconds to the last job's end and both threads' CPU seconds; fails as
-/// [`same_work`] does.
-fn same_work_on_two_threads(
+/// The farm's own jobs evaluated again on `threads` threads of this process at once,
+/// generation by generation: each thread takes the next job of the generation left, and none
+/// starts the next generation before all are done, as the GA breeds a generation only from the
+/// one before. No processes, no zenoh: what this machine's cores give for the run's own work.
+/// Frames, wall seconds to the last job's end and the threads' CPU seconds; fails if any job
+/// ends otherwise than it did on the farm.
+fn replay(
     jobs: &[(Job, Outcome)],
     generation_sizes: &[usize],
     scoring: &Settings,
+    threads: usize,
 ) -> anyhow::Result<(u64, f64, f64)> {
-    const THREADS: usize = 2;
     let generations: Vec<&[(Job, Outcome)]> = generation_sizes
         .iter()
         .scan(0, |start, &size| {
@@ -277,18 +261,18 @@ fn same_work_on_two_threads(
         "the generations' sizes do not add up to the farm's jobs"
     );
     let next: Vec<AtomicUsize> = generations.iter().map(|_| AtomicUsize::new(0)).collect();
-    let generation_done = Barrier::new(THREADS);
+    let generation_done = Barrier::new(threads);
     let failed = AtomicBool::new(false);
     let started = Instant::now();
-    let threads: Vec<anyhow::Result<(u64, f64)>> = std::thread::scope(|scope| {
-        let replay = || -> anyhow::Result<(u64, f64)> {
+    let results: Vec<anyhow::Result<(u64, f64)>> = std::thread::scope(|scope| {
+        let one_thread = || -> anyhow::Result<(u64, f64)> {
             let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build();
             let mut robot = InProcess::new(SolverSettings::PRODUCTION);
             let cpu = thread_cpu_time();
             let mut frames = 0;
             let mut error = None;
             for (generation, next) in generations.iter().zip(&next) {
-                // A thread that failed still meets the other at every generation's end.
+                // A thread that failed still meets the others at every generation's end.
                 while let (Ok(runtime), false) = (&runtime, failed.load(Ordering::Relaxed)) {
                     let Some((job, on_the_farm)) = generation.get(next.fetch_add(1, Ordering::Relaxed)) else { break };
                     let outcome =
@@ -309,7 +293,7 @@ fn same_work_on_two_threads(
                 (Ok(_), None) => Ok((frames, (thread_cpu_time() - cpu).as_secs_f64())),
             }
         };
-        let handles: Vec<_> = (0..THREADS).map(|_| scope.spawn(replay)).collect();
+        let handles: Vec<_> = (0..threads).map(|_| scope.spawn(one_thread)).collect();
         handles
             .into_iter()
             .map(|handle| handle.join().unwrap_or_else(|_| Err(anyhow::anyhow!("a replay thread panicked"))))
@@ -317,8 +301,8 @@ fn same_work_on_two_threads(
     });
     let wall_s = started.elapsed().as_secs_f64();
     let (mut frames, mut cpu_s) = (0, 0.0);
-    for thread in threads {
-        let (thread_frames, thread_cpu_s) = thread?;
+    for result in results {
+        let (thread_frames, thread_cpu_s) = result?;
         frames += thread_frames;
         cpu_s += thread_cpu_s;
     }
