@@ -19,6 +19,7 @@
 //! round, so that a machine whose speed drifts compares each farm with its own time.
 
 use super::cpu_time::thread_cpu_time;
+use super::median::median;
 use super::proc_counters::{TreeCpu, TreeCpuWatch};
 use anyhow::Context;
 use gaitfarm_coordinator::evolution::config::RunConfig;
@@ -207,16 +208,6 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The median of sorted values (the mean of the middle two for an even count).
-fn median(sorted: &[f64]) -> f64 {
-    let middle = sorted.len() / 2;
-    match sorted.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => sorted[middle],
-        _ => (sorted[middle - 1] + sorted[middle]) / 2.0,
-    }
-}
-
 /// What tells one evaluation's end from another's: its frames and its fitness, to the bit.
 fn ending(outcome: &Outcome) -> (u64, u64) {
     (outcome.frames, outcome.combined.to_bits())
@@ -393,12 +384,11 @@ async fn farm_run(simulation: Simulation, workers: u16, generations: u32) -> any
     let store = Store::open(&dir.path().join("run").join("run.sqlite"))?;
     let config: RunConfig =
         serde_json::from_value(store.config()?).context("the farm's run configuration cannot be read")?;
-    let evaluations = store.evaluations_from(1)?;
+    let mut evaluations = store.evaluations_from(1)?;
     let frames: u64 = evaluations.iter().map(|e| e.outcome.frames).sum();
     // From the first job's start (its commit less its own duration) to the last commit.
     let first = evaluations.first().map_or(0.0, |e| e.outcome.wall_s);
     let span_s = store.commit_span_s()? + first;
-    let mut evaluations = evaluations;
     // A generation's jobs are made once the one before is done, so its commits come after.
     evaluations.sort_by_key(|e| e.generation);
     let generation_sizes = evaluations.chunk_by(|a, b| a.generation == b.generation).map(<[_]>::len).collect();
@@ -407,16 +397,4 @@ async fn farm_run(simulation: Simulation, workers: u16, generations: u32) -> any
         .map(|e| e.job.map(|job| (job, e.outcome)).context("an evaluation was stored without its job"))
         .collect::<anyhow::Result<_>>()?;
     Ok(FarmRun { jobs, generation_sizes, scoring: config.scoring, frames, span_s, wall_s, cpu: cpu.by_kind() })
-}
-
-#[cfg(test)]
-mod tests {
-    use super::median;
-
-    #[test]
-    fn the_median_of_an_even_count_is_the_mean_of_the_middle_two() {
-        assert_eq!(median(&[0.7, 0.8, 0.9]), 0.8);
-        assert_eq!(median(&[0.6, 0.7, 0.9, 1.0]), 0.8);
-        assert!(median(&[]).is_nan());
-    }
 }

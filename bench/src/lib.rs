@@ -10,6 +10,7 @@ mod eval_cost;
 mod farm_throughput;
 mod fidelity;
 mod localization;
+mod median;
 mod mujoco;
 mod placement;
 mod proc_counters;

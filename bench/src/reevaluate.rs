@@ -145,14 +145,7 @@ async fn reevaluate(dir: &std::path::Path, seeds: usize) -> anyhow::Result<(RunR
 
 fn median(mut values: Vec<f64>) -> f64 {
     values.sort_by(f64::total_cmp);
-    let n = values.len();
-    if n == 0 {
-        f64::NAN
-    } else if n % 2 == 1 {
-        values[n / 2]
-    } else {
-        0.5 * (values[n / 2 - 1] + values[n / 2])
-    }
+    super::median::median(&values)
 }
 
 fn row(run: &str, set: &str, raced: &Raced) -> String {
