@@ -27,10 +27,7 @@ pub struct Args {
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    // In real time the robot publishes its frames to whoever subscribes, with congestion
-    // control Drop, which only zenoh's ordinary transport honours.
-    let connect = if args.realtime { args.connect.clone() } else { args.connect.clone().for_robot_link() };
-    let session = connect.open().await?;
+    let session = args.connect.open().await?;
     let options = ServeOptions {
         name: args.name,
         robots: args.robots as usize,

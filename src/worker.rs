@@ -68,7 +68,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => Some((load_job(path, args.seed)?, load_settings(args.settings.as_deref())?)),
         None => None,
     };
-    let session = args.connect.clone().for_robot_link().open().await?;
+    let session = args.connect.open().await?;
     let name = match &args.name {
         Some(name) => name.clone(),
         None => {

@@ -95,21 +95,13 @@ fn overrides_and_bad_input_are_reported() {
 }
 
 #[test]
-fn peers_open_links_only_to_peers_of_smaller_id_and_only_robot_links_ask_for_low_latency() {
+fn peers_open_links_only_to_peers_of_smaller_id_and_keep_the_ordinary_transport() {
     let config = ConnectArgs::default().to_config().unwrap();
     let strategy = config.get_json("scouting/gossip/autoconnect_strategy").unwrap();
     assert!(strategy.contains("greater-zid"), "{strategy}");
-    // The low-latency transport ignores congestion control: a stream published with Drop
-    // would wait on a slow observer. Only the two ends of a robot link ask for it.
+    // The low-latency transport writes from the sender's thread without zenoh's congestion
+    // control: a frozen peer would block that thread for good.
     assert_eq!(config.get_json("transport/unicast/lowlatency").unwrap(), "false");
-    let robot_link = ConnectArgs::default().for_robot_link().to_config().unwrap();
-    assert_eq!(robot_link.get_json("transport/unicast/lowlatency").unwrap(), "true");
-    assert_eq!(robot_link.get_json("transport/unicast/qos/enabled").unwrap(), "false");
-    let turned_off = ConnectArgs { cfg: vec!["transport/unicast/lowlatency:false".into()], ..ConnectArgs::default() }
-        .for_robot_link()
-        .to_config()
-        .unwrap();
-    assert_eq!(turned_off.get_json("transport/unicast/lowlatency").unwrap(), "false", "--cfg wins");
     let client = ConnectArgs { mode: Some(gaitfarm_net::connect::Mode::Client), ..ConnectArgs::default() };
     let strategy = client.to_config().unwrap().get_json("scouting/gossip/autoconnect_strategy").unwrap();
     assert!(!strategy.contains("greater-zid"), "a client opens no peer links: {strategy}");

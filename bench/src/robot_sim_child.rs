@@ -12,9 +12,7 @@ pub fn free_loopback_endpoint() -> anyhow::Result<String> {
 }
 
 /// Opens a router listening on `endpoint` and starts `gaitfarm robot-sim --connect endpoint`
-/// with `robot_sim_args` after it; `cfg` goes to both sessions (`--cfg KEY:VALUE`). The router
-/// is the worker's end of the robot link where a benchmark drives the robot through it, so it
-/// asks for the robot link's transport as a worker does.
+/// with `robot_sim_args` after it; `cfg` goes to both sessions (`--cfg KEY:VALUE`).
 pub async fn router_and_robot_sim(
     endpoint: &str,
     cfg: &[String],
@@ -26,7 +24,6 @@ pub async fn router_and_robot_sim(
         cfg: cfg.to_vec(),
         ..ConnectArgs::default()
     }
-    .for_robot_link()
     .open()
     .await?;
     let mut args: Vec<String> = ["robot-sim", "--connect", endpoint].iter().map(|s| s.to_string()).collect();

@@ -48,8 +48,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let (router, _robot_sim) = router_and_robot_sim(&endpoint, &cfg, robot_sim_args).await?;
     let client_endpoint = if args.direct { robot_endpoint } else { endpoint };
     let mode = args.clients.then_some(Mode::Client);
-    let session =
-        ConnectArgs { mode, cfg, ..ConnectArgs::connecting_to(client_endpoint) }.for_robot_link().open().await?;
+    let session = ConnectArgs { mode, cfg, ..ConnectArgs::connecting_to(client_endpoint) }.open().await?;
     let robot = RobotId::new("rtt-0")?;
     if !wait_for_robot(&session, &robot, Duration::from_secs(20)).await {
         bail!("robot {robot} did not appear");

@@ -62,10 +62,6 @@ pub struct ConnectArgs {
     /// started itself, which authenticates nobody.
     #[arg(skip = true)]
     pub credentials_from_env: bool,
-    /// Set by the roles at the two ends of a robot link (robot-sim and worker), not on the
-    /// command line: see [`ConnectArgs::for_robot_link`].
-    #[arg(skip)]
-    pub robot_link: bool,
     /// A zenoh configuration file (JSON5); the options above override it
     #[arg(long, value_name = "FILE")]
     pub zenoh_config: Option<PathBuf>,
@@ -104,22 +100,6 @@ impl ConnectArgs {
     /// Arguments that connect to one endpoint, as tests and the farm's children use them.
     pub fn connecting_to(endpoint: impl Into<String>) -> Self {
         Self { connect: vec![endpoint.into()], ..Self::default() }
-    }
-
-    /// Asks for zenoh's low-latency transport, in which the sending thread writes to the socket
-    /// itself instead of queueing for zenoh's tx thread: a lockstep frame then costs zenoh's
-    /// threads half as much. A link takes it only when both of its ends ask (zenoh keeps the
-    /// ordinary transport otherwise), so the direct link of a worker and a lockstep robot-sim
-    /// has it while their links to routers and coordinators do not.
-    ///
-    /// Its writes have a deadline (`vendor/zenoh-transport`, zenoh's `wait_before_close`,
-    /// 5 s): a peer that stops reading loses the link instead of holding the writer's thread
-    /// for good. It ignores congestion control, so a role that publishes a stream with Drop
-    /// to observers (robot-sim in real time) does not ask. It cannot fragment and needs not:
-    /// no robot message is over [`ROBOT_MESSAGE_LIMIT`]. `--cfg
-    /// transport/unicast/lowlatency:false` turns it off.
-    pub fn for_robot_link(self) -> Self {
-        Self { robot_link: true, ..self }
     }
 
     pub fn to_config(&self) -> Result<Config, ConnectError> {
@@ -167,11 +147,6 @@ impl ConnectArgs {
                 "scouting/gossip/autoconnect_strategy",
                 r#"{peer: {to_router: "always", to_peer: "greater-zid"}}"#,
             )?;
-        }
-        if self.robot_link {
-            // The low-latency transport has no priority queues; zenoh refuses it with QoS.
-            set(&mut config, "transport/unicast/lowlatency", "true")?;
-            set(&mut config, "transport/unicast/qos/enabled", "false")?;
         }
         for entry in &self.cfg {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
