@@ -137,6 +137,10 @@ impl World {
         physics.integration_parameters.dt = settings.dt();
         physics.integration_parameters.num_solver_iterations = settings.iterations;
         physics.integration_parameters.num_internal_pgs_iterations = settings.pgs_iterations;
+        // No continuous collision detection: rapier swept every link it found moving fast
+        // for its size (the paws, often), 2 % of the physics, and never clamped one. A paw
+        // moves millimetres in an 8 ms step; the floor is 10 cm thick.
+        physics.integration_parameters.max_ccd_substeps = 0;
 
         let ground = physics.insert_body(RigidBodyBuilder::fixed());
         let floor = physics.insert_collider(
