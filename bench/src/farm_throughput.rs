@@ -10,10 +10,13 @@
 //!   work. Runs are deterministic, so each replay must end as the farm's evaluation did, and
 //!   every farm of a round, whatever its layout, must evaluate the same jobs.
 //!
-//! Beside them, what the machine's two cores give for that work: the same jobs again on two
-//! threads of this process at once, generation by generation as the GA must run them. Twice
-//! one thread's rate assumes that two threads do twice the work of one on this machine, and
-//! that no generation's end leaves a core idle; this one measures both.
+//! Beside them, what two threads give for that work: the same jobs again on two threads of
+//! this process at once, generation by generation as the GA must run them. Twice one thread's
+//! rate assumes that two threads do twice the work of one on this machine, and that no
+//! generation's end leaves a core idle; this one measures both for two threads. A farm of
+//! three workers packs a generation's jobs onto the two cores better than two threads do (the
+//! GA's five jobs a generation leave one thread idle through the fifth), so it can beat them:
+//! the same work's ideal is the one to hold a farm to.
 //!
 //! All count frames, not evaluations. With `--rounds`, all three are measured again in each
 //! round, so that a machine whose speed drifts compares each farm with its own time.
@@ -54,13 +57,22 @@ pub struct Args {
     pub rounds: u32,
 }
 
+/// Ratios as "median % (lowest to highest %)"; `None` for none.
+fn spread(ratios: &[f64]) -> Option<String> {
+    let mut sorted = ratios.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    let (lowest, highest) = (sorted.first()?, sorted.last()?);
+    Some(format!("{:.0} % ({:.0} to {:.0} %)", 100.0 * median(&sorted), 100.0 * lowest, 100.0 * highest))
+}
+
 /// A layout's frames and seconds summed over the rounds.
 #[derive(Default)]
 struct Totals {
     frames: u64,
     span_s: f64,
     wall_s: f64,
-    /// Each round's rate against that round's two threads' rate.
+    /// Each round's rate against that round's same work's ideal, and its two threads' rate.
+    of_same_work: Vec<f64>,
     of_two_threads: Vec<f64>,
 }
 
@@ -137,6 +149,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         );
         println!("(frames/s from the first job's start to the last commit; farm wall from start to exit)");
         for ((_, totals), (_, _, run)) in layouts.iter_mut().zip(&round_runs) {
+            totals.of_same_work.push(run.frames as f64 / run.span_s / same_work_ideal);
             totals.of_two_threads.push(run.frames as f64 / run.span_s / two_threads);
         }
         for (simulation, workers, run) in &round_runs {
@@ -191,18 +204,16 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
                 totals.wall_s / f64::from(args.rounds)
             );
         }
-        println!("each round against its own two threads (median of the rounds, lowest, highest):");
+        println!(
+            "each round against its own same work's ideal, and against its own two threads (median of the rounds, lowest, highest):"
+        );
         for ((simulation, workers), totals) in &layouts {
-            let mut ratios = totals.of_two_threads.clone();
-            ratios.sort_by(f64::total_cmp);
-            let (Some(lowest), Some(highest)) = (ratios.first(), ratios.last()) else { continue };
-            println!(
-                "{:>10} {workers:>8}   {:.0} % ({:.0} to {:.0} %)",
-                simulation_name(*simulation),
-                100.0 * median(&ratios),
-                100.0 * lowest,
-                100.0 * highest
-            );
+            let (Some(of_same_work), Some(of_two_threads)) =
+                (spread(&totals.of_same_work), spread(&totals.of_two_threads))
+            else {
+                continue;
+            };
+            println!("{:>10} {workers:>8}   {of_same_work}   {of_two_threads}", simulation_name(*simulation));
         }
     }
     Ok(())
