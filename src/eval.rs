@@ -57,8 +57,14 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Some(source) => load_params(source)?,
         None => forward_gait,
     };
-    let job =
-        Job { forward_gait, backward_gait, seed: args.seed, surface: args.surface.into(), always_run_backward: false };
+    let job = Job {
+        forward_gait,
+        backward_gait,
+        seed: args.seed,
+        surface: args.surface.into(),
+        always_run_backward: false,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+    };
     let mut robot = InProcess::new(args.solver.settings());
     let mut rows = Vec::new();
     let cpu = thread_cpu_time();

@@ -55,6 +55,7 @@ fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
             seed,
             surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
             always_run_backward: false,
+            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
         });
     }
     let job: Job = read_json(path, "a job", " (see gaitfarm worker --help)")?;

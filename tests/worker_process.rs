@@ -18,6 +18,7 @@ fn job(seed: u64) -> Job {
         seed,
         surface: Surface::HardFloor,
         always_run_backward: false,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     }
 }
 

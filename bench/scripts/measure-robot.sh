@@ -18,8 +18,12 @@ step() { echo "== $(date +%T) $*"; }
 step "real ERS-7 walks on the simulated robot, the fastest of each log and every entry"
 "$gaitfarm" bench real-walks > real-walks.txt 2>&1
 "$gaitfarm" bench real-walks --curves > real-walks-curves.txt 2>&1
-"$gaitfarm" bench real-walks $(for w in 6 8 10 11 12 14 16 20; do printf -- '--no-load-speed %s ' "$w"; done) \
-  > real-walks-fit.txt 2>&1
+for w in 10.5 12 13.5 15 16.5 18; do "$gaitfarm" bench real-walks --no-load-speed "$w"; done > real-walks-fit.txt 2>&1
+for a in 0.002 0.003 0.004 0.005 0.006 0.008 0.01; do "$gaitfarm" bench real-walks --period-sweep --armature "$a"; done \
+  > real-walks-armature.txt 2>&1
+step "the step-period sweeps: rUNSWift's racing walk, and the known set"
+"$gaitfarm" bench real-walks --period-sweep > real-walks-period-sweep.txt 2>&1
+"$gaitfarm" bench speeds --period-sweep > speeds-period-sweep.txt 2>&1
 step "simulation speed (bench sim), alternated with the baseline when given"
 for i in 1 2 3; do
   if [ -n "$baseline" ]; then "$baseline" bench sim > "sim-baseline-$i.txt" 2>&1; fi

@@ -173,6 +173,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             seed,
             surface: Surface::Carpet,
             always_run_backward: false,
+            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
         })
         .collect();
     let allowed = allowed_cpus()?;

@@ -35,6 +35,10 @@ pub struct Args {
     /// The settings under test
     #[command(flatten)]
     pub solver: SolverArgs,
+    /// More parameter sets to compare (JSON files, such as runs' best sets), after the
+    /// perturbed ones
+    #[arg(long)]
+    pub params: Vec<String>,
     /// Also race every set on the evaluation course (seed 1, carpet, the paper's fitness)
     /// under both settings: about 10 s of CPU per set under the reference
     #[arg(long)]
@@ -43,8 +47,14 @@ pub struct Args {
 
 /// One evaluation run of `gait` (both parts) on the default course.
 async fn course_outcome(gait: GaitParams, settings: SolverSettings) -> anyhow::Result<Outcome> {
-    let job =
-        Job { forward_gait: gait, backward_gait: gait, seed: 1, surface: Surface::Carpet, always_run_backward: false };
+    let job = Job {
+        forward_gait: gait,
+        backward_gait: gait,
+        seed: 1,
+        surface: Surface::Carpet,
+        always_run_backward: false,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+    };
     let mut robot = InProcess::new(settings);
     Ok(evaluate(&mut robot, &job, &Settings::default(), None).await?)
 }
@@ -149,6 +159,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);
     let mut sets = vec![known_gait()];
     sets.extend((0..args.sets).map(|_| perturbed(&mut rng, args.spread)));
+    for source in &args.params {
+        sets.push(gaitfarm_cli::input_file::load_params(source)?);
+    }
     let measure = |settings: SolverSettings| -> Vec<f64> {
         sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
     };

@@ -3,6 +3,7 @@
 //! Each prints its figures with the settings it ran under; `examples/` and `scripts/` beside
 //! it measure too.
 
+mod body_args;
 pub mod chaos;
 mod coordinator_cost;
 mod cpu_time;
@@ -12,6 +13,7 @@ mod fidelity;
 mod localization;
 mod median;
 mod mujoco;
+mod period_sweep;
 mod placement;
 mod proc_counters;
 mod real_walks;
@@ -21,6 +23,7 @@ mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
 mod top_speeds;
+mod transfer;
 mod transport;
 mod vibration;
 
@@ -36,6 +39,7 @@ fn known_gait_job(seed: u64) -> gaitfarm_worker::evaluation::Job {
         seed,
         surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
         always_run_backward: true,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     }
 }
 
@@ -79,6 +83,9 @@ pub enum Which {
     /// Runs' best sets and the known gait raced again on fresh seeds: the evolution's result
     /// without the winner's curse
     Reevaluate(reevaluate::Args),
+    /// Parameter sets raced on robots at the ends of the robust evaluation's ranges: how much
+    /// of their speed they keep off the nominal body
+    Transfer(transfer::Args),
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -96,6 +103,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Mujoco(args) => mujoco::run(args),
         Which::Vibration(args) => vibration::run(args).await,
         Which::Reevaluate(args) => reevaluate::run(args).await,
+        Which::Transfer(args) => transfer::run(args).await,
         Which::Chaos(args) => chaos::run(args).await,
     }
 }

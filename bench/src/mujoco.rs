@@ -8,11 +8,12 @@
 use super::cpu_time::thread_cpu_time;
 use anyhow::{Context, bail};
 use gaitfarm_cli::solver_args::SolverArgs;
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::{HEAD_PAN_RANGE, HEAD_TILT_RANGE, MOTOR_FRAME_SECONDS};
 use gaitfarm_robot_sim::actuators::Actuators;
-use gaitfarm_robot_sim::ers7::{self, Leg, ServoGains};
+use gaitfarm_robot_sim::ers7::{self, CommandPipeline, Drive, Leg, ServoGains};
 use gaitfarm_robot_sim::world::{SolverSettings, World, knee_anchor, leg_vector, lower_leg_shell};
 use std::fmt::Write;
 
@@ -58,13 +59,16 @@ fn targets(t: f64) -> [f64; ers7::JOINTS] {
     out
 }
 
-/// rapier3d: (CPU seconds, mean torso height in mm).
+/// rapier3d: (CPU seconds, mean torso height in mm). The targets go straight to the servos, as
+/// the MuJoCo script gives them.
 fn run_rapier(seconds: f64, settings: SolverSettings) -> (f64, f64) {
-    let mut world = World::build(Surface::Carpet, Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 }, settings);
+    let drive = Drive { pipeline: CommandPipeline::DIRECT, ..Drive::paper() };
+    let origin = Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 };
+    let mut world = World::build(Surface::Carpet, origin, settings, &drive.servos, &BodyVariant::NOMINAL);
     let frames = (seconds / MOTOR_FRAME_SECONDS).round() as u64;
     let start = thread_cpu_time();
     let mut heights = 0.0;
-    let mut servos = Actuators::new(world.joint_positions(), ServoGains::Standard.servos());
+    let mut servos = Actuators::new(world.joint_positions(), &drive);
     for frame in 0..frames {
         servos.frame(&targets(frame as f64 * MOTOR_FRAME_SECONDS));
         for _ in 0..settings.substeps {
@@ -81,9 +85,23 @@ fn sphere_inertia(kg: f64, radius_m: f64) -> f64 {
     0.4 * kg * radius_m * radius_m
 }
 
+/// A joint's rotor inertia and gear friction as MJCF attributes, with `extra` kg m^2 of rotor
+/// inertia on top of the servo's.
+fn joint_dynamics(servo: ers7::Servo, extra: f64) -> String {
+    format!(
+        r#"armature="{}" damping="{}" frictionloss="{}""#,
+        servo.armature + extra,
+        servo.viscous_friction,
+        servo.dry_friction
+    )
+}
+
 /// The ERS-7's body as MJCF, in metres, with position servos of the ERS-7's gains and torques,
-/// and `armature` kg m^2 of rotor inertia at every joint.
+/// each joint with its servo's rotor inertia and gear friction, and `armature` kg m^2 more rotor
+/// inertia at every joint than rapier3d's robot has.
 fn mjcf(armature: f64) -> String {
+    let drive = Drive::paper();
+    let dynamics = |joint: usize| joint_dynamics(drive.servos[joint], armature);
     let m = |mm: f64| mm / 1000.0;
     let [hx, hy, hz] = ers7::TORSO_HALF.map(m);
     let height = m(ers7::KNEE.along + ers7::PAW_HIND.along + ers7::PAW_RADIUS) + 0.005;
@@ -94,7 +112,7 @@ fn mjcf(armature: f64) -> String {
         xml,
         r#"<mujoco model="ers7">
   <compiler angle="radian" autolimits="true"/>
-  <default><joint armature="{armature}" limited="true"/></default>
+  <default><joint limited="true"/></default>
   <option timestep="0.004" gravity="0 0 -9.81" integrator="implicitfast"/>
   <worldbody>
     <geom type="plane" size="20 20 0.1" friction="0.9 0.005 0.0001"/>
@@ -127,13 +145,13 @@ fn mjcf(armature: f64) -> String {
         let _ = write!(
             xml,
             r#"      <body name="hip_{name}" pos="{sx} {sy} {sz}">
-        <joint name="j1_{name}" type="hinge" axis="0 -1 0" range="{}"/>
+        <joint name="j1_{name}" type="hinge" axis="0 -1 0" range="{}" {j1}/>
         <inertial pos="0 0 0" mass="{}" diaginertia="{i} {i} {i}"/>
         <body name="upper_{name}">
-          <joint name="j2_{name}" type="hinge" axis="{} 0 0" range="{}"/>
+          <joint name="j2_{name}" type="hinge" axis="{} 0 0" range="{}" {j2}/>
           <inertial pos="{}" mass="{}" diaginertia="{u} {u} {u}"/>
           <body name="shank_{name}" pos="{}">
-            <joint name="j3_{name}" type="hinge" axis="0 {} 0" range="{}"/>
+            <joint name="j3_{name}" type="hinge" axis="0 {} 0" range="{}" {j3}/>
             <inertial pos="{}" mass="{}" diaginertia="{u2} {u2} {u2}"/>
             <geom type="sphere" size="{}" pos="{}" mass="0" friction="1 0.005 0.0001"/>
 {shell}          </body>
@@ -156,6 +174,9 @@ fn mjcf(armature: f64) -> String {
             i = sphere_inertia(ers7::HIP_MASS, 0.01),
             u = sphere_inertia(ers7::UPPER_LEG_MASS, 0.02),
             u2 = sphere_inertia(ers7::LOWER_LEG_MASS, 0.02),
+            j1 = dynamics(3 * leg.index()),
+            j2 = dynamics(3 * leg.index() + 1),
+            j3 = dynamics(3 * leg.index() + 2),
         );
         for (joint, servo) in ["j1", "j2", "j3"].into_iter().zip(ServoGains::Standard.servos()) {
             let _ = writeln!(actuators, "{}", position_actuator(&format!("{joint}_{name}"), servo));
@@ -166,10 +187,10 @@ fn mjcf(armature: f64) -> String {
     let _ = write!(
         xml,
         r#"      <body name="neck" pos="{nx} {ny} {nz}">
-        <joint name="neck_tilt" type="hinge" axis="0 -1 0" range="{}"/>
+        <joint name="neck_tilt" type="hinge" axis="0 -1 0" range="{}" {tilt}/>
         <inertial pos="0 0 {}" mass="{}" diaginertia="{n} {n} {n}"/>
         <body name="head" pos="0 0 {neck}">
-          <joint name="head_pan" type="hinge" axis="0 0 1" range="{}"/>
+          <joint name="head_pan" type="hinge" axis="0 0 1" range="{}" {pan}/>
           <inertial pos="0.04 0 0.01" mass="{}" diaginertia="{h} {h} {h}"/>
         </body>
       </body>
@@ -184,6 +205,8 @@ fn mjcf(armature: f64) -> String {
         ers7::HEAD_MASS,
         n = sphere_inertia(ers7::NECK_MASS, 0.02),
         h = sphere_inertia(ers7::HEAD_MASS, 0.03),
+        tilt = dynamics(ers7::NECK_TILT),
+        pan = dynamics(ers7::HEAD_PAN),
     );
     let servos = ServoGains::Standard.servos();
     for (joint, servo) in [("neck_tilt", servos[ers7::NECK_TILT]), ("head_pan", servos[ers7::HEAD_PAN])] {

@@ -3,11 +3,15 @@
 //! ground truth beside what the real robot walked. The simulated robot is faithful when these
 //! agree: neither faster nor slower.
 
+use super::body_args::BodyArgs;
+use super::period_sweep;
 use super::top_speeds::{Motion, measure};
 use anyhow::Context;
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_protocol::HeadRequest;
-use gaitfarm_robot_sim::ers7::{JOINTS, ServoGains, full_duty_share};
+use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_robot_sim::ers7::{CommandPipeline, Drive, JOINTS, ServoGains, full_duty_share};
+use gaitfarm_robot_sim::real_walks::normal_walk::{self, NormalWalk, Stroke};
 use gaitfarm_robot_sim::real_walks::skelliptical::{self, Skelliptical, StepLengths};
 use gaitfarm_robot_sim::real_walks::upenn::{self, UPennWalk, UpdateMotion};
 use gaitfarm_robot_sim::robot::default_config;
@@ -26,10 +30,14 @@ pub struct Args {
     /// Play every entry of rUNSWift's logs, not only the fastest of each
     #[arg(long)]
     pub curves: bool,
-    /// The leg servos' no-load speed (rad/s) instead of the robot's, to see the fit of
-    /// `ers7::LEG_NO_LOAD_SPEED`: repeat for several
-    #[arg(long, value_name = "RAD_S")]
-    pub no_load_speed: Vec<f64>,
+    /// Play rUNSWift's racing walk (FF) at every PG from 8 to 40 at its top command,
+    /// everything else as learned, beside the PG their learner chose on real robots
+    #[arg(long, conflicts_with = "curves")]
+    pub period_sweep: bool,
+    /// The robot's body, changed (to see the fit of the servo constants no source gives, and
+    /// the ranges of robust evaluation)
+    #[command(flatten)]
+    pub body: BodyArgs,
     /// The physics settings
     #[command(flatten)]
     pub solver: SolverArgs,
@@ -82,47 +90,75 @@ pub struct RealWalk {
 #[derive(Debug, Clone, Copy)]
 pub enum Command {
     Skelliptical(skelliptical::Parameters, StepLengths),
+    Normal(normal_walk::Parameters, Stroke),
     UPenn(upenn::Parameters, UpdateMotion),
 }
 
 impl Command {
     fn describe(&self) -> String {
         match self {
-            Command::Skelliptical(_, l) => {
-                format!("raw {} cm / {} cm / {} deg", l.forward_cm, l.left_cm, l.turn_ccw_deg)
+            Command::Skelliptical(p, l) => {
+                format!("PG {} raw {} cm / {} cm / {} deg", p.half_step_frames, l.forward_cm, l.left_cm, l.turn_ccw_deg)
+            }
+            Command::Normal(p, s) => {
+                format!("PG {} raw {} / {} / {} mm", p.pg, s.forward_mm, s.left_mm, s.turn_mm)
             }
             Command::UPenn(_, m) => format!("{} mm / {} mm / {} rad per update", m.forward_mm, m.left_mm, m.turn_rad),
         }
     }
 
-    /// The walk's engine, and the servo gains its team ran it on.
-    fn engine(&self) -> (Box<dyn LegMotion>, ServoGains) {
+    /// The walk's engine, and the servo gains and OPEN-R buffers its team ran it on (UPenn's
+    /// walk as Tekkotsu, which carries it, buffers).
+    fn engine(&self) -> (Box<dyn LegMotion>, Drive) {
         match *self {
-            Command::Skelliptical(params, lengths) => (Box::new(Skelliptical::new(params, lengths)), ServoGains::Weak),
-            Command::UPenn(params, motion) => (Box::new(UPennWalk::new(params, motion)), ServoGains::Standard),
+            Command::Skelliptical(params, lengths) => (
+                Box::new(Skelliptical::new(params, lengths)),
+                Drive::new(ServoGains::Weak, CommandPipeline::RUNSWIFT_2005),
+            ),
+            Command::Normal(params, stroke) => (
+                Box::new(NormalWalk::new(params, stroke)),
+                Drive::new(ServoGains::Weak, CommandPipeline::RUNSWIFT_2005),
+            ),
+            Command::UPenn(params, motion) => {
+                (Box::new(UPennWalk::new(params, motion)), Drive::new(ServoGains::Standard, CommandPipeline::TEKKOTSU))
+            }
         }
     }
 }
 
 const RUNSWIFT_LOGS: &str = "rUNSWift 2005 calibration logs, base/walkBase/data/1000";
+const NORMAL_WALK_LOGS: &str = "rUNSWift 2005 NormalWalk logs, base/walkBase/data/4d35";
 
-/// One of rUNSWift's calibration logs of June 2005 (one robot, "1000"): each raw command (cm,
-/// or degrees for the turns) and the speed the real robot walked (cm/s, or deg/s).
+/// Which engine a log's raw commands were given to.
+#[derive(Debug, Clone, Copy)]
+enum Engine {
+    /// The skelliptical walk: raw commands in cm, or degrees for the turns.
+    Skelliptical(skelliptical::Parameters),
+    /// NormalWalk: raw commands are half strokes in mm.
+    Normal(normal_walk::Parameters),
+}
+
+/// One of rUNSWift's calibration logs: each raw command and the speed the real robot walked
+/// (cm/s, or deg/s).
 struct Log {
     name: &'static str,
-    params: skelliptical::Parameters,
+    engine: Engine,
     direction: Direction,
     entries: &'static [(f64, f64)],
+    source: &'static str,
 }
 
 /// The forward log of their racing set ("FF", rawFFForward.dat), and the logs of their
 /// all-round PG 22 set in every direction (rawForward, rawBackward, rawLeft, rawRight,
-/// rawTurnCCW, rawTurnCW: their calibration in SkellipticalWalk.cc has the same maxima).
+/// rawTurnCCW, rawTurnCW: their calibration in SkellipticalWalk.cc has the same maxima), all on
+/// robot "1000" in June 2005; then NormalWalk's logs on robot "4d35" in May 2005, at PG 40 (each
+/// entry's actual step over the 640 ms it took).
 #[allow(clippy::approx_constant)] // -3.14 cm/s is a measured speed, not pi
-const LOGS: [Log; 7] = [
+const LOGS: [Log; 12] = [
     Log {
         name: "rUNSWift FF",
-        params: skelliptical::FAST_FORWARD,
+        engine: Engine::Skelliptical(skelliptical::FAST_FORWARD),
+        source: RUNSWIFT_LOGS,
         direction: Direction::Forward,
         entries: &[
             (8.2, 41.01),
@@ -138,7 +174,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::Forward,
         entries: &[
             (5.0, 31.18),
@@ -154,7 +191,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::Backward,
         entries: &[
             (-4.5, -20.58),
@@ -169,7 +207,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::Left,
         entries: &[
             (8.0, 24.62),
@@ -184,7 +223,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::Right,
         entries: &[
             (-8.0, -23.26),
@@ -199,7 +239,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::TurnLeft,
         entries: &[
             (60.0, 184.325),
@@ -218,7 +259,8 @@ const LOGS: [Log; 7] = [
     },
     Log {
         name: "rUNSWift PG22",
-        params: skelliptical::PG22,
+        engine: Engine::Skelliptical(skelliptical::PG22),
+        source: RUNSWIFT_LOGS,
         direction: Direction::TurnRight,
         entries: &[
             (-60.0, -180.39),
@@ -235,32 +277,109 @@ const LOGS: [Log; 7] = [
             (-5.0, -10.25),
         ],
     },
+    Log {
+        name: "rUNSWift Normal",
+        engine: Engine::Normal(normal_walk::NORMAL),
+        source: NORMAL_WALK_LOGS,
+        direction: Direction::Forward,
+        entries: &[
+            (50.0, 30.70),
+            (45.0, 30.41),
+            (40.0, 28.10),
+            (35.0, 24.49),
+            (30.0, 21.80),
+            (25.0, 18.19),
+            (20.0, 14.07),
+            (15.0, 10.41),
+            (10.0, 6.54),
+            (5.0, 3.03),
+        ],
+    },
+    Log {
+        name: "rUNSWift Normal",
+        engine: Engine::Normal(normal_walk::NORMAL),
+        source: NORMAL_WALK_LOGS,
+        direction: Direction::Left,
+        entries: &[
+            (35.0, 17.76),
+            (30.0, 16.63),
+            (25.0, 15.13),
+            (20.0, 13.19),
+            (15.0, 10.58),
+            (10.0, 7.12),
+            (5.0, 3.16),
+        ],
+    },
+    Log {
+        name: "rUNSWift Normal",
+        engine: Engine::Normal(normal_walk::NORMAL),
+        source: NORMAL_WALK_LOGS,
+        direction: Direction::Right,
+        entries: &[
+            (-35.0, -17.82),
+            (-30.0, -17.35),
+            (-25.0, -16.99),
+            (-20.0, -14.42),
+            (-15.0, -10.94),
+            (-10.0, -7.67),
+            (-5.0, -3.98),
+        ],
+    },
+    Log {
+        name: "rUNSWift Normal",
+        engine: Engine::Normal(normal_walk::NORMAL),
+        source: NORMAL_WALK_LOGS,
+        direction: Direction::TurnLeft,
+        entries: &[
+            (35.0, 129.26),
+            (30.0, 116.61),
+            (25.0, 99.99),
+            (20.0, 79.83),
+            (15.0, 60.48),
+            (10.0, 36.80),
+            (5.0, 12.35),
+        ],
+    },
+    Log {
+        name: "rUNSWift Normal",
+        engine: Engine::Normal(normal_walk::NORMAL),
+        source: NORMAL_WALK_LOGS,
+        direction: Direction::TurnRight,
+        entries: &[
+            (-35.0, -120.09),
+            (-30.0, -110.65),
+            (-25.0, -94.96),
+            (-20.0, -74.98),
+            (-15.0, -56.43),
+            (-10.0, -35.90),
+            (-5.0, -13.60),
+        ],
+    },
 ];
 
 impl Log {
     /// Every entry of the log as a walk to play, in the speed units the benchmark reports.
     fn walks(&self) -> impl Iterator<Item = RealWalk> + '_ {
         self.entries.iter().map(|&(raw, real)| {
-            let lengths = match self.direction {
-                Direction::Forward | Direction::Backward => {
-                    StepLengths { forward_cm: raw, left_cm: 0.0, turn_ccw_deg: 0.0 }
-                }
-                Direction::Left | Direction::Right => StepLengths { forward_cm: 0.0, left_cm: raw, turn_ccw_deg: 0.0 },
-                Direction::TurnLeft | Direction::TurnRight => {
-                    StepLengths { forward_cm: 0.0, left_cm: 0.0, turn_ccw_deg: raw }
+            let (forward, left, turn) = match self.direction {
+                Direction::Forward | Direction::Backward => (raw, 0.0, 0.0),
+                Direction::Left | Direction::Right => (0.0, raw, 0.0),
+                Direction::TurnLeft | Direction::TurnRight => (0.0, 0.0, raw),
+            };
+            let command = match self.engine {
+                Engine::Skelliptical(params) => Command::Skelliptical(
+                    params,
+                    StepLengths { forward_cm: forward, left_cm: left, turn_ccw_deg: turn },
+                ),
+                Engine::Normal(params) => {
+                    Command::Normal(params, Stroke { forward_mm: forward, left_mm: left, turn_mm: turn })
                 }
             };
             let real = match self.direction {
                 Direction::TurnLeft | Direction::TurnRight => real.abs().to_radians(),
                 _ => real.abs() * 10.0,
             };
-            RealWalk {
-                walk: self.name,
-                direction: self.direction,
-                command: Command::Skelliptical(self.params, lengths),
-                real,
-                source: RUNSWIFT_LOGS,
-            }
+            RealWalk { walk: self.name, direction: self.direction, command, real, source: self.source }
         })
     }
 
@@ -281,9 +400,25 @@ fn upenn() -> RealWalk {
     }
 }
 
-/// The fastest walk of every log, and UPenn's.
+/// rUNSWift's grab-dribble walk at its calibrated top step, the quickest step of any real
+/// walk found: raw 9.27 cm is what their calibration (`SkellipticalWalk.cc`, PG 18) gives
+/// its largest step, 9.57 cm a 288 ms step.
+fn grab_dribble() -> RealWalk {
+    RealWalk {
+        walk: "rUNSWift GD",
+        direction: Direction::Forward,
+        command: Command::Skelliptical(
+            skelliptical::GRAB_DRIBBLE,
+            StepLengths { forward_cm: 9.27, left_cm: 0.0, turn_ccw_deg: 0.0 },
+        ),
+        real: 95.7 / 0.288,
+        source: "rUNSWift 2005's calibrated top step, robot/PyCode/Action.py (no log; the ball it held is left out)",
+    }
+}
+
+/// The fastest walk of every log, the grab-dribble walk's top step and UPenn's.
 pub fn walks() -> Vec<RealWalk> {
-    LOGS.iter().map(Log::fastest).chain([upenn()]).collect()
+    LOGS.iter().map(Log::fastest).chain([grab_dribble(), upenn()]).collect()
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -301,22 +436,18 @@ pub struct Played {
     pub source: &'static str,
 }
 
-/// Plays one real walk and measures it, with the leg servos' no-load speed changed where given.
+/// Plays one real walk and measures it, with the robot's body changed as `body` says.
 pub fn play(
     walk: &RealWalk,
     settings: SolverSettings,
-    no_load_speed: Option<f64>,
+    body: &BodyArgs,
     run_up_s: f64,
     timed_s: f64,
 ) -> anyhow::Result<Played> {
-    let (mut engine, gains) = walk.command.engine();
-    let mut servos = gains.servos();
-    if let Some(speed) = no_load_speed {
-        for servo in &mut servos[..3 * 4] {
-            servo.no_load_speed = speed;
-        }
-    }
-    let mut robot = SimRobot::with_servos(default_config(), settings, servos).context("the robot's configuration")?;
+    let (mut engine, drive) = walk.command.engine();
+    let drive = body.apply(drive);
+    let config = RobotConfig { body: body.body(), ..default_config() };
+    let mut robot = SimRobot::with_drive(config, settings, drive).context("the robot's configuration")?;
     let mut last = (0, 0.0);
     let step = |robot: &mut SimRobot| {
         let frame = robot.step_with(engine.as_mut(), HeadRequest::default());
@@ -341,25 +472,19 @@ pub fn play(
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let settings = args.solver.settings();
-    if let Some(bad) = args.no_load_speed.iter().find(|s| !(s.is_finite() && **s > 0.0 && **s <= 100.0)) {
-        anyhow::bail!("--no-load-speed {bad}: give a speed in (0, 100] rad/s");
-    }
-    if !args.no_load_speed.is_empty() {
-        println!("the leg servos' no-load speed against the real walks' ratios (simulated / real), {settings}");
-        let walks = walks();
-        let names: Vec<String> = walks.iter().map(|w| format!("{} {:?}", w.walk, w.direction)).collect();
-        println!("{:>8}  {}", "rad/s", names.join(" | "));
-        for &speed in &args.no_load_speed {
-            let ratios = walks
-                .iter()
-                .map(|walk| play(walk, settings, Some(speed), args.run_up, args.timed).map(|p| p.ratio))
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            println!("{speed:>8.1}  {}", ratios.iter().map(|r| format!("{r:.2}")).collect::<Vec<_>>().join(" | "));
+    args.body.validate()?;
+    if args.period_sweep {
+        let points = period_sweep::racing_walk(settings, &args.body, args.run_up, args.timed)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&points)?);
+        } else {
+            println!("{}", args.body.describe());
+            period_sweep::print_racing_walk(&points, settings);
         }
         return Ok(());
     }
     let play_all = |walks: &[RealWalk]| -> anyhow::Result<Vec<Played>> {
-        walks.iter().map(|walk| play(walk, settings, None, args.run_up, args.timed)).collect()
+        walks.iter().map(|walk| play(walk, settings, &args.body, args.run_up, args.timed)).collect()
     };
     if args.curves {
         let curves = LOGS
@@ -398,17 +523,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Ok(());
     }
     println!(
-        "real ERS-7 walks on the simulated robot ({settings}): {} s run-up, {} s timed, from ground truth",
-        args.run_up, args.timed
+        "real ERS-7 walks on the simulated robot ({settings}), {}: {} s run-up, {} s timed, from ground truth",
+        args.body.describe(),
+        args.run_up,
+        args.timed
     );
     println!(
-        "{:<14} {:<10} {:<34} {:>10} {:>10} {:>6} {:<5} {:>9}",
+        "{:<16} {:<10} {:<34} {:>10} {:>10} {:>6} {:<5} {:>9}",
         "walk", "direction", "command", "simulated", "real", "ratio", "unit", "full duty"
     );
     for p in &played {
         let simulated = if p.fell { "fell".to_owned() } else { format!("{:.2}", p.simulated) };
         println!(
-            "{:<14} {:<10} {:<34} {:>10} {:>10.2} {:>6.2} {:<5} {:>7.0} %",
+            "{:<16} {:<10} {:<34} {:>10} {:>10.2} {:>6.2} {:<5} {:>7.0} %",
             p.walk,
             format!("{:?}", p.direction),
             p.command,
@@ -420,7 +547,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     println!("full duty: the share of the {JOINTS} joints' motor frames in which a servo was at full duty");
-    println!("real figures: the fastest entry of each of the {RUNSWIFT_LOGS}; UPenn's design speed");
+    println!(
+        "real figures: the fastest entry of each of the {RUNSWIFT_LOGS} and the {NORMAL_WALK_LOGS}; the grab-dribble walk's calibrated top step; UPenn's design speed"
+    );
     Ok(())
 }
 

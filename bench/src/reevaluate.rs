@@ -106,6 +106,7 @@ async fn race(data: &RunData, forward: GaitParams, backward: GaitParams, seeds: 
             seed,
             surface: data.config.surface,
             always_run_backward: true,
+            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
         };
         let mut robot = InProcess::new(SolverSettings::PRODUCTION);
         let outcome = evaluate(&mut robot, &job, &data.config.scoring, None).await?;

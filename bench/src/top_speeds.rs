@@ -3,11 +3,14 @@
 //! reaches (the walking engine limits it to what the set can step), a run-up, then a timed
 //! stretch; beside them the real ERS-7's figures (rUNSWift 2005's logs, shared/reference/ers7.md).
 
+use super::body_args::BodyArgs;
+use super::period_sweep;
 use anyhow::Context;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::{SensorFrame, wrap_angle};
 use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
+use gaitfarm_robot_sim::ers7::Drive;
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::step_limits::steppable;
@@ -26,6 +29,13 @@ pub struct Args {
     /// Simulated seconds of the timed stretch
     #[arg(long, default_value_t = 3.0)]
     pub timed: f64,
+    /// Each set at every step period from 10 to 125 frames (80 ms to 1 s), everything else
+    /// as it is, forward, backward, sideways and turning, beside the fastest real ERS-7s
+    #[arg(long)]
+    pub period_sweep: bool,
+    /// The robot's body, changed
+    #[command(flatten)]
+    pub body: BodyArgs,
     /// Print the speeds as JSON instead of a table
     #[arg(long)]
     pub json: bool,
@@ -49,8 +59,21 @@ pub fn measure_motion(
     run_up_s: f64,
     timed_s: f64,
 ) -> anyhow::Result<Motion> {
-    let config = RobotConfig { gait, ..default_config() };
-    let mut robot = SimRobot::new(config, settings).context("the parameter set is out of bounds")?;
+    measure_motion_with(gait, settings, &BodyArgs::default(), request, run_up_s, timed_s)
+}
+
+/// [`measure_motion`] on a robot whose body is changed as `body` says.
+pub fn measure_motion_with(
+    gait: GaitParams,
+    settings: SolverSettings,
+    body: &BodyArgs,
+    request: WalkRequest,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Motion> {
+    let config = RobotConfig { gait, body: body.body(), ..default_config() };
+    let drive = body.apply(Drive::paper());
+    let mut robot = SimRobot::with_drive(config, settings, drive).context("the parameter set is out of bounds")?;
     measure(&mut robot, |robot| robot.step(request, HeadRequest::default()), run_up_s, timed_s)
 }
 
@@ -107,13 +130,22 @@ pub struct TopSpeed {
 #[derive(Debug, Clone, Serialize)]
 pub struct Envelope {
     pub params: String,
+    /// The set's step period (motor frames).
+    pub step_frames: f64,
     pub speeds: Vec<TopSpeed>,
 }
 
 /// The 8 walk directions (degrees, counter-clockwise from forward) and the two turns.
 const DIRECTIONS: [f64; 8] = [0.0, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0, -45.0];
 
-pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> anyhow::Result<Envelope> {
+/// `gait`'s top speeds on a robot whose body is changed as `body` says.
+pub fn envelope(
+    name: &str,
+    gait: GaitParams,
+    body: &BodyArgs,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Envelope> {
     let mut speeds = Vec::new();
     for degrees in DIRECTIONS {
         let (s, c) = degrees.to_radians().sin_cos();
@@ -122,7 +154,7 @@ pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> an
             left_mm_s: s * MAX_LINEAR_SPEED_MM_S,
             turn_rad_s: 0.0,
         };
-        let measured = measure_motion(gait, SolverSettings::PRODUCTION, request, run_up_s, timed_s)?;
+        let measured = measure_motion_with(gait, SolverSettings::PRODUCTION, body, request, run_up_s, timed_s)?;
         let planned = steppable(&gait, request);
         speeds.push(TopSpeed {
             motion: format!("{degrees:.0} deg"),
@@ -133,7 +165,7 @@ pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> an
     }
     for (motion, sign) in [("turn left", 1.0), ("turn right", -1.0)] {
         let request = WalkRequest { turn_rad_s: sign * MAX_TURN_SPEED_RAD_S, ..WalkRequest::STAND };
-        let measured = measure_motion(gait, SolverSettings::PRODUCTION, request, run_up_s, timed_s)?;
+        let measured = measure_motion_with(gait, SolverSettings::PRODUCTION, body, request, run_up_s, timed_s)?;
         speeds.push(TopSpeed {
             motion: motion.to_owned(),
             speed: sign * measured.turn_rad_s,
@@ -141,7 +173,7 @@ pub fn envelope(name: &str, gait: GaitParams, run_up_s: f64, timed_s: f64) -> an
             measured,
         });
     }
-    Ok(Envelope { params: name.to_owned(), speeds })
+    Ok(Envelope { params: name.to_owned(), step_frames: gait.step_frames, speeds })
 }
 
 /// The real ERS-7's figures to set beside each motion: rUNSWift 2005's calibration logs
@@ -159,24 +191,50 @@ fn real_ers7(motion: &str) -> &'static str {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    args.body.validate()?;
+    if args.period_sweep {
+        let mut sweeps = Vec::new();
+        for source in &args.params {
+            let gait = gaitfarm_cli::input_file::load_params(source)?;
+            let points = period_sweep::parameter_set(gait, &args.body, args.run_up, args.timed)?;
+            if !args.json {
+                println!("{}", args.body.describe());
+                period_sweep::print_parameter_set(source, gait.step_frames, &points);
+            }
+            sweeps
+                .push(serde_json::json!({ "params": source, "own_step_frames": gait.step_frames, "periods": points }));
+        }
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&sweeps)?);
+        }
+        return Ok(());
+    }
     let mut envelopes = Vec::new();
     for source in &args.params {
         let gait = gaitfarm_cli::input_file::load_params(source)?;
-        envelopes.push(envelope(source, gait, args.run_up, args.timed)?);
+        envelopes.push(envelope(source, gait, &args.body, args.run_up, args.timed)?);
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&envelopes)?);
         return Ok(());
     }
     println!(
-        "top speeds from ground truth: requests of {MAX_LINEAR_SPEED_MM_S:.0} mm/s or {MAX_TURN_SPEED_RAD_S:.0} rad/s, {} s run-up, {} s timed",
-        args.run_up, args.timed
+        "top speeds from ground truth ({}): requests of {MAX_LINEAR_SPEED_MM_S:.0} mm/s or {MAX_TURN_SPEED_RAD_S:.0} rad/s, {} s run-up, {} s timed",
+        args.body.describe(),
+        args.run_up,
+        args.timed
     );
     let mut header = format!("{:<12}", "motion");
     for envelope in &envelopes {
         header += &format!(" | {:>26}", shorten(&envelope.params));
     }
     println!("{header} | real ERS-7 (rUNSWift 2005)");
+    let mut periods = format!("{:<12}", "step period");
+    for envelope in &envelopes {
+        let step_ms = envelope.step_frames * gaitfarm_protocol::walk::MOTOR_FRAME_SECONDS * 1e3;
+        periods += &format!(" | {:>26}", format!("T {:.1} ({step_ms:.0} ms)", envelope.step_frames));
+    }
+    println!("{periods} |");
     println!("{:<12}{}", "", " |   measured (planned) units".repeat(envelopes.len()));
     for (i, first) in envelopes[0].speeds.iter().enumerate() {
         let unit = if first.motion.starts_with("turn") { "rad/s" } else { "mm/s" };

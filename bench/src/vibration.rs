@@ -30,8 +30,14 @@ async fn race(gait: gaitfarm_protocol::GaitParams, seeds: &[u64], vibration: Vib
     let settings = Settings { weights: Weights { vibration, ..Weights::default() }, ..Settings::default() };
     let mut outcomes: Vec<Outcome> = Vec::new();
     for &seed in seeds {
-        let job =
-            Job { forward_gait: gait, backward_gait: gait, seed, surface: Surface::Carpet, always_run_backward: true };
+        let job = Job {
+            forward_gait: gait,
+            backward_gait: gait,
+            seed,
+            surface: Surface::Carpet,
+            always_run_backward: true,
+            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+        };
         let mut robot = InProcess::new(SolverSettings::PRODUCTION);
         outcomes.push(evaluate(&mut robot, &job, &settings, None).await?);
     }

@@ -39,9 +39,21 @@ pub struct RunArgs {
     /// Two populations (forward and backward part) or one for both [default: two]
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub populations: Option<Populations>,
+    /// Robust evaluation: each job's robot drawn from the ranges of what the sources leave
+    /// open about the ERS-7 (the configuration's `robustness` sets them), or the nominal robot
+    /// for every job [default: the configuration's]
+    #[arg(long, value_enum, conflicts_with = "resume")]
+    pub robustness: Option<Toggle>,
     /// Print the default configuration as JSON and exit
     #[arg(long)]
     pub print_config: bool,
+}
+
+/// A setting turned on or off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Toggle {
+    On,
+    Off,
 }
 
 impl RunArgs {
@@ -56,6 +68,11 @@ impl RunArgs {
         config.populations = self.populations.unwrap_or(config.populations);
         if let Some(method) = self.optimizer.filter(|m| *m != config.optimizer.method()) {
             config.optimizer = OptimizerSettings::default_for(method);
+        }
+        match self.robustness {
+            Some(Toggle::On) => config.robustness = Some(config.robustness.unwrap_or_default()),
+            Some(Toggle::Off) => config.robustness = None,
+            None => {}
         }
         let source = self.config.as_deref().unwrap_or(Path::new("the run configuration"));
         check(source, config.validate())?;
@@ -94,6 +111,10 @@ impl RunArgs {
                 Populations::Single => "single",
             };
             out.extend(["--populations".into(), name.into()]);
+        }
+        if let Some(toggle) = self.robustness {
+            let name = if toggle == Toggle::On { "on" } else { "off" };
+            out.extend(["--robustness".into(), name.into()]);
         }
         out
     }

@@ -1,5 +1,6 @@
 //! Requests a client (a worker, a test, the demo) sends to one robot's `rpc` queryable.
 
+use crate::body::BodyVariant;
 use crate::calibration::CalibrationTable;
 use crate::gait_params::GaitParams;
 use crate::ids::ClientId;
@@ -79,4 +80,7 @@ pub struct RobotConfig {
     /// The odometry calibration the walking engine applies to every request (and its
     /// parameter sets per boundary point), or none: requests are stepped as they are.
     pub calibration: Option<Box<CalibrationTable>>,
+    /// How this robot's body differs from the nominal ERS-7's.
+    #[serde(default)]
+    pub body: BodyVariant,
 }

@@ -1,6 +1,7 @@
 //! An evaluation run's job and its outcome: what a coordinator asks of a worker and what comes
 //! back. Both travel in bincode inside the job messages and as JSON on the live streams.
 
+use crate::body::BodyVariant;
 use crate::client_to_robot::Surface;
 use crate::gait_params::GaitParams;
 use serde::{Deserialize, Serialize};
@@ -18,6 +19,9 @@ pub struct Job {
     /// (the robot is put at the backward part's start), since it is a different individual.
     #[serde(default)]
     pub always_run_backward: bool,
+    /// The robot's body for this job (robust evaluation draws one per job; nominal otherwise).
+    #[serde(default)]
+    pub body: BodyVariant,
 }
 
 /// Every term of the paper's fitness for one part, and the fitness they make.

@@ -81,6 +81,8 @@ pub enum ParamError {
     OutOfBounds { name: &'static str, value: f64, min: f64, max: f64 },
     #[error("a gait parameter set has {expected} genes, got {got}")]
     WrongLength { expected: usize, got: usize },
+    #[error("robot body {name} = {value} must be a number in [{min}, {max}]")]
+    Body { name: &'static str, value: f64, min: f64, max: f64 },
 }
 
 impl GaitParams {

@@ -6,6 +6,7 @@
 //! walk requests, sensor frames, jobs and outcomes) live in modules of their own, and
 //! `run_stream` holds what a coordinator publishes in JSON.
 
+pub mod body;
 pub mod calibration;
 pub mod client_to_robot;
 pub mod codec;

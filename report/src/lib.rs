@@ -241,6 +241,7 @@ async fn course_replays(run: &RunData) -> anyhow::Result<(CourseFigure, String)>
         seed: run.config.seed,
         surface: run.config.surface,
         always_run_backward: run.config.populations == Populations::Two,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     };
     runs.push(("known gait".to_owned(), crate::replay::replay(&job, &run.config.scoring, 0).await?));
     let notes = format!("<ul>{}</ul>", notes.iter().map(|n| format!("<li>{}</li>", escape(n))).collect::<String>());

@@ -7,8 +7,12 @@
 //!
 //! The law is applied once per physics step as one of two implicit motor settings that agree
 //! where they meet (at the edge of the band), so a stiff spring on a 40 g link stays stable.
+//! The rotor's inertia and the gear train's friction are the joint's own (`world`), and the
+//! targets reach the servos through OPEN-R's buffers ([`ers7::CommandPipeline`]), late by
+//! their depth.
 
-use crate::ers7::{self, JOINTS, Leg, Servo};
+use crate::ers7::{self, Drive, JOINTS, Leg, Servo};
+use std::collections::VecDeque;
 
 /// How one joint's motor is driven for one physics step: the torque is
 /// `stiffness * (target - angle) + damping * (velocity - speed)`, with `stiffness` zero at full
@@ -41,6 +45,9 @@ pub fn setting(servo: &Servo, reference: f64, angle: f64) -> (MotorSetting, bool
 #[derive(Debug, Clone)]
 pub struct Actuators {
     servos: [Servo; JOINTS],
+    /// Targets the engine has computed that OPEN-R has not handed to the servos yet, oldest
+    /// first: always the pipeline's depth of them.
+    queued: VecDeque<[f64; JOINTS]>,
     references: [f64; JOINTS],
     /// Which joints were at full duty in the current motor frame.
     saturated: [bool; JOINTS],
@@ -48,17 +55,26 @@ pub struct Actuators {
 }
 
 impl Actuators {
-    /// These servos, their references starting at `angles` (the joints' measured angles).
-    pub fn new(angles: [f64; JOINTS], servos: [Servo; JOINTS]) -> Self {
-        Self { servos, references: angles, saturated: [false; JOINTS], saturations: 0 }
+    /// `drive`'s servos and pipeline, the references and the queued targets starting at
+    /// `angles` (the joints' measured angles).
+    pub fn new(angles: [f64; JOINTS], drive: &Drive) -> Self {
+        Self {
+            servos: drive.servos,
+            queued: std::iter::repeat_n(angles, drive.delay_frames()).collect(),
+            references: angles,
+            saturated: [false; JOINTS],
+            saturations: 0,
+        }
     }
 
-    /// Takes one motor frame's targets. A target that is not a finite number leaves its
-    /// joint's reference where it is.
+    /// Takes one motor frame's targets from the engine; the servos take the oldest queued
+    /// frame's. A target that is not a finite number leaves its joint's reference where it is.
     pub fn frame(&mut self, targets: &[f64; JOINTS]) {
         self.saturations += self.saturated.iter().filter(|&&s| s).count() as u64;
         self.saturated = [false; JOINTS];
-        for (reference, &target) in self.references.iter_mut().zip(targets) {
+        self.queued.push_back(*targets);
+        let targets = self.queued.pop_front().unwrap_or(*targets);
+        for (reference, &target) in self.references.iter_mut().zip(&targets) {
             if target.is_finite() {
                 *reference = target;
             }
@@ -96,7 +112,7 @@ impl Actuators {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ers7::{LEG_SERVO, ServoGains};
+    use crate::ers7::{CommandPipeline, LEG_SERVO, ServoGains};
 
     #[test]
     fn within_the_band_the_servo_is_a_spring_and_beyond_it_a_motor_at_full_voltage() {
@@ -121,7 +137,8 @@ mod tests {
 
     #[test]
     fn a_broken_target_holds_the_joint_and_saturation_is_counted_per_frame() {
-        let mut servos = Actuators::new([0.3; JOINTS], ServoGains::Standard.servos());
+        let direct = Drive::new(ServoGains::Standard, CommandPipeline::DIRECT);
+        let mut servos = Actuators::new([0.3; JOINTS], &direct);
         let mut targets = [0.3; JOINTS];
         targets[4] = f64::NAN;
         targets[0] = 1.0;
@@ -132,6 +149,19 @@ mod tests {
         assert_eq!(settings[4].target, 0.3);
         servos.frame(&targets);
         assert_eq!(servos.saturations(), 1, "joint 0 was at full duty in one frame");
+    }
+
+    #[test]
+    fn the_servos_take_each_target_as_many_frames_late_as_open_r_queues() {
+        let drive = Drive::new(ServoGains::Standard, CommandPipeline::TEKKOTSU);
+        assert_eq!(CommandPipeline::TEKKOTSU.delay_frames(), 4, "32 ms");
+        assert_eq!(CommandPipeline::RUNSWIFT_2005.delay_frames(), 1);
+        let mut servos = Actuators::new([0.0; JOINTS], &drive);
+        for frame in 1..=8 {
+            servos.frame(&[frame as f64 * 0.01; JOINTS]);
+            let taken = if frame > 4 { (frame - 4) as f64 * 0.01 } else { 0.0 };
+            assert!((servos.references()[0] - taken).abs() < 1e-12, "frame {frame}");
+        }
     }
 
     #[test]

@@ -3,12 +3,13 @@
 
 use crate::actuators::Actuators;
 use crate::camera::{Camera, CameraPose, PoseHistory};
-use crate::ers7::{self, Servo, ServoGains};
+use crate::ers7::{self, Drive};
 use crate::gait::GaitEngine;
 use crate::kinematics::LegAngles;
 use crate::lens::CameraModel;
 use crate::surface;
 use crate::world::{SolverSettings, World};
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::sensors::{GroundTruth, JointAngles, Pose2, Pose3, SensorFrame};
@@ -28,6 +29,7 @@ pub fn default_config() -> RobotConfig {
         seed: 0,
         start: Pose2 { x_mm: -1500.0, y_mm: 0.0, theta_rad: 0.0 },
         calibration: None,
+        body: BodyVariant::NOMINAL,
     }
 }
 
@@ -54,7 +56,7 @@ impl LegMotion for GaitEngine {
 pub struct SimRobot {
     config: RobotConfig,
     settings: SolverSettings,
-    servos: [Servo; ers7::JOINTS],
+    drive: Drive,
     world: World,
     gait: GaitEngine,
     actuators: Actuators,
@@ -77,30 +79,29 @@ impl SimRobot {
 
     /// A robot whose camera forms its images as `camera` says (for comparing camera models).
     pub fn with_camera(config: RobotConfig, settings: SolverSettings, camera: CameraModel) -> Result<Self, ParamError> {
-        Self::build(config, settings, camera, ServoGains::Standard.servos())
+        Self::build(config, settings, camera, Drive::paper())
     }
 
-    /// A robot whose joints have these servos (the farm's run on `ServoGains::Standard`'s).
-    pub fn with_servos(
-        config: RobotConfig,
-        settings: SolverSettings,
-        servos: [Servo; ers7::JOINTS],
-    ) -> Result<Self, ParamError> {
-        Self::build(config, settings, CameraModel::ERS7, servos)
+    /// A robot whose joints are driven as `drive` says (the farm's by [`Drive::paper`]).
+    pub fn with_drive(config: RobotConfig, settings: SolverSettings, drive: Drive) -> Result<Self, ParamError> {
+        Self::build(config, settings, CameraModel::ERS7, drive)
     }
 
+    /// `drive` is the engine's as the nominal robot has it; the configuration's body varies it.
     fn build(
         config: RobotConfig,
         settings: SolverSettings,
         camera: CameraModel,
-        servos: [Servo; ers7::JOINTS],
+        drive: Drive,
     ) -> Result<Self, ParamError> {
         config.gait.validate()?;
-        let world = World::build(config.surface, config.start, settings);
+        config.body.validate()?;
+        let varied = drive.with_body(&config.body);
+        let world = World::build(config.surface, config.start, settings, &varied.servos, &config.body);
         let mut robot = Self {
             gait: GaitEngine::new(config.gait, config.start).with_calibration(config.calibration.clone()),
-            actuators: Actuators::new(world.joint_positions(), servos),
-            servos,
+            actuators: Actuators::new(world.joint_positions(), &varied),
+            drive,
             camera: Camera::new(camera, surface::gray_level(config.surface)),
             noise: ChaCha8Rng::seed_from_u64(config.seed),
             head: HeadRequest::default(),
@@ -124,8 +125,8 @@ impl SimRobot {
     pub fn reset(&mut self) {
         let config = self.config.clone();
         let camera = *self.camera.model();
-        *self = Self::build(config, self.settings, camera, self.servos)
-            .unwrap_or_else(|_| unreachable!("validated before"));
+        *self =
+            Self::build(config, self.settings, camera, self.drive).unwrap_or_else(|_| unreachable!("validated before"));
     }
 
     /// Changes the gait on the fly (not the configuration: a reset goes back to that).
@@ -146,7 +147,7 @@ impl SimRobot {
         }
         self.motor_frames = 0;
         self.camera_history.clear();
-        self.actuators = Actuators::new(self.actuators.references(), self.servos);
+        self.actuators = Actuators::new(self.actuators.references(), &self.drive.with_body(&self.config.body));
         self.gait =
             GaitEngine::new(self.config.gait, self.config.start).with_calibration(self.config.calibration.clone());
         self.previous_velocity = to_na(self.world.torso_velocity());

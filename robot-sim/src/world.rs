@@ -5,8 +5,9 @@
 //! Units here are rapier's: metres, kilograms, seconds; the world frame has z up.
 
 use crate::actuators::MotorSetting;
-use crate::ers7::{self, Leg, LegPoint};
+use crate::ers7::{self, Leg, LegPoint, Servo};
 use crate::surface;
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::sensors::Pose2;
 use rapier3d::prelude::*;
@@ -85,7 +86,7 @@ fn v(x: f64, y: f64, z: f64) -> Vector {
 
 /// A link body's mass: a point-like mass with a small inertia so that the tiny links stay well
 /// conditioned.
-fn mass(kg: f64, com: Vector, radius_m: f32) -> MassProperties {
+fn link_mass(kg: f64, com: Vector, radius_m: f32) -> MassProperties {
     let kg = kg as f32;
     let inertia = 0.4 * kg * radius_m * radius_m;
     MassProperties::new(com, kg, Vector::splat(inertia))
@@ -131,7 +132,17 @@ const COWLING_FRICTION: f32 = 0.5;
 impl World {
     /// Builds the floor and the robot standing at `start`, legs straight, torso level and high
     /// enough for the paws to clear the floor; the servos then lower it into the gait's crouch.
-    pub fn build(surface: Surface, start: Pose2, settings: SolverSettings) -> Self {
+    /// Each joint carries its servo's rotor inertia and gear friction; `body` scales the links'
+    /// masses and the friction between the legs and the floor.
+    pub fn build(
+        surface: Surface,
+        start: Pose2,
+        settings: SolverSettings,
+        servos: &[Servo; ers7::JOINTS],
+        body: &BodyVariant,
+    ) -> Self {
+        let grip = body.paw_friction as f32;
+        let mass = |kg: f64| kg * body.mass;
         let mut physics = PhysicsWorld::new();
         physics.gravity = Vector::new(0.0, 0.0, GRAVITY);
         physics.integration_parameters.dt = settings.dt();
@@ -146,7 +157,7 @@ impl World {
         let floor = physics.insert_collider(
             ColliderBuilder::cuboid(20.0, 20.0, 0.05)
                 .translation(Vector::new(0.0, 0.0, -0.05))
-                .friction(surface::friction(surface))
+                .friction(surface::friction(surface) * grip)
                 .friction_combine_rule(CoefficientCombineRule::Min),
             Some(ground),
         );
@@ -161,7 +172,7 @@ impl World {
         let torso = physics.insert_body(
             RigidBodyBuilder::dynamic()
                 .pose(place(Vector::ZERO))
-                .additional_mass_properties(box_mass(ers7::TORSO_MASS, v(half[0], half[1], half[2])))
+                .additional_mass_properties(box_mass(mass(ers7::TORSO_MASS), v(half[0], half[1], half[2])))
                 .can_sleep(false),
         );
         let torso_collider = physics.insert_collider(
@@ -179,21 +190,23 @@ impl World {
             let pivot = v(shoulder[0], shoulder[1], shoulder[2]);
             let knee = knee_anchor(leg);
             let paw_centre = leg_vector(leg, leg.paw());
-            let hip =
-                physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
-                    ers7::HIP_MASS,
+            let hip = physics.insert_body(
+                RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(link_mass(
+                    mass(ers7::HIP_MASS),
                     Vector::ZERO,
                     0.01,
-                )));
-            let upper =
-                physics.insert_body(RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(mass(
-                    ers7::UPPER_LEG_MASS,
+                )),
+            );
+            let upper = physics.insert_body(
+                RigidBodyBuilder::dynamic().pose(place(pivot)).additional_mass_properties(link_mass(
+                    mass(ers7::UPPER_LEG_MASS),
                     knee * 0.5,
                     0.02,
-                )));
+                )),
+            );
             let shank = physics.insert_body(
-                RigidBodyBuilder::dynamic().pose(place(pivot + knee)).additional_mass_properties(mass(
-                    ers7::LOWER_LEG_MASS,
+                RigidBodyBuilder::dynamic().pose(place(pivot + knee)).additional_mass_properties(link_mass(
+                    mass(ers7::LOWER_LEG_MASS),
                     paw_centre * 0.6,
                     0.02,
                 )),
@@ -202,14 +215,16 @@ impl World {
                 ColliderBuilder::ball(ers7::PAW_RADIUS as f32 * MM)
                     .translation(paw_centre)
                     .density(0.0)
-                    .friction(PAW_FRICTION),
+                    .friction(PAW_FRICTION * grip),
                 Some(shank),
             );
             let shell = lower_leg_shell(leg)
                 .into_iter()
                 .map(|(a, b, radius)| {
                     physics.insert_collider(
-                        ColliderBuilder::capsule_from_endpoints(a, b, radius).density(0.0).friction(COWLING_FRICTION),
+                        ColliderBuilder::capsule_from_endpoints(a, b, radius)
+                            .density(0.0)
+                            .friction(COWLING_FRICTION * grip),
                         Some(shank),
                     )
                 })
@@ -231,15 +246,13 @@ impl World {
 
         let neck_base = v(ers7::NECK_BASE[0], ers7::NECK_BASE[1], ers7::NECK_BASE[2]);
         let neck =
-            physics.insert_body(RigidBodyBuilder::dynamic().pose(place(neck_base)).additional_mass_properties(mass(
-                ers7::NECK_MASS,
-                v(0.0, 0.0, ers7::NECK_LENGTH / 2.0),
-                0.02,
-            )));
+            physics.insert_body(RigidBodyBuilder::dynamic().pose(place(neck_base)).additional_mass_properties(
+                link_mass(mass(ers7::NECK_MASS), v(0.0, 0.0, ers7::NECK_LENGTH / 2.0), 0.02),
+            ));
         let pan_point = v(0.0, 0.0, ers7::NECK_LENGTH);
         let head = physics.insert_body(
-            RigidBodyBuilder::dynamic().pose(place(neck_base + pan_point)).additional_mass_properties(mass(
-                ers7::HEAD_MASS,
+            RigidBodyBuilder::dynamic().pose(place(neck_base + pan_point)).additional_mass_properties(link_mass(
+                mass(ers7::HEAD_MASS),
                 v(40.0, 0.0, 10.0),
                 0.03,
             )),
@@ -255,7 +268,7 @@ impl World {
             .insert(neck, head, servo_joint(Vector::Z, pan_point, Vector::ZERO, pan_limits), true)
             .expect("the head joins the multibody");
 
-        Self {
+        let mut world = Self {
             physics,
             floor,
             torso,
@@ -266,6 +279,35 @@ impl World {
             shells: shells.try_into().unwrap_or_else(|_| unreachable!("four shells")),
             neck_tilt,
             head_pan,
+        };
+        world.set_joint_dynamics(servos);
+        world
+    }
+
+    /// Each joint's rotor inertia, viscous and dry friction, as rapier's per-DoF armature,
+    /// damping and friction (MuJoCo's `armature`, `damping` and `frictionloss`). rapier gives
+    /// every angular DoF a damping of 0.1 by default, the free torso's too, which would brake
+    /// the body's turning and rocking in the air: the torso's is zero, the joints' are their
+    /// gear trains'.
+    fn set_joint_dynamics(&mut self, servos: &[Servo; ers7::JOINTS]) {
+        let dofs: Vec<(usize, Servo)> = self
+            .joints()
+            .into_iter()
+            .zip(servos)
+            .filter_map(|(joint, servo)| {
+                let (multibody, link) = self.physics.multibody_joints.get(joint)?;
+                Some((multibody.link(link)?.assembly_id(), *servo))
+            })
+            .collect();
+        assert_eq!(dofs.len(), ers7::JOINTS, "every servo drives a joint of the multibody");
+        let Some((multibody, _)) = self.physics.multibody_joints.get_mut(self.neck_tilt) else {
+            unreachable!("the neck is a multibody joint")
+        };
+        multibody.damping_mut().fill(0.0);
+        for (dof, servo) in dofs {
+            multibody.armature_mut()[dof] = servo.armature as f32;
+            multibody.damping_mut()[dof] = servo.viscous_friction as f32;
+            multibody.frictions_mut()[dof] = servo.dry_friction as f32;
         }
     }
 
@@ -424,15 +466,27 @@ mod tests {
     /// its DoF tree. Were it to fall back on the dense LU, the robot would walk the same and
     /// its physics cost half as much again, without a word.
     #[test]
-    fn the_mass_matrix_is_factorised_along_the_dof_tree() {
-        let mut world =
-            World::build(Surface::Carpet, Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 }, SolverSettings::PRODUCTION);
+    fn the_mass_matrix_is_factorised_along_the_dof_tree_and_the_joints_carry_their_servos() {
+        let mut world = World::build(
+            Surface::Carpet,
+            Pose2 { x_mm: 0.0, y_mm: 0.0, theta_rad: 0.0 },
+            SolverSettings::PRODUCTION,
+            &ers7::ServoGains::Standard.servos(),
+            &BodyVariant::NOMINAL,
+        );
         for _ in 0..50 {
             world.step();
         }
         let (multibody, _) =
             world.physics.multibody_joints.get(world.neck_tilt).expect("the neck is a multibody joint");
         assert_eq!(multibody.ndofs(), 20, "a free torso, four legs of three joints, neck and head");
+        let root_damping: Vec<f32> = multibody.damping().iter().take(6).copied().collect();
+        assert_eq!(root_damping, vec![0.0; 6], "rapier's default damping is off the free torso");
+        let j1 = world.physics.multibody_joints.get(world.legs[0].0[0]).and_then(|(m, l)| m.link(l)).unwrap();
+        let dof = j1.assembly_id();
+        assert_eq!(multibody.armature()[dof], ers7::LEG_ARMATURE as f32);
+        assert_eq!(multibody.damping()[dof], ers7::LEG_VISCOUS_FRICTION as f32);
+        assert_eq!(multibody.frictions()[dof], ers7::LEG_DRY_FRICTION as f32);
         assert!(
             matches!(multibody.inv_augmented_mass(), MassFactorization::Tree(_)),
             "the ERS-7's mass matrix was factorised densely: is the [patch.crates-io] of vendor/rapier3d in effect?"

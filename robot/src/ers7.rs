@@ -119,14 +119,26 @@ pub const fn per_joint<T: Copy>(values: [T; 5]) -> [T; JOINTS] {
 /// motor's torque is `stall_torque * (duty - speed / no_load_speed)`: the faster it turns, the
 /// less it pushes (its back-EMF), and it cannot turn faster than `no_load_speed` unloaded. So a
 /// joint asked to move faster than it can lags behind its target, and more so under load.
+///
+/// Through its gear the motor also makes the joint heavier and stickier: its rotor's inertia
+/// seen at the joint (`armature`, the rotor's inertia times the gear ratio squared), and the
+/// gear train's viscous and dry friction. Each must be paid at every reversal of a step, so
+/// they are what makes quick steps dear.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Servo {
     /// Torque at full duty, standing still (N m).
     pub stall_torque: f64,
-    /// Speed at full duty with no load (rad/s).
+    /// The motor's speed at full duty with no load, at the joint, before the gear train's
+    /// friction (rad/s).
     pub no_load_speed: f64,
     /// Position error at which the duty is full (rad).
     pub band: f64,
+    /// The rotor's inertia reflected through the gear (kg m^2).
+    pub armature: f64,
+    /// The gear train's viscous friction (N m s / rad).
+    pub viscous_friction: f64,
+    /// The gear train's dry (Coulomb) friction (N m).
+    pub dry_friction: f64,
 }
 
 impl Servo {
@@ -138,27 +150,65 @@ impl Servo {
     pub fn damping(&self) -> f64 {
         self.stall_torque / self.no_load_speed
     }
+    /// How fast the joint turns at full duty with nothing but its gear train to drive
+    /// (rad/s): the motor's no-load speed less what the friction takes.
+    pub fn free_speed(&self) -> f64 {
+        ((self.stall_torque - self.dry_friction) / (self.damping() + self.viscous_friction)).max(0.0)
+    }
     /// The same servo under a controller whose gain is `factor` times this one's.
     pub fn with_gain(self, factor: f64) -> Self {
         Self { band: self.band / factor, ..self }
     }
 }
 
-/// The leg servos' no-load speed (rad/s): fitted, as docs/robot-model.md ("The body and its servos")
-/// tells, to rUNSWift 2005's fastest walk on the real robot; Sony's recommended figures are
-/// what a joint keeps up under a walking load, not its limit.
-pub const LEG_NO_LOAD_SPEED: f64 = 12.0;
+/// The leg motors' no-load speed at the joint (rad/s): fitted, as docs/robot-model.md ("The
+/// servos") tells, to rUNSWift 2005's racing walk at PG 22 on the real robot (410 mm/s).
+/// With the gear train's friction the joint turns freely at 7.25 rad/s ([`Servo::free_speed`]),
+/// 1.4 to 1.5 times Sony's recommended speeds.
+pub const LEG_NO_LOAD_SPEED: f64 = 15.0;
+/// The leg motors' rotor inertia at the joint (kg m^2): fitted to the step period at which
+/// rUNSWift's learner found their racing walk fastest on real robots, PG 22.5 and 21.8
+/// (`gaitfarm bench real-walks --period-sweep`): with less the walk is fastest at quicker
+/// steps than a real ERS-7's, with more at slower ones (docs/robot-model.md).
+pub const LEG_ARMATURE: f64 = 0.005;
+/// The leg gear trains' viscous friction (N m s / rad): what the robot had as rapier's default
+/// joint damping when the no-load speed was first fitted; the two trade against each other, so
+/// only the free speed they give together is fitted.
+pub const LEG_VISCOUS_FRICTION: f64 = 0.1;
+/// The leg gear trains' dry friction (N m): no figure is published; a thirtieth of the stall
+/// torque, chosen within what the robot does (more than 0.1 N m slows the racing walk by
+/// more than the log's spread; docs/robot-model.md).
+pub const LEG_DRY_FRICTION: f64 = 0.05;
 
 /// The leg servos under Sony's "standard" gains. No torque figure for the ERS-7's leg motors is
 /// published; the stall torque is bounded from what the robot does (docs/robot-model.md, "The
 /// body and its servos"). The band gives the standard gains' stiffness, 30 N m / rad: the robot holds
 /// its crouch within a degree or two.
-pub const LEG_SERVO: Servo = Servo { stall_torque: 1.5, no_load_speed: LEG_NO_LOAD_SPEED, band: 0.05 };
+pub const LEG_SERVO: Servo = Servo {
+    stall_torque: 1.5,
+    no_load_speed: LEG_NO_LOAD_SPEED,
+    band: 0.05,
+    armature: LEG_ARMATURE,
+    viscous_friction: LEG_VISCOUS_FRICTION,
+    dry_friction: LEG_DRY_FRICTION,
+};
 /// The head's servos: gentler motors, at Sony's recommended speeds.
-pub const NECK_TILT_SERVO: Servo =
-    Servo { stall_torque: 0.8, no_load_speed: NECK_TILT_RECOMMENDED_SPEED, band: 0.8 / 6.0 };
-pub const HEAD_PAN_SERVO: Servo =
-    Servo { stall_torque: 0.8, no_load_speed: HEAD_PAN_RECOMMENDED_SPEED, band: 0.8 / 6.0 };
+pub const NECK_TILT_SERVO: Servo = Servo {
+    stall_torque: 0.8,
+    no_load_speed: NECK_TILT_RECOMMENDED_SPEED,
+    band: 0.8 / 6.0,
+    armature: 0.0,
+    viscous_friction: LEG_VISCOUS_FRICTION,
+    dry_friction: 0.0,
+};
+pub const HEAD_PAN_SERVO: Servo = Servo {
+    stall_torque: 0.8,
+    no_load_speed: HEAD_PAN_RECOMMENDED_SPEED,
+    band: 0.8 / 6.0,
+    armature: 0.0,
+    viscous_friction: LEG_VISCOUS_FRICTION,
+    dry_friction: 0.0,
+};
 
 /// Sony's two sets of servo gains (Model Information, 2.2). "Weak" has P 0x10 against 0x1C at
 /// J1 and J3 and 0x0A against 0x14 at J2; rUNSWift walked on it.
@@ -178,6 +228,84 @@ impl ServoGains {
         };
         let leg = LEG_SERVO;
         per_joint([leg.with_gain(j1_j3), leg.with_gain(j2), leg.with_gain(j1_j3), NECK_TILT_SERVO, HEAD_PAN_SERVO])
+    }
+}
+
+/// How OPEN-R carries an engine's joint targets to the servos: the engine fills buffers of
+/// `frames_per_buffer` motor frames, and `buffers` of them are queued, so a frame computed now
+/// takes effect [`CommandPipeline::delay_frames`] frames later. An engine that reacts to what
+/// it sees reacts that much later; an open-loop walk is only shifted in time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CommandPipeline {
+    pub frames_per_buffer: u32,
+    pub buffers: u32,
+}
+
+impl CommandPipeline {
+    /// Tekkotsu's (Shared/ERS7Info.h, Motion/MotionCommand.h): 4 frames a buffer, two buffers,
+    /// "about 32 ms" from command to effect. The paper's GermanTeam engine ran on OPEN-R as
+    /// well; its buffering is not published, so the farm's robot uses Tekkotsu's.
+    pub const TEKKOTSU: CommandPipeline = CommandPipeline { frames_per_buffer: 4, buffers: 2 };
+    /// rUNSWift 2005's: 1 frame a buffer, two buffers.
+    pub const RUNSWIFT_2005: CommandPipeline = CommandPipeline { frames_per_buffer: 1, buffers: 2 };
+    /// Targets taken in the frame they are computed: no OPEN-R between (for comparing
+    /// physics engines on the same targets).
+    pub const DIRECT: CommandPipeline = CommandPipeline { frames_per_buffer: 1, buffers: 1 };
+
+    /// Motor frames from the engine's computing a target to the servo's taking it: the buffers
+    /// queued ahead of the one being filled.
+    pub fn delay_frames(self) -> usize {
+        (self.frames_per_buffer as usize) * (self.buffers.max(1) as usize - 1)
+    }
+}
+
+/// Everything between an engine's joint targets and the joints: OPEN-R's pipeline and the
+/// servos.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    pub servos: [Servo; JOINTS],
+    pub pipeline: CommandPipeline,
+    /// Motor frames the targets arrive later still than the pipeline says (a robot whose
+    /// OPEN-R is slower to take them: `BodyVariant::extra_delay_frames`).
+    pub extra_delay_frames: u32,
+}
+
+impl Drive {
+    /// The farm's robot: Sony's standard gains, Tekkotsu's pipeline.
+    pub fn paper() -> Self {
+        Self::new(ServoGains::Standard, CommandPipeline::TEKKOTSU)
+    }
+    /// These gains through this pipeline.
+    pub fn new(gains: ServoGains, pipeline: CommandPipeline) -> Self {
+        Self { servos: gains.servos(), pipeline, extra_delay_frames: 0 }
+    }
+    /// Motor frames from the engine's computing a target to the servo's taking it.
+    pub fn delay_frames(&self) -> usize {
+        self.pipeline.delay_frames() + self.extra_delay_frames as usize
+    }
+    /// This drive on a robot whose body differs as `body` says: its leg servos' uncertain
+    /// constants scaled, its targets later.
+    pub fn with_body(self, body: &gaitfarm_protocol::body::BodyVariant) -> Self {
+        let mut drive = self.with_leg_servos(|servo| {
+            servo.no_load_speed *= body.no_load_speed;
+            servo.armature *= body.armature;
+            servo.dry_friction *= body.dry_friction;
+        });
+        drive.extra_delay_frames += body.extra_delay_frames;
+        drive
+    }
+    /// The leg servos only (the head's stay), changed by `change`.
+    pub fn with_leg_servos(mut self, change: impl Fn(&mut Servo)) -> Self {
+        for servo in &mut self.servos[..3 * 4] {
+            change(servo);
+        }
+        self
+    }
+}
+
+impl Default for Drive {
+    fn default() -> Self {
+        Self::paper()
     }
 }
 

@@ -186,6 +186,7 @@ pub async fn measure_arc(
         seed: job.seed,
         start: planned,
         calibration: job.calibration.clone(),
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     };
     robot.configure(config).await?;
     let mut localizer = Localizer::new();

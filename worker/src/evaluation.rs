@@ -58,7 +58,14 @@ pub async fn evaluate(
 ) -> Result<Outcome, LinkError> {
     let started = Instant::now();
     let start = settings.course.start();
-    let config = RobotConfig { gait: job.forward_gait, surface: job.surface, seed: job.seed, start, calibration: None };
+    let config = RobotConfig {
+        gait: job.forward_gait,
+        surface: job.surface,
+        seed: job.seed,
+        start,
+        calibration: None,
+        body: job.body,
+    };
     robot.configure(config).await?;
     let mut state = RunState::starting_at(start, 0);
     let mut aborted = None;
@@ -72,7 +79,14 @@ pub async fn evaluate(
                 // Two populations: the backward individual still gets its run, from the
                 // backward part's start, as if the forward part had ended there.
                 let start = part.start();
-                let config = RobotConfig { gait, surface: job.surface, seed: job.seed, start, calibration: None };
+                let config = RobotConfig {
+                    gait,
+                    surface: job.surface,
+                    seed: job.seed,
+                    start,
+                    calibration: None,
+                    body: job.body,
+                };
                 robot.configure(config).await?;
                 state = RunState::starting_at(start, state.frames);
             } else {

@@ -27,6 +27,7 @@ fn known(seed: u64) -> Job {
         seed,
         surface: Surface::Carpet,
         always_run_backward: false,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     }
 }
 

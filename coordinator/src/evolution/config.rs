@@ -3,6 +3,7 @@
 
 use super::generation::GaSettings;
 use super::optimizer::{OptimizerSettings, SettingError};
+use super::robustness::{RangeError, Robustness};
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_scoring::settings::{Settings, SettingsError};
@@ -40,6 +41,9 @@ pub struct RunConfig {
     pub scoring: Settings,
     /// The parameter set the first population is made from [default: the robot's known gait].
     pub known_gait: Option<GaitParams>,
+    /// Each job's robot drawn from these ranges (robust evaluation), or the nominal robot for
+    /// every job.
+    pub robustness: Option<Robustness>,
 }
 
 impl Default for RunConfig {
@@ -55,6 +59,7 @@ impl Default for RunConfig {
             lease_s: 120.0,
             scoring: Settings::default(),
             known_gait: None,
+            robustness: None,
         }
     }
 }
@@ -71,6 +76,8 @@ pub enum ConfigError {
     Budget { budget: u64, first: u64 },
     #[error("known_gait: {0}")]
     KnownGait(#[from] gaitfarm_protocol::ParamError),
+    #[error(transparent)]
+    Robustness(#[from] RangeError),
 }
 
 impl RunConfig {
@@ -93,6 +100,9 @@ impl RunConfig {
         self.scoring.validate()?;
         if let Some(gait) = &self.known_gait {
             gait.validate()?;
+        }
+        if let Some(ranges) = &self.robustness {
+            ranges.validate()?;
         }
         Ok(())
     }

@@ -47,12 +47,16 @@ pub fn generation_jobs(populations: &[Population], config: &RunConfig) -> Vec<Jo
         generation,
         forward_id: forward.id,
         backward_id: backward.id,
-        job: Job {
-            forward_gait: forward.gait,
-            backward_gait: backward.gait,
-            seed: job_seed(config.seed, generation, forward.id, backward.id),
-            surface: config.surface,
-            always_run_backward: config.populations == Populations::Two,
+        job: {
+            let seed = job_seed(config.seed, generation, forward.id, backward.id);
+            Job {
+                forward_gait: forward.gait,
+                backward_gait: backward.gait,
+                seed,
+                surface: config.surface,
+                always_run_backward: config.populations == Populations::Two,
+                body: config.robustness.map(|ranges| ranges.draw(seed)).unwrap_or_default(),
+            }
         },
     };
     match config.populations {
@@ -71,6 +75,31 @@ pub fn generation_jobs(populations: &[Population], config: &RunConfig) -> Vec<Jo
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn robust_evaluation_gives_each_job_the_body_its_seed_draws() {
+        use super::super::generation::Population;
+        use super::super::robustness::Robustness;
+        use gaitfarm_protocol::known_gait::known_gait;
+        use rand::SeedableRng;
+        let plain = RunConfig::default();
+        let robust = RunConfig { robustness: Some(Robustness::default()), ..RunConfig::default() };
+        let populations = |config: &RunConfig| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
+            (0..2)
+                .map(|_| Population::initial(known_gait(), &config.ga, &mut rng).unwrap())
+                .collect::<Vec<Population>>()
+        };
+        let plain_jobs = generation_jobs(&populations(&plain), &plain);
+        assert!(plain_jobs.iter().all(|j| j.job.body.is_nominal()));
+        let robust_jobs = generation_jobs(&populations(&robust), &robust);
+        assert_eq!(robust_jobs.len(), plain_jobs.len());
+        for (spec, again) in robust_jobs.iter().zip(generation_jobs(&populations(&robust), &robust)) {
+            assert_eq!(spec.job.body, Robustness::default().draw(spec.job.seed));
+            assert_eq!(spec.job.body, again.job.body, "the same job, the same body");
+            assert!(!spec.job.body.is_nominal());
+        }
+    }
 
     #[test]
     fn seeds_differ_for_every_part_of_the_key() {

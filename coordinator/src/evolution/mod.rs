@@ -11,6 +11,7 @@ pub mod generation;
 pub mod jobs;
 pub mod operators;
 pub mod optimizer;
+pub mod robustness;
 pub mod run;
 pub mod run_dir;
 pub mod store;

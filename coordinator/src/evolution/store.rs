@@ -357,6 +357,7 @@ mod tests {
             seed: u64::MAX,
             surface: gaitfarm_protocol::client_to_robot::Surface::Carpet,
             always_run_backward: true,
+            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
         };
         store.record_evaluation(&CommittedEvaluation { job: Some(job.clone()), ..record("g0-j1", "w") }).unwrap();
         assert_eq!(store.evaluations_from(1).unwrap()[0].job, Some(job), "every bit of the seed and the gaits");

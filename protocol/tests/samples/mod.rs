@@ -42,6 +42,10 @@ pub fn config() -> RobotConfig {
         seed: 42,
         start: Pose2 { x_mm: -1000.0, y_mm: 20.0, theta_rad: 0.1 },
         calibration: Some(Box::new(CalibrationTable::uncalibrated(Normalisation::default()))),
+        body: gaitfarm_protocol::body::BodyVariant {
+            paw_friction: 0.9,
+            ..gaitfarm_protocol::body::BodyVariant::NOMINAL
+        },
     }
 }
 
@@ -153,6 +157,11 @@ pub fn lease_replies() -> Vec<SampleLeaseReply> {
         seed: 5,
         surface: Surface::HardFloor,
         always_run_backward: true,
+        body: gaitfarm_protocol::body::BodyVariant {
+            mass: 1.1,
+            extra_delay_frames: 2,
+            ..gaitfarm_protocol::body::BodyVariant::NOMINAL
+        },
     };
     let lease = |task| {
         LeaseReply::Job(Box::new(Lease {

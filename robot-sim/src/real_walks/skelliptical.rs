@@ -61,6 +61,9 @@ pub struct Parameters {
     pub front_height_sideways: f64,
     pub front_back_forward_ratio: f64,
     pub front_back_left_ratio: f64,
+    /// Where on the front forearm's cowling the walk stands: degrees along its arc from the
+    /// arc's horizontal radius toward the paw.
+    pub front_home_angle_deg: f64,
 }
 
 /// The walk they raced with, PG 22 (their `wpFastForward`): 41.0 cm/s forward on their robot.
@@ -92,6 +95,7 @@ pub const FAST_FORWARD: Parameters = Parameters {
     front_height_sideways: 74.4,
     front_back_forward_ratio: 1.0,
     front_back_left_ratio: 1.0,
+    front_home_angle_deg: 0.0,
 };
 
 /// Their all-round PG 22 set (`wpPG22`), calibrated in every direction.
@@ -123,6 +127,21 @@ pub const PG22: Parameters = Parameters {
     front_height_sideways: 105.0,
     front_back_forward_ratio: 1.0,
     front_back_left_ratio: 1.0,
+    front_home_angle_deg: 0.0,
+};
+
+/// Their grab-dribble set (`wpGrabDribble`), PG 18 (288 ms a step), the quickest step of any
+/// real ERS-7 walk found: the racing walk's stance with the front feet further forward and
+/// moving half as far as the hind ones, standing further down the cowling, for a ball held
+/// under the chin. Its calibrated top forward step is 9.57 cm a step (`Action.py`).
+pub const GRAB_DRIBBLE: Parameters = Parameters {
+    half_step_frames: 18.0,
+    front_forward: 40.0,
+    front_lift_sideways: 34.0,
+    back_lift_sideways: 30.0,
+    front_back_forward_ratio: 0.5,
+    front_home_angle_deg: 15.0,
+    ..FAST_FORWARD
 };
 
 /// A raw command: the locus lengths (their `fwdLen`, `leftLen` in cm, `turnLen` in degrees).
@@ -134,10 +153,15 @@ pub struct StepLengths {
 }
 
 /// The point of each leg rUNSWift's walk puts on the ground: on the front forearm's cowling
-/// where it meets the arc's horizontal radius, and the hind toes.
-fn ground_point(leg: Leg) -> LegPoint {
+/// `front_angle` along its arc from where it meets the arc's horizontal radius (toward the
+/// paw), and the hind toes.
+fn ground_point(leg: Leg, front_angle: f64) -> LegPoint {
     if leg.is_front() {
-        LegPoint { bend: FOREARM_ARC_CENTRE.bend - FOREARM_ARC_RADIUS, along: FOREARM_ARC_CENTRE.along }
+        let (s, c) = front_angle.sin_cos();
+        LegPoint {
+            bend: FOREARM_ARC_CENTRE.bend - FOREARM_ARC_RADIUS * c,
+            along: FOREARM_ARC_CENTRE.along + FOREARM_ARC_RADIUS * s,
+        }
     } else {
         HIND_TOES
     }
@@ -296,7 +320,8 @@ impl Skelliptical {
     }
 
     fn leg_angles(&self, leg: Leg, step: f64) -> LegAngles {
-        let (mut angles, _) = kinematics::inverse_point(leg, self.foot_target(leg, step), ground_point(leg));
+        let point = ground_point(leg, self.params.front_home_angle_deg.to_radians());
+        let (mut angles, _) = kinematics::inverse_point(leg, self.foot_target(leg, step), point);
         // The targets were for a level body: turn the legs with its pitch.
         angles.j1 += self.tilt;
         angles
@@ -372,8 +397,20 @@ mod tests {
         // The joint angles put the ground point there, the body's pitch undone.
         let mut angles = walk.leg_angles(Leg::FrontLeft, 5.0);
         angles.j1 -= walk.tilt;
-        let reached = kinematics::forward_point(Leg::FrontLeft, angles, ground_point(Leg::FrontLeft));
+        let reached = kinematics::forward_point(Leg::FrontLeft, angles, ground_point(Leg::FrontLeft, 0.0));
         assert!((reached - walk.foot_target(Leg::FrontLeft, 5.0)).norm() < 0.1, "{reached:?}");
+    }
+
+    #[test]
+    fn the_home_angle_moves_the_ground_point_along_the_cowling_toward_the_paw() {
+        let at_zero = ground_point(Leg::FrontLeft, 0.0);
+        let grab = ground_point(Leg::FrontLeft, GRAB_DRIBBLE.front_home_angle_deg.to_radians());
+        for p in [at_zero, grab] {
+            let radius = (p.bend - FOREARM_ARC_CENTRE.bend).hypot(p.along - FOREARM_ARC_CENTRE.along);
+            assert!((radius - FOREARM_ARC_RADIUS).abs() < 1e-9, "on the arc");
+        }
+        assert!(grab.along > at_zero.along, "further down the lower leg, toward the paw");
+        assert_eq!(ground_point(Leg::HindLeft, 1.0), HIND_TOES);
     }
 
     #[test]

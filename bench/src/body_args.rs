@@ -1,0 +1,98 @@
+//! The robot's body changed from the command line: the leg servos' constants (to see what each
+//! does to a walk, and to fit the ones no source gives; docs/robot-model.md, "The servos"), and
+//! the factors of robust evaluation's body variants (to measure their ranges).
+
+use gaitfarm_protocol::body::BodyVariant;
+use gaitfarm_robot_sim::ers7::Drive;
+
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct BodyArgs {
+    /// The leg motors' no-load speed at the joint (rad/s) instead of the robot's
+    #[arg(long, value_name = "RAD_S")]
+    pub no_load_speed: Option<f64>,
+    /// The leg motors' rotor inertia at the joint (kg m^2) instead of the robot's
+    #[arg(long, value_name = "KG_M2")]
+    pub armature: Option<f64>,
+    /// The leg gear trains' viscous friction (N m s/rad) instead of the robot's
+    #[arg(long, value_name = "N_M_S")]
+    pub viscous_friction: Option<f64>,
+    /// The leg gear trains' dry friction (N m) instead of the robot's
+    #[arg(long, value_name = "N_M")]
+    pub dry_friction: Option<f64>,
+    /// A factor on every link's mass
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub mass: f64,
+    /// A factor on the friction between the legs and the floor
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub paw_friction: f64,
+    /// Motor frames by which the servos take their targets later than the engine's pipeline says
+    #[arg(long, value_name = "FRAMES", default_value_t = 0)]
+    pub extra_delay: u32,
+}
+
+impl BodyArgs {
+    /// The body variant the factors give.
+    pub fn body(&self) -> BodyVariant {
+        BodyVariant {
+            mass: self.mass,
+            paw_friction: self.paw_friction,
+            extra_delay_frames: self.extra_delay,
+            ..BodyVariant::NOMINAL
+        }
+    }
+
+    /// Refuses values no robot could have.
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.body().validate()?;
+        let checks = [
+            ("--no-load-speed", self.no_load_speed, 0.1, 100.0),
+            ("--armature", self.armature, 0.0, 0.1),
+            ("--viscous-friction", self.viscous_friction, 0.0, 10.0),
+            ("--dry-friction", self.dry_friction, 0.0, 1.0),
+        ];
+        for (flag, value, low, high) in checks {
+            if let Some(v) = value.filter(|v| !(v.is_finite() && (low..=high).contains(v))) {
+                anyhow::bail!("{flag} {v}: give a value from {low} to {high}");
+            }
+        }
+        Ok(())
+    }
+
+    /// `drive` with its leg servos changed as asked.
+    pub fn apply(&self, drive: Drive) -> Drive {
+        drive.with_leg_servos(|servo| {
+            if let Some(v) = self.no_load_speed {
+                servo.no_load_speed = v;
+            }
+            if let Some(v) = self.armature {
+                servo.armature = v;
+            }
+            if let Some(v) = self.viscous_friction {
+                servo.viscous_friction = v;
+            }
+            if let Some(v) = self.dry_friction {
+                servo.dry_friction = v;
+            }
+        })
+    }
+
+    /// The changed constants, for the heading of a table.
+    pub fn describe(&self) -> String {
+        let parts: Vec<String> = [
+            self.no_load_speed.map(|v| format!("no-load speed {v} rad/s")),
+            self.armature.map(|v| format!("armature {v} kg m^2")),
+            self.viscous_friction.map(|v| format!("viscous friction {v} N m s/rad")),
+            self.dry_friction.map(|v| format!("dry friction {v} N m")),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        let servos = if parts.is_empty() {
+            "the robot's leg servos".to_owned()
+        } else {
+            format!("leg servos with {}", parts.join(", "))
+        };
+        let body = self.body();
+        if body.is_nominal() { servos } else { format!("{servos}, body {body}") }
+    }
+}
