@@ -232,6 +232,11 @@ fn every_readme_command_starts() {
     fast.wait_for("combined");
     fast.stop();
     cover(line);
+    let line = "gaitfarm farm --robustness off";
+    let mut robust = Running::start(line, &words(line, &[]), &dir("farm-robust"));
+    robust.wait_for("combined");
+    robust.stop();
+    cover(line);
     let line = "gaitfarm farm --optimizer cmaes|policy-gradient|hill-climber --budget 500";
     let optimizer_dir = dir("farm-optimizer");
     let cmaes = words(line, &[("cmaes|policy-gradient|hill-climber", "cmaes".into())]);

@@ -5,15 +5,20 @@
 # of every run in one figure (DIR/report), and each run's best sets and the known gait raced
 # again on fresh seeds, per optimizer.
 #
-#   bench/scripts/optimizers.sh [DIR] [SEEDS] [BUDGET]     # defaults: runs/optimizers 5 500
+#   bench/scripts/optimizers.sh [DIR] [SEEDS] [BUDGET] [OPTIMIZERS]
+#   defaults: runs/optimizers 5 500 "ga cmaes policy-gradient hill-climber"; ROBUSTNESS=off in
+#   the environment evaluates every job on the nominal robot
 #
-# On two cores the whole of it took 50 minutes (docs/benchmarks.md, "Issue 27").
+# On two cores the whole of it took 50 minutes on machine B and 30 on machine D
+# (docs/benchmarks.md, "Issue 27" and "Issue 42").
 set -euo pipefail
 gaitfarm=${GAITFARM:-target/release/gaitfarm}
 dir=${1:-runs/optimizers}
 seeds=${2:-5}
 budget=${3:-500}
-optimizers=(ga cmaes policy-gradient hill-climber)
+read -r -a optimizers <<< "${4:-ga cmaes policy-gradient hill-climber}"
+robustness=()
+if [ -n "${ROBUSTNESS:-}" ]; then robustness=(--robustness "$ROBUSTNESS"); fi
 mkdir -p "$dir"
 for seed in $(seq 1 "$seeds"); do
     for optimizer in "${optimizers[@]}"; do
@@ -24,7 +29,7 @@ for seed in $(seq 1 "$seeds"); do
             "$gaitfarm" farm --resume --run-dir "$run" --simulation worker --no-report --json >> "$run.jsonl"
         else
             "$gaitfarm" farm --optimizer "$optimizer" --budget "$budget" --seed "$seed" --run-dir "$run" \
-                --simulation worker --no-report --json > "$run.jsonl"
+                "${robustness[@]}" --simulation worker --no-report --json > "$run.jsonl"
         fi
         echo "$run: $(tail -n 2 "$run.jsonl" | head -n 1 | cut -c 1-160)"
     done

@@ -5,7 +5,7 @@
 use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_robot_sim::ers7::Drive;
 
-#[derive(Debug, Clone, Default, clap::Args)]
+#[derive(Debug, Clone, clap::Args)]
 pub struct BodyArgs {
     /// The leg motors' no-load speed at the joint (rad/s) instead of the robot's
     #[arg(long, value_name = "RAD_S")]
@@ -28,6 +28,22 @@ pub struct BodyArgs {
     /// Motor frames by which the servos take their targets later than the engine's pipeline says
     #[arg(long, value_name = "FRAMES", default_value_t = 0)]
     pub extra_delay: u32,
+}
+
+/// The robot as it is: what the flags give when none is set.
+impl Default for BodyArgs {
+    fn default() -> Self {
+        let nominal = BodyVariant::NOMINAL;
+        Self {
+            no_load_speed: None,
+            armature: None,
+            viscous_friction: None,
+            dry_friction: None,
+            mass: nominal.mass,
+            paw_friction: nominal.paw_friction,
+            extra_delay: nominal.extra_delay_frames,
+        }
+    }
 }
 
 impl BodyArgs {
@@ -94,5 +110,27 @@ impl BodyArgs {
         };
         let body = self.body();
         if body.is_nominal() { servos } else { format!("{servos}, body {body}") }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(clap::Parser)]
+    struct Command {
+        #[command(flatten)]
+        body: BodyArgs,
+    }
+
+    #[test]
+    fn no_flag_and_the_default_are_both_the_robot_as_it_is() {
+        let parsed = Command::parse_from(["bench"]).body;
+        for body in [parsed, BodyArgs::default()] {
+            assert!(body.body().is_nominal());
+            body.validate().unwrap();
+            assert_eq!(body.apply(Drive::paper()), Drive::paper());
+        }
     }
 }

@@ -34,9 +34,9 @@ pub struct Args {
     /// MuJoCo's viewer
     #[arg(long, value_name = "FILE")]
     pub write_model: Option<std::path::PathBuf>,
-    /// MuJoCo's rotor inertia at every joint, kg m^2 (comma-separated, one run each). rapier3d
-    /// has none: 0 is the same body on both sides; 0.001 is what this benchmark gave MuJoCo
-    /// before (about 1.5 times a whole leg's inertia about J1)
+    /// Rotor inertia MuJoCo gets at every joint on top of the servos' own (which both engines
+    /// have), kg m^2 (comma-separated, one run each): 0 is the same body on both sides; 0.001 is
+    /// what this benchmark gave MuJoCo alone before the servos had one
     #[arg(long, value_delimiter = ',', default_value = "0,0.001")]
     pub armature: Vec<f64>,
     /// Rounds of rapier3d then MuJoCo, one after the other: this machine's speed can change
@@ -294,7 +294,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for (&armature, ratios) in args.armature.iter().zip(&mut ratios) {
             let mujoco = run_mujoco(&args, armature)?;
             let mujoco_rate = mujoco.simulated_s / mujoco.cpu_s;
-            let body = if armature == 0.0 { "the same body" } else { "a rotor inertia rapier3d lacks" };
+            let body = if armature == 0.0 { "the same body" } else { "more rotor inertia than rapier3d's robot" };
             let label = format!("MuJoCo {}, armature {armature} kg m^2 ({body})", mujoco.mujoco);
             // The torso stands about 140 mm high; far from that the simulation blew up.
             if !(50.0..=300.0).contains(&mujoco.mean_torso_height_mm) {

@@ -204,3 +204,36 @@ pub fn print_parameter_set(name: &str, own_step_frames: f64, points: &[GaitPoint
         ALLOWANCE * t.turn_rad_s
     );
 }
+
+/// `gaitfarm bench real-walks --period-sweep`.
+pub fn run_racing_walk(args: super::real_walks::Args) -> anyhow::Result<()> {
+    let settings = args.solver.settings();
+    args.body.validate()?;
+    let points = racing_walk(settings, &args.body, args.run_up, args.timed)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&points)?);
+    } else {
+        println!("{}", args.body.describe());
+        print_racing_walk(&points, settings);
+    }
+    Ok(())
+}
+
+/// `gaitfarm bench speeds --period-sweep`.
+pub fn run_parameter_sets(args: super::top_speeds::Args) -> anyhow::Result<()> {
+    args.body.validate()?;
+    let mut sweeps = Vec::new();
+    for source in &args.params {
+        let gait = gaitfarm_cli::input_file::load_params(source)?;
+        let points = parameter_set(gait, &args.body, args.run_up, args.timed)?;
+        if !args.json {
+            println!("{}", args.body.describe());
+            print_parameter_set(source, gait.step_frames, &points);
+        }
+        sweeps.push(serde_json::json!({ "params": source, "own_step_frames": gait.step_frames, "periods": points }));
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&sweeps)?);
+    }
+    Ok(())
+}

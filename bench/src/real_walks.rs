@@ -4,7 +4,6 @@
 //! agree: neither faster nor slower.
 
 use super::body_args::BodyArgs;
-use super::period_sweep;
 use super::top_speeds::{Motion, measure};
 use anyhow::Context;
 use gaitfarm_cli::solver_args::SolverArgs;
@@ -473,16 +472,7 @@ pub fn play(
 pub fn run(args: Args) -> anyhow::Result<()> {
     let settings = args.solver.settings();
     args.body.validate()?;
-    if args.period_sweep {
-        let points = period_sweep::racing_walk(settings, &args.body, args.run_up, args.timed)?;
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&points)?);
-        } else {
-            println!("{}", args.body.describe());
-            period_sweep::print_racing_walk(&points, settings);
-        }
-        return Ok(());
-    }
+    debug_assert!(!args.period_sweep, "lib.rs hands --period-sweep to period_sweep");
     let play_all = |walks: &[RealWalk]| -> anyhow::Result<Vec<Played>> {
         walks.iter().map(|walk| play(walk, settings, &args.body, args.run_up, args.timed)).collect()
     };

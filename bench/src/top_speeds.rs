@@ -4,7 +4,6 @@
 //! stretch; beside them the real ERS-7's figures (rUNSWift 2005's logs, shared/reference/ers7.md).
 
 use super::body_args::BodyArgs;
-use super::period_sweep;
 use anyhow::Context;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::sensors::{SensorFrame, wrap_angle};
@@ -192,23 +191,7 @@ fn real_ers7(motion: &str) -> &'static str {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.body.validate()?;
-    if args.period_sweep {
-        let mut sweeps = Vec::new();
-        for source in &args.params {
-            let gait = gaitfarm_cli::input_file::load_params(source)?;
-            let points = period_sweep::parameter_set(gait, &args.body, args.run_up, args.timed)?;
-            if !args.json {
-                println!("{}", args.body.describe());
-                period_sweep::print_parameter_set(source, gait.step_frames, &points);
-            }
-            sweeps
-                .push(serde_json::json!({ "params": source, "own_step_frames": gait.step_frames, "periods": points }));
-        }
-        if args.json {
-            println!("{}", serde_json::to_string_pretty(&sweeps)?);
-        }
-        return Ok(());
-    }
+    debug_assert!(!args.period_sweep, "lib.rs hands --period-sweep to period_sweep");
     let mut envelopes = Vec::new();
     for source in &args.params {
         let gait = gaitfarm_cli::input_file::load_params(source)?;

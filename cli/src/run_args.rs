@@ -40,8 +40,8 @@ pub struct RunArgs {
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub populations: Option<Populations>,
     /// Robust evaluation: each job's robot drawn from the ranges of what the sources leave
-    /// open about the ERS-7 (the configuration's `robustness` sets them), or the nominal robot
-    /// for every job [default: the configuration's]
+    /// open about the ERS-7 (the configuration's `robustness` sets them), or, off, the nominal
+    /// robot for every job [default: the configuration's, on]
     #[arg(long, value_enum, conflicts_with = "resume")]
     pub robustness: Option<Toggle>,
     /// Print the default configuration as JSON and exit

@@ -49,9 +49,17 @@ impl RunView for View {
         let o = &e.outcome;
         let backward = o.backward.map(|b| format!("{:7.1}", b.fitness)).unwrap_or_else(|| "      -".into());
         let aborted = o.aborted.as_ref().map(|a| format!("  aborted: {}", a.reason)).unwrap_or_default();
+        // A robust run's robot differs job by job; the nominal one goes unsaid.
+        let body = e.job.as_ref().map(|j| j.body).filter(|b| !b.is_nominal()).map(|b| format!("  robot: {b}"));
         self.line(format!(
-            "gen {:>3}  {:<16} forward {:7.1}  backward {backward}  combined {:7.1}  {:5.1} s  {}{aborted}",
-            e.generation, e.job_id, o.forward.fitness, o.combined, o.wall_s, e.worker
+            "gen {:>3}  {:<16} forward {:7.1}  backward {backward}  combined {:7.1}  {:5.1} s  {}{aborted}{}",
+            e.generation,
+            e.job_id,
+            o.forward.fitness,
+            o.combined,
+            o.wall_s,
+            e.worker,
+            body.unwrap_or_default()
         ));
         self.bar.inc(1);
     }

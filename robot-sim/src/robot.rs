@@ -33,8 +33,10 @@ pub fn default_config() -> RobotConfig {
     }
 }
 
-/// Simulated time the robot stands before frame 0, to settle from its drop into the crouch.
-const SETTLE_S: f64 = 0.6;
+/// Simulated time the robot stands before frame 0, to be lowered into the crouch and settle.
+const SETTLE_S: f64 = 0.8;
+/// Of which the lowering from straight legs into the crouch takes this long.
+const SETTLE_LOWERING_S: f64 = 0.4;
 /// Accelerometer noise, m/s^2 (one standard deviation, roughly).
 const ACCEL_NOISE: f32 = 0.05;
 /// The body has fallen when it rolls or pitches past this (cosine of 60 degrees).
@@ -45,6 +47,25 @@ const FALLEN_UP_COSINE: f64 = 0.5;
 pub trait LegMotion {
     /// The next 8 ms motor frame's joint targets, per leg in `Leg::ALL`'s order.
     fn next_frame(&mut self) -> [LegAngles; 4];
+}
+
+/// The legs led from one pose to another at an even pace, then held there.
+struct Lowering {
+    from: [LegAngles; 4],
+    to: [LegAngles; 4],
+    frame: u32,
+    frames: u32,
+}
+
+impl LegMotion for Lowering {
+    fn next_frame(&mut self) -> [LegAngles; 4] {
+        self.frame = (self.frame + 1).min(self.frames);
+        let share = self.frame as f64 / self.frames.max(1) as f64;
+        std::array::from_fn(|leg| {
+            let (a, b) = (self.from[leg], self.to[leg]);
+            LegAngles { j1: a.j1 + (b.j1 - a.j1) * share, j2: a.j2 + (b.j2 - a.j2) * share, j3: a.j3 + (b.j3 - a.j3) * share }
+        })
+    }
 }
 
 impl LegMotion for GaitEngine {
@@ -140,10 +161,27 @@ impl SimRobot {
         self.motor_frames as f64 * MOTOR_FRAME_SECONDS
     }
 
+    /// Lowers the robot from its straight legs into the gait's crouch and lets it come to rest.
+    /// The legs are led there over [`SETTLE_LOWERING_S`], as a robot getting up is: asked to
+    /// reach the crouch at once, every servo at full duty, the body dropped and landed askew
+    /// (0.15 rad and 60 mm off its start).
     fn settle(&mut self) {
         let frames = (SETTLE_S / MOTOR_FRAME_SECONDS).round() as u64;
+        let positions = self.world.joint_positions();
+        let straight = std::array::from_fn(|leg| LegAngles {
+            j1: positions[3 * leg],
+            j2: positions[3 * leg + 1],
+            j3: positions[3 * leg + 2],
+        });
+        let crouch = LegMotion::next_frame(&mut self.gait);
+        let mut lowering = Lowering {
+            from: straight,
+            to: crouch,
+            frame: 0,
+            frames: (SETTLE_LOWERING_S / MOTOR_FRAME_SECONDS).round() as u32,
+        };
         for _ in 0..frames {
-            self.motor_frame(None, &mut Vec::new());
+            self.motor_frame(Some(&mut lowering), &mut Vec::new());
         }
         self.motor_frames = 0;
         self.camera_history.clear();

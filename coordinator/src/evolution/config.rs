@@ -41,8 +41,9 @@ pub struct RunConfig {
     pub scoring: Settings,
     /// The parameter set the first population is made from [default: the robot's known gait].
     pub known_gait: Option<GaitParams>,
-    /// Each job's robot drawn from these ranges (robust evaluation), or the nominal robot for
-    /// every job.
+    /// Each job's robot drawn from these ranges (robust evaluation, the default: its gaits keep
+    /// more of their speed on other robots, docs/robot-model.md), or, with `null`, the nominal
+    /// robot for every job.
     pub robustness: Option<Robustness>,
 }
 
@@ -59,7 +60,7 @@ impl Default for RunConfig {
             lease_s: 120.0,
             scoring: Settings::default(),
             known_gait: None,
-            robustness: None,
+            robustness: Some(Robustness::default()),
         }
     }
 }
@@ -189,5 +190,8 @@ mod tests {
         assert!(serde_json::from_str::<RunConfig>(r#"{"generatoins": 3}"#).is_err(), "a typo is refused");
         let partial: RunConfig = serde_json::from_str(r#"{"generations": 3}"#).unwrap();
         assert_eq!(partial.ga, GaSettings::default());
+        assert_eq!(partial.robustness, Some(Robustness::default()), "robust evaluation unless turned off");
+        let plain: RunConfig = serde_json::from_str(r#"{"robustness": null}"#).unwrap();
+        assert_eq!(plain.robustness, None);
     }
 }

@@ -82,8 +82,9 @@ mod tests {
         use super::super::robustness::Robustness;
         use gaitfarm_protocol::known_gait::known_gait;
         use rand::SeedableRng;
-        let plain = RunConfig::default();
-        let robust = RunConfig { robustness: Some(Robustness::default()), ..RunConfig::default() };
+        let plain = RunConfig { robustness: None, ..RunConfig::default() };
+        let robust = RunConfig::default();
+        assert_eq!(robust.robustness, Some(Robustness::default()), "robust evaluation is the default");
         let populations = |config: &RunConfig| {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(config.seed);
             (0..2)

@@ -151,7 +151,12 @@ impl Run {
     /// Continues the run whose store is at `path`, exactly where it stopped.
     pub fn resume(path: &Path) -> Result<Self, RunError> {
         let store = Store::open(path)?;
-        let config: RunConfig = serde_json::from_value(store.config()?).map_err(RunError::StoredConfig)?;
+        let mut stored = store.config()?;
+        // A run stored before robust evaluation existed evaluated every job on the nominal robot.
+        if let Some(fields) = stored.as_object_mut() {
+            fields.entry("robustness").or_insert(serde_json::Value::Null);
+        }
+        let config: RunConfig = serde_json::from_value(stored).map_err(RunError::StoredConfig)?;
         config.validate()?;
         let state = store.database().meta("state")?.ok_or(RunError::NoState)?;
         let state: SavedState = serde_json::from_str(&state).map_err(|e| RunError::State(e.to_string()))?;
