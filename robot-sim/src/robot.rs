@@ -63,7 +63,11 @@ impl LegMotion for Lowering {
         let share = self.frame as f64 / self.frames.max(1) as f64;
         std::array::from_fn(|leg| {
             let (a, b) = (self.from[leg], self.to[leg]);
-            LegAngles { j1: a.j1 + (b.j1 - a.j1) * share, j2: a.j2 + (b.j2 - a.j2) * share, j3: a.j3 + (b.j3 - a.j3) * share }
+            LegAngles {
+                j1: a.j1 + (b.j1 - a.j1) * share,
+                j2: a.j2 + (b.j2 - a.j2) * share,
+                j3: a.j3 + (b.j3 - a.j3) * share,
+            }
         })
     }
 }
