@@ -83,7 +83,7 @@ impl Robustness {
     /// The body of the job with this seed: each factor uniform over its range.
     pub fn draw(&self, job_seed: u64) -> BodyVariant {
         // A stream of its own, so the body does not follow the job's sensor noise.
-        let mut rng = ChaCha8Rng::seed_from_u64(job_seed ^ 0xb0d7_5eed_0f_e2_5a7);
+        let mut rng = ChaCha8Rng::seed_from_u64(job_seed ^ 0x0b0d_75ee_d0fe_25a7);
         let mut uniform = |(low, high): Range| if low == high { low } else { rng.random_range(low..=high) };
         let body = BodyVariant {
             no_load_speed: uniform(self.no_load_speed),
