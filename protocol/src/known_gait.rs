@@ -8,8 +8,8 @@ use crate::GaitParams;
 /// hips, shoulders about 125 mm and hips 138 mm above the floor (paw centres 13 mm up), 0.448 s
 /// per step, each foot half the step on the ground and lifted 24 mm. Tuned by hand on the
 /// simulated ERS-7 as a team's walk of the year before would be (docs/robot-model.md, "The
-/// known gait"): about 270 mm/s straight forward, its fastest direction, 220 backward, 120
-/// sideways, 1.6 rad/s turning; the evolution and the calibration are there to improve it.
+/// known gait"): about 300 mm/s straight forward, its fastest direction, 245 backward, 100
+/// sideways, 1.8 rad/s turning; the evolution and the calibration are there to improve it.
 pub fn known_gait() -> GaitParams {
     GaitParams {
         x_f: 30.0,
