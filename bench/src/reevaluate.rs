@@ -128,20 +128,34 @@ async fn race(data: &RunData, forward: GaitParams, backward: GaitParams, seeds: 
     ])
 }
 
-async fn reevaluate(dir: &std::path::Path, seeds: usize) -> anyhow::Result<(RunResult, Vec<u64>)> {
-    let data = RunData::load(&dir.join(gaitfarm_coordinator::evolution::run_dir::STORE_FILE))?;
-    let fresh = fresh_seeds(&data, seeds);
+/// The population the backward part's sets come from: its own, or the single one.
+fn backward_population(data: &RunData) -> &'static str {
+    if data.populations().contains(&"backward") { "backward" } else { "forward" }
+}
+
+/// A finished run's best forward and backward sets.
+pub(super) fn best_sets(dir: &std::path::Path, data: &RunData) -> anyhow::Result<(GaitParams, GaitParams)> {
     let best = |population: &str| -> anyhow::Result<GaitParams> {
         let (summary, _) =
             data.best(population).with_context(|| format!("{}: no finished generation", dir.display()))?;
-        gait_of(&data, population, summary.best_id)
+        gait_of(data, population, summary.best_id)
     };
-    let backward_population = if data.populations().contains(&"backward") { "backward" } else { "forward" };
-    let [known_forward, known_backward] =
-        race(&data, known_gait_of(&data, "forward")?, known_gait_of(&data, backward_population)?, &fresh).await?;
-    let [best_forward, best_backward] = race(&data, best("forward")?, best(backward_population)?, &fresh).await?;
-    let name = dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string());
-    Ok((RunResult { name, known_forward, known_backward, best_forward, best_backward }, fresh))
+    Ok((best("forward")?, best(backward_population(data))?))
+}
+
+/// A run's name in the tables: its directory's.
+pub(super) fn run_name(dir: &std::path::Path) -> String {
+    dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string())
+}
+
+async fn reevaluate(dir: &std::path::Path, seeds: usize) -> anyhow::Result<(RunResult, Vec<u64>)> {
+    let data = RunData::load(&dir.join(gaitfarm_coordinator::evolution::run_dir::STORE_FILE))?;
+    let fresh = fresh_seeds(&data, seeds);
+    let known_backward = known_gait_of(&data, backward_population(&data))?;
+    let [known_forward, known_backward] = race(&data, known_gait_of(&data, "forward")?, known_backward, &fresh).await?;
+    let (forward, backward) = best_sets(dir, &data)?;
+    let [best_forward, best_backward] = race(&data, forward, backward, &fresh).await?;
+    Ok((RunResult { name: run_name(dir), known_forward, known_backward, best_forward, best_backward }, fresh))
 }
 
 fn median(mut values: Vec<f64>) -> f64 {

@@ -4,7 +4,7 @@
 //! `Robustness::ends`); the share of the nominal course xdot it keeps on each is printed, with
 //! the mean and the worst. A gait fitted to what only the nominal body does keeps less.
 
-use super::reevaluate::statistics;
+use super::reevaluate::{best_sets, run_name, statistics};
 use anyhow::Context;
 use gaitfarm_coordinator::evolution::robustness::Robustness;
 use gaitfarm_protocol::GaitParams;
@@ -128,22 +128,11 @@ fn entries(args: &Args) -> anyhow::Result<Vec<Entry>> {
     for dir in &args.runs {
         let data = RunData::load(&dir.join(gaitfarm_coordinator::evolution::run_dir::STORE_FILE))
             .with_context(|| dir.display().to_string())?;
-        let best = |population: &str| -> anyhow::Result<GaitParams> {
-            let (summary, _) =
-                data.best(population).with_context(|| format!("{}: no finished generation", dir.display()))?;
-            data.individuals
-                .get(&(population.to_owned(), summary.best_id))
-                .map(|(gait, _)| *gait)
-                .with_context(|| format!("{}: the best {population} set is not in the store", dir.display()))
-        };
-        let backward = if data.populations().contains(&"backward") { "backward" } else { "forward" };
+        let (forward, backward) = best_sets(dir, &data)?;
         entries.push(Entry {
-            name: dir
-                .file_name()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_else(|| dir.display().to_string()),
-            forward: best("forward")?,
-            backward: best(backward)?,
+            name: run_name(dir),
+            forward,
+            backward,
             surface: data.config.surface,
             scoring: data.config.scoring.clone(),
         });

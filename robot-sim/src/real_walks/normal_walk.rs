@@ -83,6 +83,8 @@ struct Rectangle {
 pub struct NormalWalk {
     params: Parameters,
     stroke: Stroke,
+    /// Each leg's rectangle for `stroke`, in `Leg::ALL`'s order.
+    rectangles: [Rectangle; 4],
     tilt: f64,
     /// Frames into the full step of the front left and hind right feet (0 to 2 PG).
     step: u32,
@@ -92,7 +94,8 @@ impl NormalWalk {
     /// The walk for one command, shortened as theirs shortens a command its legs cannot reach.
     pub fn new(params: Parameters, command: Stroke) -> Self {
         let tilt = ((params.back_height - params.front_height) / BODY_LENGTH).asin();
-        let mut walk = Self { params, stroke: command, tilt, step: 0 };
+        let unset = Rectangle { start: (0.0, 0.0), end: (0.0, 0.0), lift_frames: 0, carry_frames: 0 };
+        let mut walk = Self { params, stroke: command, rectangles: [unset; 4], tilt, step: 0 };
         let scaled = |alpha: f64| Stroke {
             forward_mm: command.forward_mm * alpha,
             left_mm: command.left_mm * alpha,
@@ -111,6 +114,7 @@ impl NormalWalk {
             }
             walk.stroke = scaled(low);
         }
+        walk.rectangles = Leg::ALL.map(|leg| walk.rectangle(leg, walk.stroke));
         walk
     }
 
@@ -180,7 +184,7 @@ impl NormalWalk {
     /// Where the foot is `step` frames into its full step: (forward, outward) and height below
     /// the shoulder.
     fn foot(&self, leg: Leg, step: u32) -> ((f64, f64), f64) {
-        let r = self.rectangle(leg, self.stroke);
+        let r = self.rectangles[leg.index()];
         let (height, lift) = self.heights(leg);
         let pg = self.params.pg;
         let half = pg / 2;
