@@ -1,8 +1,10 @@
 //! How one simulated ERS-7 differs from the nominal one, within what the sources leave open:
-//! factors on the constants no source pins down (docs/robot-model.md, "Robust evaluation").
+//! factors on the constants no source pins down (docs/robot-model.md, "Robust evaluation"),
+//! and its eye.
 //! A job carries the body its robot is to have, so that every worker simulates the same one
 //! and the store records which it was.
 
+use crate::eye::EyeVariant;
 use crate::gait_params::ParamError;
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +24,8 @@ pub struct BodyVariant {
     /// Motor frames by which OPEN-R takes the targets later than the engine's pipeline says
     /// (Tekkotsu: "about 32 ms, 64 at worst").
     pub extra_delay_frames: u32,
+    /// How its camera and head sensors differ from what the localization assumes.
+    pub eye: EyeVariant,
 }
 
 impl BodyVariant {
@@ -32,6 +36,7 @@ impl BodyVariant {
         paw_friction: 1.0,
         mass: 1.0,
         extra_delay_frames: 0,
+        eye: EyeVariant::TYPICAL,
     };
 
     /// The most a factor may be away from 1 either way, and the most extra delay: far beyond
@@ -74,7 +79,7 @@ impl BodyVariant {
             let (value, max) = (delay as f64, Self::MAX_EXTRA_DELAY_FRAMES as f64);
             return Err(ParamError::Body { name: "extra_delay_frames", value, min: 0.0, max });
         }
-        Ok(())
+        self.eye.validate()
     }
 }
 
@@ -93,6 +98,9 @@ impl std::fmt::Display for BodyVariant {
             self.factors().iter().filter(|(_, v)| *v != 1.0).map(|(name, v)| format!("{name} x{v:.2}")).collect();
         if self.extra_delay_frames > 0 {
             parts.push(format!("{} frames later", self.extra_delay_frames));
+        }
+        if self.eye != EyeVariant::TYPICAL {
+            parts.push(self.eye.to_string());
         }
         write!(f, "{}", parts.join(", "))
     }

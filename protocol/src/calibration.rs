@@ -68,6 +68,12 @@ type Weighted = Vec<(usize, f64)>;
 
 /// The largest correction of a component, in normalised units.
 const MAX_CORRECTION: f64 = 2.0;
+/// The share of a measured shortfall a round adds to the correction: repeated rounds converge
+/// without flipping the error's sign as long as the robot gains less than 1 / 0.75 of what is
+/// added to its command (it gains less than all of it where it falls short). With a half, three
+/// rounds left an eighth of the first error; with three quarters, a sixty-fourth, so three
+/// rounds reach the measurement's own noise (`gaitfarm calibrate`, docs/benchmarks.md).
+const ADJUST_GAIN: f64 = 0.75;
 
 fn heading_index(direction: usize, declination: usize) -> usize {
     (direction % 8) * 5 + declination
@@ -304,8 +310,8 @@ impl CalibrationTable {
     }
 
     /// Adjusts one boundary toward walking its own speed (the paper's second pass): its
-    /// correction moves by half of the difference between the requested and the measured
-    /// motion, so that repeated passes converge without flipping the error's sign.
+    /// correction moves by [`ADJUST_GAIN`] of the difference between the requested and the
+    /// measured motion.
     pub fn adjust(&mut self, point: BoundaryPoint, requested: &WalkRequest, measured: &WalkRequest) {
         let BoundaryPoint::Moving { heading, level } = point else { return };
         let Some(h) = walk_polar::headings().iter().position(|x| *x == heading) else { return };
@@ -318,7 +324,7 @@ impl CalibrationTable {
         ];
         let boundary = &mut self.headings[h][k];
         for (c, d) in boundary.correction.iter_mut().zip(difference) {
-            *c = (*c + 0.5 * d).clamp(-MAX_CORRECTION, MAX_CORRECTION);
+            *c = (*c + ADJUST_GAIN * d).clamp(-MAX_CORRECTION, MAX_CORRECTION);
         }
     }
 
@@ -412,14 +418,14 @@ mod tests {
     }
 
     #[test]
-    fn adjusting_moves_the_correction_by_half_the_difference() {
+    fn adjusting_moves_the_correction_by_three_quarters_of_the_difference() {
         let mut table = CalibrationTable::uncalibrated(Normalisation::default());
         let point = BoundaryPoint::Moving { heading: Heading::Turn { left: true }, level: Level::Max };
         let requested = table.request_at(point);
         let measured = WalkRequest { forward_mm_s: 40.0, left_mm_s: 0.0, turn_rad_s: requested.turn_rad_s - 0.6 };
         table.adjust(point, &requested, &measured);
         let correction = table.headings[TURN_LEFT][2].correction;
-        for (c, want) in correction.iter().zip([-0.05, 0.0, 0.1]) {
+        for (c, want) in correction.iter().zip([-0.075, 0.0, 0.15]) {
             assert!((c - want).abs() < 1e-12, "{correction:?}");
         }
         // The other points are untouched.

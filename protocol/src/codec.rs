@@ -21,8 +21,9 @@ pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
 /// part's `zddot` is the accelerometer's standard deviation in 1e-6 m/s^2; 8: a job's scoring
 /// settings travel typed, not as JSON text; 9: a coordinator whose store cannot write answers
 /// `Paused` to a lease request and `NotStored` to a result; 10: a job and a robot's
-/// configuration carry the robot's body, `BodyVariant`).
-pub const PROTOCOL_VERSION: u16 = 10;
+/// configuration carry the robot's body, `BodyVariant`; 11: the body carries its eye,
+/// `EyeVariant`).
+pub const PROTOCOL_VERSION: u16 = 11;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

@@ -12,6 +12,7 @@ pub mod client_to_robot;
 pub mod codec;
 pub mod coordinator_to_worker;
 pub mod evaluation;
+pub mod eye;
 pub mod gait_params;
 pub mod ids;
 pub mod keys;

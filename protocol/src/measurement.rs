@@ -1,6 +1,7 @@
 //! A calibration measurement's job and result: what a coordinator asks a worker to measure and
 //! what comes back (the measuring itself is `worker::arc_measurement`).
 
+use crate::body::BodyVariant;
 use crate::calibration::CalibrationTable;
 use crate::client_to_robot::Surface;
 use crate::gait_params::GaitParams;
@@ -16,6 +17,9 @@ pub struct ArcJob {
     pub request: WalkRequest,
     pub surface: Surface,
     pub seed: u64,
+    /// The robot measured on (the calibration's own: nominal).
+    #[serde(default)]
+    pub body: BodyVariant,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -102,7 +102,8 @@ impl SimRobot {
         Self::with_camera(config, settings, CameraModel::ERS7)
     }
 
-    /// A robot whose camera forms its images as `camera` says (for comparing camera models).
+    /// A robot whose camera forms its images as `camera` says (for comparing camera models),
+    /// through its own lens: `camera`'s as the configuration's eye varies it.
     pub fn with_camera(config: RobotConfig, settings: SolverSettings, camera: CameraModel) -> Result<Self, ParamError> {
         Self::build(config, settings, camera, Drive::paper())
     }
@@ -122,6 +123,7 @@ impl SimRobot {
         config.gait.validate()?;
         config.body.validate()?;
         let varied = drive.with_body(&config.body);
+        let camera = CameraModel { lens: camera.lens.varied(&config.body.eye), ..camera };
         let world = World::build(config.surface, config.start, settings, &varied.servos, &config.body);
         let mut robot = Self {
             gait: GaitEngine::new(config.gait, config.start).with_calibration(config.calibration.clone()),
@@ -223,6 +225,9 @@ impl SimRobot {
         let close = self.camera_pose();
         let image = self.camera.render(&self.camera_history, &mut self.noise);
         let (legs, head_tilt, head_pan) = self.world.joint_angles();
+        // The head's potentiometers read with this robot's zero offsets.
+        let [tilt_offset, pan_offset] = self.config.body.eye.reading_offsets_rad.map(|o| o as f32);
+        let (head_tilt, head_pan) = (head_tilt + tilt_offset, head_pan + pan_offset);
         SensorFrame {
             frame: self.frame,
             time_s: self.time_s(),

@@ -101,12 +101,25 @@ fn the_same_seed_gives_bit_identical_frames() {
 
 #[test]
 fn the_camera_pose_follows_from_the_head_joint_angles() {
-    let mut robot = SimRobot::new(default_config(), SolverSettings::PRODUCTION).unwrap();
-    let head = HeadRequest { tilt_rad: -0.4, pan_rad: 0.5 };
-    let mut frame = robot.step(WalkRequest::STAND, head);
-    for _ in 0..20 {
-        frame = robot.step(WalkRequest::STAND, head);
-    }
+    use gaitfarm_protocol::body::BodyVariant;
+    use gaitfarm_protocol::eye::EyeVariant;
+    // Read by sensors without offsets; a robot whose sensors have them reads them on top.
+    let standing = |eye: EyeVariant| {
+        let body = BodyVariant { eye, ..BodyVariant::NOMINAL };
+        let mut robot = SimRobot::new(RobotConfig { body, ..default_config() }, SolverSettings::PRODUCTION).unwrap();
+        let head = HeadRequest { tilt_rad: -0.4, pan_rad: 0.5 };
+        let mut frame = robot.step(WalkRequest::STAND, head);
+        for _ in 0..20 {
+            frame = robot.step(WalkRequest::STAND, head);
+        }
+        frame
+    };
+    let frame = standing(EyeVariant::CALIBRATED);
+    let offset = standing(EyeVariant::TYPICAL);
+    let [tilt_offset, pan_offset] = EyeVariant::TYPICAL.reading_offsets_rad;
+    assert!((offset.joints.head_tilt - frame.joints.head_tilt - tilt_offset as f32).abs() < 1e-6);
+    assert!((offset.joints.head_pan - frame.joints.head_pan - pan_offset as f32).abs() < 1e-6);
+    assert_eq!(offset.ground_truth.camera, frame.ground_truth.camera, "the offsets are in the readings only");
     let truth = frame.ground_truth;
     let pose = |p: gaitfarm_protocol::sensors::Pose3| {
         let [w, x, y, z] = p.rotation_wxyz;

@@ -7,6 +7,7 @@
 //! centre is at k + 0.5 (OpenCV and Tekkotsu count from the first pixel's centre: their cx is
 //! ours less 0.5). The camera frame looks along +x, with +y to its left and +z up.
 
+use gaitfarm_protocol::eye::EyeVariant;
 use gaitfarm_protocol::sensors::{IMAGE_HEIGHT, IMAGE_WIDTH};
 use nalgebra::Vector3;
 
@@ -42,6 +43,18 @@ impl Lens {
             k2: 0.0,
             p1: 0.0,
             p2: 0.0,
+        }
+    }
+
+    /// This lens as another robot's: its focal lengths, principal point and k1 moved by `eye`.
+    pub fn varied(&self, eye: &EyeVariant) -> Lens {
+        Lens {
+            fx: self.fx * eye.focal,
+            fy: self.fy * eye.focal,
+            cx: self.cx + eye.principal_px[0],
+            cy: self.cy + eye.principal_px[1],
+            k1: self.k1 + eye.k1,
+            ..*self
         }
     }
 

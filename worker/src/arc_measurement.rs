@@ -36,7 +36,9 @@ impl Default for MeasureSettings {
             stand_s: 1.0,
             average_s: 0.5,
             walk_s: 3.0,
-            max_turn_rad: 0.9,
+            // The ends face up to 0.8 rad off the pattern, which the head's pan still reaches;
+            // less cut walks that turn fast so short that the engine's ramps decide them.
+            max_turn_rad: 1.6,
             max_travel_mm: 800.0,
             centre: Pose2 { x_mm: -1600.0, y_mm: 0.0, theta_rad: 0.0 },
         }
@@ -186,7 +188,7 @@ pub async fn measure_arc(
         seed: job.seed,
         start: planned,
         calibration: job.calibration.clone(),
-        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+        body: job.body,
     };
     robot.configure(config).await?;
     let mut localizer = Localizer::new();

@@ -16,6 +16,9 @@ use gaitfarm_robot::pattern::{BARS_MM, LANDMARKS_MM};
 const DARK_BELOW: f32 = 128.0;
 /// Largest RMS residual (px) of a row's ten edges against the fitted homography.
 const MAX_ROW_RESIDUAL_PX: f64 = 0.6;
+/// Largest difference between a run's edge and the model's after mapping A and B onto each
+/// other, as a share of the distance from A to B (the first, cheap test of a row).
+const AFFINE_TOLERANCE: f64 = 0.13;
 /// Rows needed before the pattern counts as seen.
 pub const MIN_ROWS: usize = 5;
 /// Rows left out at each end of the rows that show the pattern.
@@ -57,24 +60,31 @@ fn model_edges() -> [f64; 10] {
 }
 
 /// Dark runs of one row as (left end, right end), sub-pixel, in pixel coordinates whose
-/// integer k is the left edge of pixel k (so pixel k's centre is k + 0.5).
-fn dark_runs(row: &[u8]) -> Vec<(f64, f64)> {
+/// integer k is the left edge of pixel k (so pixel k's centre is k + 0.5). A run cut off by the
+/// image's border has `None` for the end it would have beyond it.
+fn dark_runs(row: &[u8]) -> Vec<(Option<f64>, Option<f64>)> {
     let mut runs = Vec::new();
-    let mut start = None;
     let crossing = |i: usize| {
         // Between the centres of pixels i - 1 and i.
         let (a, b) = (row[i - 1] as f32, row[i] as f32);
         (i as f64 - 0.5) + ((DARK_BELOW - a) / (b - a)) as f64
     };
+    let dark = |i: usize| (row[i] as f32) < DARK_BELOW;
+    let mut start = match row.first() {
+        Some(_) if dark(0) => Some(None),
+        _ => None,
+    };
     for i in 1..row.len() {
-        let (was_dark, is_dark) = ((row[i - 1] as f32) < DARK_BELOW, (row[i] as f32) < DARK_BELOW);
-        if !was_dark && is_dark {
-            start = Some(crossing(i));
-        } else if was_dark && !is_dark {
+        if !dark(i - 1) && dark(i) {
+            start = Some(Some(crossing(i)));
+        } else if dark(i - 1) && !dark(i) {
             if let Some(left) = start.take() {
-                runs.push((left, crossing(i)));
+                runs.push((left, Some(crossing(i))));
             }
         }
+    }
+    if let Some(left) = start {
+        runs.push((left, None));
     }
     runs
 }
@@ -101,26 +111,36 @@ fn apply(map: &[f64; 3], y: f64) -> f64 {
     (map[0] * y + map[1]) / (map[2] * y + 1.0)
 }
 
-/// Columns of A, M and B in one row, if the row shows the bar code.
+/// Columns of A, M and B in one row, if the row shows the bar code. The outer end of an outer
+/// bar may be cut off by the image's border (a pattern that fills the image from near by):
+/// the landmarks are the outer bars' inner edges, and the other nine edges still fix the map.
 fn match_row(row: &[u8]) -> Option<[f64; 3]> {
     let runs = dark_runs(row);
     let model = model_edges();
+    // Edges 1 and 8 are B and A, the outer bars' inner edges: always inside the image.
+    let (model_b, model_span) = (model[1], model[8] - model[1]);
     let mut best: Option<(f64, [f64; 3])> = None;
     for window in runs.windows(5) {
-        let edges: Vec<f64> = window.iter().flat_map(|&(l, r)| [l, r]).collect();
-        // A cheap affine check first: normalised edge positions near the model's.
-        let (first, span) = (edges[0], edges[9] - edges[0]);
-        if span < 8.0 {
+        let edges: Vec<Option<f64>> = window.iter().flat_map(|&(l, r)| [l, r]).collect();
+        // Only the window's two outermost ends may be cut.
+        if edges[1..9].iter().any(Option::is_none) {
             continue;
         }
+        let (b, span) = (edges[1]?, edges[8]? - edges[1]?);
+        if span < 6.0 {
+            continue;
+        }
+        // A cheap affine check first: normalised edge positions near the model's.
         let affine_ok = edges
             .iter()
             .zip(model)
-            .all(|(&e, m)| ((e - first) / span - (model[0] - m) / (model[0] - model[9])).abs() < 0.1);
+            .all(|(e, m)| e.is_none_or(|e| ((e - b) / span - (m - model_b) / model_span).abs() < AFFINE_TOLERANCE));
         if !affine_ok {
             continue;
         }
-        let Some((map, residual)) = fit_homography(&model, &edges) else { continue };
+        let (ys, columns): (Vec<f64>, Vec<f64>) =
+            model.iter().zip(&edges).filter_map(|(&m, e)| e.map(|e| (m, e))).unzip();
+        let Some((map, residual)) = fit_homography(&ys, &columns) else { continue };
         if residual > MAX_ROW_RESIDUAL_PX || best.is_some_and(|(r, _)| r <= residual) {
             continue;
         }
@@ -182,6 +202,7 @@ mod tests {
     use super::*;
     use crate::undistort::Undistorter;
     use gaitfarm_robot::camera::{Camera, CameraPose, PoseHistory, project};
+    use gaitfarm_protocol::sensors::IMAGE_WIDTH;
     use gaitfarm_robot::lens::CameraModel;
     use nalgebra::{Point3, Translation3, UnitQuaternion};
     use rand::SeedableRng;
@@ -246,6 +267,30 @@ mod tests {
                         "the pattern was not found from {distance} mm, side {side}, seed {seed}"
                     );
                 }
+            }
+        }
+    }
+
+    #[test]
+    fn an_outer_bar_cut_off_by_the_image_border_still_gives_the_landmarks() {
+        // 0.6 m from the wall, turned so that one outer bar runs off the image's side.
+        for (yaw, border) in [(-0.13, 0usize), (0.13, IMAGE_WIDTH as usize - 1)] {
+            let pose = CameraPose::from_parts(
+                Translation3::new(-600.0, 0.0, 250.0),
+                UnitQuaternion::from_euler_angles(0.0, 0.0, yaw),
+            );
+            let image = still_frame(&pose, 5);
+            let middle = &image.pixels[80 * IMAGE_WIDTH as usize..81 * IMAGE_WIDTH as usize];
+            assert!((middle[border] as f32) < DARK_BELOW, "the bar reaches the border (yaw {yaw})");
+            let detection = detect(&image).unwrap_or_else(|| panic!("no pattern seen with yaw {yaw}"));
+            let pinhole = undistorter().pinhole().to_owned();
+            let row = 0.5 * (detection.rows.0 + detection.rows.1);
+            for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
+                let (c0, r0) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
+                let (c1, r1) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
+                let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
+                let found = detection.landmarks[k].column_at(row);
+                assert!((found - expected).abs() < 0.3, "yaw {yaw}: landmark {landmark} at {found}, projected {expected}");
             }
         }
     }

@@ -1,6 +1,8 @@
 //! A calibration measurement through the pattern localization agrees with the ground truth.
 
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::client_to_robot::{RobotConfig, Surface};
+use gaitfarm_protocol::eye::EyeVariant;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::sensors::{Pose2, SensorFrame, wrap_angle};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
@@ -33,10 +35,11 @@ impl RobotLink for Recording {
     }
 }
 
-fn measure(gait: GaitParams, request: WalkRequest) -> (WalkRequest, WalkRequest) {
+fn measure(gait: GaitParams, request: WalkRequest, eye: EyeVariant) -> (WalkRequest, WalkRequest) {
     let settings = MeasureSettings::default();
     let mut robot = Recording { inner: InProcess::new(SolverSettings::PRODUCTION), truth: Vec::new() };
-    let job = ArcJob { gait, calibration: None, request, surface: Surface::Carpet, seed: 3 };
+    let body = BodyVariant { eye, ..BodyVariant::NOMINAL };
+    let job = ArcJob { gait, calibration: None, request, surface: Surface::Carpet, seed: 3, body };
     let runtime = tokio::runtime::Builder::new_current_thread().build().unwrap();
     let measured = runtime.block_on(measure_arc(&mut robot, &job, &settings)).unwrap();
     // The truth at the end of each stand (the robot is still then).
@@ -63,12 +66,19 @@ fn measured_speeds_match_the_truth() {
         // A fast spin: one whole turn.
         (spinner, WalkRequest { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 1.8 }),
     ] {
-        let (measured, truth) = measure(gait, request);
+        // With the eye the localization assumes, the ends of the arc are localized from still
+        // frames of the ERS-7's camera a few millimetres off each: over a walk, several mm/s.
+        let (measured, truth) = measure(gait, request, EyeVariant::CALIBRATED);
         eprintln!("request {request:?}\n  measured {measured:?}\n  truth    {truth:?}");
-        // The ends of the arc are localized from single still frames of the ERS-7's camera,
-        // a few millimetres off each: over a 3 s walk, several mm/s.
         assert!((measured.forward_mm_s - truth.forward_mm_s).abs() < 12.0, "{request:?}");
         assert!((measured.left_mm_s - truth.left_mm_s).abs() < 12.0, "{request:?}");
         assert!((measured.turn_rad_s - truth.turn_rad_s).abs() < 0.02, "{request:?}");
+        // The farm's typical eye errs as the paper's robot did (16 and 38 mm from one image;
+        // docs/benchmarks.md), more where the head looks aside at the ends of a turn.
+        let (measured, truth) = measure(gait, request, EyeVariant::TYPICAL);
+        eprintln!("  typical eye {measured:?}");
+        assert!((measured.forward_mm_s - truth.forward_mm_s).abs() < 30.0, "{request:?}");
+        assert!((measured.left_mm_s - truth.left_mm_s).abs() < 30.0, "{request:?}");
+        assert!((measured.turn_rad_s - truth.turn_rad_s).abs() < 0.05, "{request:?}");
     }
 }

@@ -11,6 +11,7 @@
 //!    A last measurement round gives the error after the final adjustment.
 
 use gaitfarm_protocol::GaitParams;
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::calibration::CalibrationTable;
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::measurement::{ArcJob, ArcMeasurement};
@@ -130,6 +131,7 @@ impl CalibrationRun {
             request,
             surface: self.surface,
             seed: self.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15).wrapping_add(salt),
+            body: BodyVariant::NOMINAL,
         }
     }
 
@@ -252,11 +254,7 @@ impl CalibrationRun {
                 .iter()
                 .filter_map(|(id, m)| match (id, m) {
                     (MeasureId::Sweep { heading: h, step }, Some(m)) if *h == heading => {
-                        let along = (m.measured.forward_mm_s * unit.forward_mm_s / n.linear_mm_s.powi(2)
-                            + m.measured.left_mm_s * unit.left_mm_s / n.linear_mm_s.powi(2)
-                            + m.measured.turn_rad_s * unit.turn_rad_s / n.turn_rad_s.powi(2))
-                        .max(0.0);
-                        Some((self.plan.first_pass_speeds[*step], along))
+                        Some((self.plan.first_pass_speeds[*step], speed_along(&m.measured, &unit)))
                     }
                     _ => None,
                 })
@@ -291,6 +289,27 @@ impl CalibrationRun {
             }
         }
     }
+}
+
+/// How far along a heading (`unit`: its request at r = 1) a measured motion got: the least of
+/// its components' shares, so that a walk that turned only half as fast as the heading asks
+/// counts as half the speed however fast it walked. Every boundary level then is a motion the
+/// robot was seen to make, which the corrections can reach (a level beyond it leaves a
+/// residual that no round removes).
+fn speed_along(measured: &WalkRequest, unit: &WalkRequest) -> f64 {
+    let components = [
+        (measured.forward_mm_s, unit.forward_mm_s),
+        (measured.left_mm_s, unit.left_mm_s),
+        (measured.turn_rad_s, unit.turn_rad_s),
+    ];
+    // Components the heading hardly has (a thousandth of its largest) say nothing of its speed.
+    let largest = components.iter().map(|(_, u)| u.abs()).fold(0.0, f64::max);
+    components
+        .iter()
+        .filter(|(_, u)| u.abs() > 1e-3 * largest)
+        .map(|(m, u)| m / u)
+        .fold(f64::INFINITY, f64::min)
+        .clamp(0.0, f64::MAX)
 }
 
 /// Linear interpolation through points sorted by x, held at the ends.

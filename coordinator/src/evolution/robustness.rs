@@ -4,6 +4,7 @@
 //! fit itself to. The same job always gets the same body, whoever evaluates it.
 
 use gaitfarm_protocol::body::BodyVariant;
+use gaitfarm_protocol::eye::EyeVariant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -21,6 +22,11 @@ pub struct Robustness {
     pub mass: Range,
     /// Extra motor frames of command delay, from and to.
     pub extra_delay_frames: (u32, u32),
+    /// Whether each job's eye is drawn across the eye's ranges (`protocol::eye`) rather than
+    /// the typical one. Off by default: the eye changes what the run measures, not how the
+    /// robot walks, and the paper's evolution ran on one robot whose eye erred the same way
+    /// in every evaluation; drawn eyes only add noise to the ranking (docs/benchmarks.md).
+    pub eyes: bool,
 }
 
 impl Default for Robustness {
@@ -39,6 +45,7 @@ impl Default for Robustness {
             paw_friction: (0.7, 1.2),
             mass: (0.8, 1.2),
             extra_delay_frames: (0, 4),
+            eyes: false,
         }
     }
 }
@@ -80,7 +87,8 @@ impl Robustness {
         Ok(())
     }
 
-    /// The body of the job with this seed: each factor uniform over its range.
+    /// The body of the job with this seed: each factor uniform over its range, and the eye's
+    /// deviations uniform over theirs.
     pub fn draw(&self, job_seed: u64) -> BodyVariant {
         // A stream of its own, so the body does not follow the job's sensor noise.
         let mut rng = ChaCha8Rng::seed_from_u64(job_seed ^ 0x0b0d_75ee_d0fe_25a7);
@@ -92,9 +100,14 @@ impl Robustness {
             paw_friction: uniform(self.paw_friction),
             mass: uniform(self.mass),
             extra_delay_frames: 0,
+            eye: EyeVariant::TYPICAL,
         };
         let (low, high) = self.extra_delay_frames;
-        BodyVariant { extra_delay_frames: rng.random_range(low..=high), ..body }
+        let body = BodyVariant { extra_delay_frames: rng.random_range(low..=high), ..body };
+        if !self.eyes {
+            return body;
+        }
+        BodyVariant { eye: EyeVariant::within_range(std::array::from_fn(|_| rng.random_range(-1.0..=1.0))), ..body }
     }
 
     /// The ranges' ends, one factor at a time with the others nominal (an end that is the
@@ -142,6 +155,10 @@ mod tests {
             assert!((ranges.mass.0..=ranges.mass.1).contains(&body.mass));
             assert!((ranges.extra_delay_frames.0..=ranges.extra_delay_frames.1).contains(&body.extra_delay_frames));
         }
+        assert_eq!(ranges.draw(7).eye, EyeVariant::TYPICAL, "one eye for the run by default");
+        let eyes = Robustness { eyes: true, ..ranges };
+        assert_ne!(eyes.draw(7).eye, eyes.draw(8).eye, "each job's robot has an eye of its own");
+        assert_eq!(BodyVariant { eye: EyeVariant::TYPICAL, ..eyes.draw(7) }, ranges.draw(7), "the rest as without");
     }
 
     #[test]

@@ -143,6 +143,7 @@ pub fn arc_job() -> ArcJob {
         request: WALK,
         surface: Surface::Carpet,
         seed: 9,
+        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     }
 }
 
