@@ -4,9 +4,8 @@ use gaitfarm_bench::thread_cpu_time;
 use gaitfarm_cli::input_file::{load_params, load_settings};
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_cli::surface_arg::SurfaceArg;
-use gaitfarm_protocol::walk::CAMERA_FPS;
-use gaitfarm_robot_sim::ers7::{JOINTS, full_duty_share};
-use gaitfarm_worker::evaluation::{Job, Outcome, PartName, Settings, TrajectoryRow, evaluate};
+use gaitfarm_robot_sim::ers7::JOINTS;
+use gaitfarm_worker::evaluation::{Job, Outcome, Settings, TrajectoryRow, evaluate, servo_saturations};
 use gaitfarm_worker::fitness::Terms;
 use gaitfarm_worker::in_process::InProcess;
 use std::path::PathBuf;
@@ -115,51 +114,4 @@ fn print_servo_saturations(rows: &[TrajectoryRow]) {
         .map(|(part, count, share)| format!("{} {count} ({:.2} %)", format!("{part:?}").to_lowercase(), 100.0 * share))
         .collect();
     println!("servo-frames at full duty (share of {JOINTS} joints x motor frames): {}", parts.join(", "));
-}
-
-/// Per part: the joint-frames at full duty and their share of the part's joint-frames.
-fn servo_saturations(rows: &[TrajectoryRow]) -> Vec<(PartName, u64, f64)> {
-    let mut before = 0;
-    rows.chunk_by(|a, b| a.part == b.part)
-        .map(|part| {
-            let (first, last) = (&part[0], &part[part.len() - 1]);
-            // The count goes on across the stop between the parts, unless the robot was put
-            // back at the start (after an abort), which counts from zero again.
-            let start = if first.servo_saturations >= before { before } else { 0 };
-            before = last.servo_saturations;
-            let count = last.servo_saturations - start;
-            (first.part, count, full_duty_share(count, part.len() as f64 / CAMERA_FPS))
-        })
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use gaitfarm_protocol::sensors::Pose2;
-
-    fn row(part: PartName, servo_saturations: u64) -> TrajectoryRow {
-        let p = Pose2::default();
-        TrajectoryRow { part, t_s: 0.0, target: p, on_path: p, estimate: None, truth: p, servo_saturations }
-    }
-
-    #[test]
-    fn each_part_counts_its_own_saturations_whether_or_not_the_robot_was_put_back() {
-        // 30 frames a part: 30 / 30 Hz / 8 ms = 125 motor frames of 14 joints.
-        let go_on: Vec<TrajectoryRow> = (1..=30)
-            .map(|i| row(PartName::Forward, i * 10))
-            .chain((1..=30).map(|i| row(PartName::Backward, 400 + i)))
-            .collect();
-        let parts = servo_saturations(&go_on);
-        assert_eq!(
-            parts.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
-            [(PartName::Forward, 300), (PartName::Backward, 130)]
-        );
-        assert!((parts[0].2 - 300.0 / (125.0 * JOINTS as f64)).abs() < 1e-9);
-        // After an abort the robot is put back at the start and counts from zero.
-        let put_back: Vec<TrajectoryRow> =
-            [row(PartName::Forward, 50), row(PartName::Backward, 3), row(PartName::Backward, 7)].into();
-        let counts: Vec<u64> = servo_saturations(&put_back).iter().map(|p| p.1).collect();
-        assert_eq!(counts, [50, 7]);
-    }
 }

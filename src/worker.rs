@@ -3,6 +3,7 @@
 
 use gaitfarm_cli::input_file::{check, load_settings, read_json};
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
+use gaitfarm_net::access_control::Identity;
 use gaitfarm_net::connect::{ConnectArgs, stream_publisher};
 use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::Presence;
@@ -64,6 +65,22 @@ fn load_job(path: &Path, seed: u64) -> anyhow::Result<Job> {
     Ok(job)
 }
 
+/// A host's credentials lease under that host's names only (the router refuses the others), so
+/// a worker told another name would wait for jobs forever: it says so and stops instead.
+fn refuse_a_name_the_credentials_do_not_carry(user: Option<&str>, name: &ClientId) -> anyhow::Result<()> {
+    let Some(user) = user else { return Ok(()) };
+    let Ok(identity) = Identity::of(user) else { return Ok(()) };
+    if let Identity::Worker { host } = &identity {
+        if !identity.may_act_as(name.as_str()) {
+            anyhow::bail!(
+                "--name {name}: the credentials are {user}'s, which lease and hand in only as {host} or {host}-*; \
+                 the router refuses every other name (leave --name out, or give {host}-N)"
+            );
+        }
+    }
+    Ok(())
+}
+
 pub async fn run(args: Args) -> anyhow::Result<()> {
     let one_job = match &args.job {
         Some(path) => Some((load_job(path, args.seed)?, load_settings(args.settings.as_deref())?)),
@@ -79,6 +96,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             ClientId::new(format!("{host}-{}", std::process::id()))?
         }
     };
+    refuse_a_name_the_credentials_do_not_carry(args.connect.user().as_deref(), &name)?;
     let presence = Presence::declare(&session, name.clone()).await?;
     let fitness = stream_publisher(&session, keys::worker_fitness(&name))?;
     let options = WorkerOptions {

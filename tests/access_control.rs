@@ -166,7 +166,7 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     let me = ClientId::new("intruder").unwrap();
     let short = Duration::from_secs(2);
     let lease: Result<LeaseReply<gaitfarm_worker::evaluation::Settings>, RpcError> =
-        call(&rogue_watcher, &keys::run_lease(&run), &LeaseRequest { worker: me.clone() }, short).await;
+        call(&rogue_watcher, &keys::run_lease(&run, &me), &LeaseRequest { worker: me.clone() }, short).await;
     assert!(matches!(lease, Err(RpcError::NoReply { .. })), "a watcher leased a job: {lease:?}");
     let result = JobResult {
         worker: me.clone(),
@@ -174,7 +174,7 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
         lease: 1,
         outcome: TaskOutcome::Evaluated(finite_outcome()),
     };
-    let handed_in: Result<ResultReply, RpcError> = call(&rogue_watcher, &keys::run_result(&run), &result, short).await;
+    let handed_in: Result<ResultReply, RpcError> = call(&rogue_watcher, &keys::run_result(&run, &me), &result, short).await;
     assert!(matches!(handed_in, Err(RpcError::NoReply { .. })), "a watcher handed in a result: {handed_in:?}");
     let claim = Request { client: me.clone(), command: Command::Claim };
     let claimed: Result<Reply, RpcError> =
@@ -186,7 +186,7 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     let stolen_leases = Arc::new(Mutex::new(0u64));
     let counter = stolen_leases.clone();
     let _impostor = rogue_watcher
-        .declare_queryable(keys::run_lease(&run))
+        .declare_queryable(keys::run_leases(&run))
         .callback(move |_query| *counter.lock().unwrap() += 1)
         .await
         .unwrap();
@@ -195,12 +195,14 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     assert!(history.recv_async().await.is_ok_and(|reply| reply.result().is_ok()), "a watcher cannot read the history");
 
     // A worker gone wrong sends junk on every key the coordinator and the robot listen on.
+    // It holds host w0's credentials, so it reaches the coordinator on w0's keys only.
     let rogue_worker = session_args(endpoint, credentials("worker")).open().await.unwrap();
-    let lease_request = encode(&LeaseRequest { worker: me.clone() }).unwrap();
-    let job_result = encode(&result).unwrap();
+    let w0 = ClientId::new("w0").unwrap();
+    let lease_request = encode(&LeaseRequest { worker: w0.clone() }).unwrap();
+    let job_result = encode(&JobResult { worker: w0.clone(), ..result.clone() }).unwrap();
     for (key, valid, limit) in [
-        (keys::run_lease(&run), &lease_request, MAX_MESSAGE_BYTES as usize + 4),
-        (keys::run_result(&run), &job_result, MAX_MESSAGE_BYTES as usize + 4),
+        (keys::run_lease(&run, &w0), &lease_request, MAX_MESSAGE_BYTES as usize + 4),
+        (keys::run_result(&run, &w0), &job_result, MAX_MESSAGE_BYTES as usize + 4),
     ] {
         for junk in junk(valid, limit) {
             assert_refused(&rogue_worker, &key, junk).await;
@@ -228,7 +230,7 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
     // generation, still open while the worker is on the first ones).
     let forged = JobResult { worker: ClientId::new("w0").unwrap(), job_id: "g0-f5-b5".into(), ..result };
     let reply: ResultReply =
-        call(&rogue_worker, &keys::run_result(&run), &forged, Duration::from_secs(10)).await.unwrap();
+        call(&rogue_worker, &keys::run_result(&run, &forged.worker), &forged, Duration::from_secs(10)).await.unwrap();
     let ResultReply::Refused { reason } = reply else { panic!("a forged result was taken: {reply:?}") };
     eprintln!("the forged result: {reason}");
     // The robot counted what it refused.

@@ -255,7 +255,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     });
     alive.await.expect("the coordinator serves");
     // Garbage on the lease key: an error reply that says what is wrong.
-    let replies = client.session.get("gaitfarm/run/main/lease").payload(vec![0u8, 1, 2]).await.unwrap();
+    let replies = client.session.get("gaitfarm/run/main/lease/prober").payload(vec![0u8, 1, 2]).await.unwrap();
     let reply = replies.recv_async().await.unwrap();
     let error = String::from_utf8_lossy(&reply.result().unwrap_err().payload().to_bytes()).into_owned();
     assert!(error.contains("malformed request"), "{error}");
@@ -276,7 +276,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
         outcome: TaskOutcome::Evaluated(fake.outcome.clone()),
     };
     let reply: ResultReply =
-        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result", &result, Duration::from_secs(5))
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result/prober", &result, Duration::from_secs(5))
             .await
             .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("not a job")), "{reply:?}");
@@ -285,7 +285,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     use gaitfarm_protocol::worker_to_coordinator::LeaseRequest;
     let request = LeaseRequest { worker: result.worker.clone() };
     let lease: LeaseReply<gaitfarm_worker::evaluation::Settings> =
-        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/lease", &request, Duration::from_secs(10))
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/lease/prober", &request, Duration::from_secs(10))
             .await
             .unwrap();
     let LeaseReply::Job(lease) = lease else { panic!("no job leased: {lease:?}") };
@@ -296,7 +296,7 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
     outcome.forward.dy_mm = f64::NAN;
     nan.outcome = TaskOutcome::Evaluated(outcome);
     let reply: ResultReply =
-        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result", &nan, Duration::from_secs(5))
+        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result/prober", &nan, Duration::from_secs(5))
             .await
             .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("NaN")), "{reply:?}");

@@ -53,8 +53,14 @@ async fn session(endpoint: &str, dir: &Path, user: &str) -> Session {
 }
 
 async fn lease(session: &Session, worker: &str) -> Result<LeaseReply<Settings>, RpcError> {
-    let request = LeaseRequest { worker: ClientId::new(worker).unwrap() };
-    call(session, &keys::run_lease(&RunId::new("main").unwrap()), &request, SHORT).await
+    lease_as(session, worker, worker).await
+}
+
+/// A lease asked on `key_worker`'s key by a message that names `claimed`.
+async fn lease_as(session: &Session, key_worker: &str, claimed: &str) -> Result<LeaseReply<Settings>, RpcError> {
+    let request = LeaseRequest { worker: ClientId::new(claimed).unwrap() };
+    let key = keys::run_lease(&RunId::new("main").unwrap(), &ClientId::new(key_worker).unwrap());
+    call(session, &key, &request, SHORT).await
 }
 
 fn coordinator_args<'a>(run: &'a str, config: &'a str) -> Vec<&'a str> {
@@ -153,6 +159,23 @@ async fn each_host_acts_only_under_its_own_names() {
 
     // Leases: worker a gets a job; the router's user and the watcher get no answer.
     assert!(matches!(lease(&worker_a, "a-0").await, Ok(LeaseReply::Job(_))), "worker a cannot lease");
+    // Worker a as b-0: on b-0's key the router lets nothing through; on its own key naming
+    // b-0, the coordinator refuses it.
+    let impostor = lease(&worker_a, "b-0").await;
+    assert!(matches!(impostor, Err(RpcError::NoReply { .. })), "worker a leased as b-0: {impostor:?}");
+    let impostor = lease_as(&worker_a, "a-2", "b-0").await;
+    assert!(matches!(impostor, Ok(LeaseReply::Refused { .. })), "worker a leased as b-0: {impostor:?}");
+    // A worker process given a's credentials and b's name says why it gets no job, and stops.
+    let credentials = dir.path().join("worker@a.credentials").display().to_string();
+    let worker = tokio::process::Command::new(env!("CARGO_BIN_EXE_gaitfarm"))
+        .args(["worker", "--name", "b-0", "--connect", &endpoint, "--credentials", &credentials])
+        .args(["--mode", "client"])
+        .stdin(std::process::Stdio::null())
+        .output();
+    let worker = tokio::time::timeout(PATIENCE, worker).await.expect("the impostor worker stops").unwrap();
+    let said = String::from_utf8_lossy(&worker.stderr);
+    assert!(!worker.status.success(), "the impostor worker ran: {said}");
+    assert!(said.contains("worker@a's, which lease and hand in only as a or a-*"), "{said}");
     for (who, session) in [("the router user", &router_user), ("the watcher", &watcher)] {
         let refused = lease(session, "a-1").await;
         assert!(matches!(refused, Err(RpcError::NoReply { .. })), "{who} leased a job: {refused:?}");

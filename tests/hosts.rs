@@ -104,7 +104,7 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
     if let Some(why) = gaitfarm_bench::chaos::hosts::cannot_build() {
-        harness::prerequisite_missing(&format!("{why} (CI runs as root)"));
+        harness::prerequisite_missing(harness::Prerequisite::Root, &format!("{why} (CI runs as root)"));
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -115,7 +115,6 @@ async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
         Ok((slow, _)) => {
             assert!(slow == undisturbed, "the run over a slow, lossy link ended unlike the undisturbed one")
         }
-        Err(error) if error.contains("iptables") => harness::prerequisite_missing(&format!("the lossy link: {error}")),
         Err(error) => panic!("{error}"),
     }
 }

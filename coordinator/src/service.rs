@@ -200,8 +200,8 @@ pub async fn serve<B: Board>(
         |key: &str, e: zenoh::Error| ServiceError::Declare { key: key.to_owned(), reason: e.to_string() };
     let mut queryables = Vec::new();
     for (key, make) in [
-        (keys::run_lease(id), Event::Lease as fn(Query) -> Event),
-        (keys::run_result(id), Event::Result),
+        (keys::run_leases(id), Event::Lease as fn(Query) -> Event),
+        (keys::run_results(id), Event::Result),
         (keys::run_history(id), Event::History),
     ] {
         let events = events.clone();
@@ -262,7 +262,11 @@ pub async fn serve<B: Board>(
             Some(event) = inbox.recv() => match event {
                 Event::Lease(query) => {
                     let started = Instant::now();
-                    match (decode::<LeaseRequest>(&query), &paused) {
+                    match (decode::<LeaseRequest>(&query).map_err(Refusal::from).and_then(|r| own_name(&query, &r.worker).map(|()| r)), &paused) {
+                        (Err(Refusal::Impostor(reason)), _) => {
+                            refuse_impostor(&mut run, &query, &reason);
+                            reply_bincode(&query, &LeaseReply::<Settings>::Refused { reason }).await;
+                        }
                         (Ok(_), Some(stalled)) => reply_bincode(&query, &stalled.reply()).await,
                         (Ok(request), None) => match run.lease(&request.worker, started) {
                             Ok(LeaseReply::NoJobYet) => held.push(Held { query, worker: request.worker, since: started }),
@@ -272,14 +276,18 @@ pub async fn serve<B: Board>(
                                 pause(&mut held, error.to_string(), &mut paused).await;
                             }
                         },
-                        (Err(reason), _) => refuse_malformed(&mut run, &query, &reason).await,
+                        (Err(Refusal::Malformed(reason)), _) => refuse_malformed(&mut run, &query, &reason).await,
                     }
                     stats.leases += 1;
                     stats.busy += started.elapsed();
                 }
                 Event::Result(query) => {
                     let started = Instant::now();
-                    match decode::<JobResult>(&query) {
+                    match decode::<JobResult>(&query).map_err(Refusal::from).and_then(|r| own_name(&query, &r.worker).map(|()| r)) {
+                        Err(Refusal::Impostor(reason)) => {
+                            refuse_impostor(&mut run, &query, &reason);
+                            reply_bincode(&query, &ResultReply::Refused { reason }).await;
+                        }
                         Ok(result) => {
                             let published = match run.submit(id.as_str(), &result) {
                                 Ok(published) => published,
@@ -318,7 +326,7 @@ pub async fn serve<B: Board>(
                             }
                             answer_held(&mut run, &mut held, &mut paused).await;
                         }
-                        Err(reason) => refuse_malformed(&mut run, &query, &reason).await,
+                        Err(Refusal::Malformed(reason)) => refuse_malformed(&mut run, &query, &reason).await,
                     }
                     stats.results += 1;
                     stats.busy += started.elapsed();
@@ -460,6 +468,36 @@ async fn pause(held: &mut Vec<Held>, reason: String, paused: &mut Option<Paused>
 }
 
 /// A request that did not decode: counted, logged, and answered with the reason.
+/// Why a lease or result request was not taken.
+enum Refusal {
+    Malformed(String),
+    Impostor(String),
+}
+
+impl From<String> for Refusal {
+    fn from(reason: String) -> Self {
+        Refusal::Malformed(reason)
+    }
+}
+
+/// A request's worker must be the one its key names: the router's access control lets a
+/// host's credentials ask on that host's names' keys only, so the key is who asked.
+fn own_name(query: &Query, worker: &ClientId) -> Result<(), Refusal> {
+    let key = query.key_expr().as_str();
+    match keys::worker_of_run_key(key) {
+        Some(named) if named == *worker => Ok(()),
+        _ => Err(Refusal::Impostor(format!("the request names worker {worker} but came on {key}: a worker asks under its own name"))),
+    }
+}
+
+fn refuse_impostor(run: &mut impl Board, query: &Query, reason: &str) {
+    let impostors = &mut run.rejections().impostors;
+    *impostors += 1;
+    if worth_a_warning(*impostors) {
+        tracing::warn!(key = %query.key_expr(), reason, impostors = *impostors, "request under another worker's name refused");
+    }
+}
+
 async fn refuse_malformed(run: &mut impl Board, query: &Query, reason: &str) {
     let malformed = &mut run.rejections().malformed;
     *malformed += 1;

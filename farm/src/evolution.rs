@@ -114,7 +114,14 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
         status = terminal::follow(&session, &args.run.run, args.json, stored_history_once_finished(&dir, &args.run)) => status?,
         error = farm.supervise() => return Err(error),
         () = wait_for_stop_signal() => {
-            println!("interrupted: stopping the farm; continue with gaitfarm farm --resume --run-dir {}", dir.display());
+            let line = format!("interrupted: stopping the farm; continue with gaitfarm farm --resume --run-dir {}", dir.display());
+            // Standard output carries only JSON lines in JSON mode.
+            if args.json {
+                println!("{}", serde_json::json!({ "farm": { "interrupted": true, "resume": dir.display().to_string() } }));
+                eprintln!("{line}");
+            } else {
+                println!("{line}");
+            }
             return Ok(());
         }
     };

@@ -5,7 +5,7 @@
 //! | user | may |
 //! |---|---|
 //! | `coordinator` | serve runs' leases, results and history; publish their streams |
-//! | `worker@HOST` | lease, hand in, drive robots; publish fitness and liveliness as `HOST` or `HOST-*` |
+//! | `worker@HOST` | drive robots; lease, hand in, publish fitness and liveliness as `HOST` or `HOST-*` |
 //! | `robot-sim@HOST` | serve and announce robots `HOST-*` and publish their frames |
 //! | `watcher` | follow: subscribe, see who is there, read a run's history |
 //! | `router@SITE` | authenticate a link from another site's router |
@@ -80,6 +80,20 @@ impl Identity {
     }
 }
 
+impl Identity {
+    /// Whether these credentials let a client act under `name`: a host's worker or robot-sim
+    /// only under `HOST` and `HOST-*` (what [`access_control`] allows), the other roles under
+    /// none of a host's.
+    pub fn may_act_as(&self, name: &str) -> bool {
+        match self {
+            Identity::Worker { host } | Identity::RobotSim { host } => {
+                name == host || name.strip_prefix(host.as_str()).is_some_and(|rest| rest.starts_with('-'))
+            }
+            _ => false,
+        }
+    }
+}
+
 /// The names a host acts under, as key expression chunks: `HOST` itself and `HOST-*`.
 fn own_names(host: &str) -> [String; 2] {
     [host.to_owned(), format!("{host}-$*")]
@@ -109,7 +123,7 @@ const ROUTED: [&str; 9] = [
 /// The rules every role shares, and the coordinator's, the router's and the robot-driving ones.
 fn shared_rules() -> Vec<Value> {
     let everything = keys(&["gaitfarm/**"]);
-    let run_queries = keys(&["gaitfarm/run/*/lease", "gaitfarm/run/*/result", "gaitfarm/run/*/history"]);
+    let run_queries = keys(&["gaitfarm/run/*/lease/*", "gaitfarm/run/*/result/*", "gaitfarm/run/*/history"]);
     let robot_queries = keys(&["gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"]);
     vec![
         rule(
@@ -149,12 +163,7 @@ fn shared_rules() -> Vec<Value> {
         ),
         rule("announce-run", "ingress", &["liveliness_token"], &keys(&["gaitfarm/run/*/alive"])),
         rule("be-asked-for-jobs", "egress", &["query"], &run_queries),
-        rule(
-            "take-jobs",
-            "ingress",
-            &["query"],
-            &keys(&["gaitfarm/run/*/lease", "gaitfarm/run/*/result", "gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"]),
-        ),
+        rule("drive-robots", "ingress", &["query"], &keys(&["gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"])),
         // A lockstep stream's later steps are puts, answered on the step query the robot keeps.
         rule("step-robots", "ingress", &["put"], &keys(&["gaitfarm/robot/*/steps"])),
         rule("be-driven", "egress", &["query"], &robot_queries),
@@ -180,6 +189,17 @@ fn host_rules(identity: &Identity) -> Vec<Value> {
                     "ingress",
                     &["liveliness_token"],
                     &names.iter().map(|n| format!("gaitfarm/client/{n}/alive")).collect::<Vec<_>>(),
+                ),
+                // Leases and results on the keys of its own names: the coordinator takes the
+                // worker from the key, so a stolen password works under its host's names only.
+                rule(
+                    &format!("jobs-of-{host}"),
+                    "ingress",
+                    &["query"],
+                    &names
+                        .iter()
+                        .flat_map(|n| [format!("gaitfarm/run/*/lease/{n}"), format!("gaitfarm/run/*/result/{n}")])
+                        .collect::<Vec<_>>(),
                 ),
             ]
         }
@@ -222,7 +242,7 @@ pub fn access_control(users: &[String], router_interfaces: &[String]) -> Result<
                 [&follower[..], &["serve-run", "publish-run", "announce-run", "be-asked-for-jobs"]].concat()
             }
             Identity::Watcher => follower.to_vec(),
-            Identity::Worker { .. } => [&follower[..], &["take-jobs", "step-robots"]].concat(),
+            Identity::Worker { .. } => [&follower[..], &["drive-robots", "step-robots"]].concat(),
             Identity::RobotSim { .. } => [&follower[..], &["be-driven"]].concat(),
             Identity::Router { site } => {
                 if router_interfaces.is_empty() {
@@ -300,6 +320,14 @@ mod tests {
         assert!(matches!(Identity::of("worker"), Err(AccessError::NoHost { role: "worker", .. })));
         assert!(matches!(Identity::of("worker@a/b"), Err(AccessError::BadHost { .. })));
         assert!(matches!(Identity::of("worker@*"), Err(AccessError::BadHost { .. })));
+    }
+
+    #[test]
+    fn a_host_may_act_under_its_own_names_only() {
+        let lab3 = Identity::of("worker@lab3").unwrap();
+        assert!(lab3.may_act_as("lab3") && lab3.may_act_as("lab3-17"));
+        assert!(!lab3.may_act_as("lab4") && !lab3.may_act_as("lab30") && !lab3.may_act_as("lab4-lab3"));
+        assert!(!Identity::Watcher.may_act_as("lab3"));
     }
 
     #[test]

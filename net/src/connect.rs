@@ -150,6 +150,14 @@ impl ConnectArgs {
         }
         for entry in &self.cfg {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
+            if key.trim_matches('/') == "scouting/multicast/enabled" && value.trim() != "false" {
+                // Any process on the LAN could join the farm by multicast, past --connect.
+                return Err(ConnectError::Setting {
+                    key: key.into(),
+                    value: value.into(),
+                    reason: "multicast scouting stays off: the farm's processes find each other through --connect and --listen".into(),
+                });
+            }
             set(&mut config, key, value)?;
         }
         let users = self.authenticate(&mut config)?;

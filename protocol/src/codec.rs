@@ -22,7 +22,7 @@ pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
 /// settings travel typed, not as JSON text; 9: a coordinator whose store cannot write answers
 /// `Paused` to a lease request and `NotStored` to a result; 10: a job and a robot's
 /// configuration carry the robot's body, `BodyVariant`; 11: the body carries its eye,
-/// `EyeVariant`).
+/// `EyeVariant`, and a worker leases and hands in on keys that carry its name).
 pub const PROTOCOL_VERSION: u16 = 11;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is

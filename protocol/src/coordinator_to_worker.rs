@@ -20,6 +20,11 @@ pub enum LeaseReply<Scoring> {
     Paused {
         reason: String,
     },
+    /// The request named another worker than the key it came on (`keys::run_lease`): a worker
+    /// asks under its own name only. Nothing was leased.
+    Refused {
+        reason: String,
+    },
 }
 
 /// One evaluation job, leased to one worker until a deadline.

@@ -9,8 +9,8 @@
 //! | `gaitfarm/robot/{robot}/alive` | liveliness token | declared once the robot serves |
 //! | `gaitfarm/client/{client}/alive` | liveliness token | a client's presence: the coordinator requeues a vanished worker's jobs |
 //! | `gaitfarm/worker/{client}/fitness` | publication | each evaluation's outcome, as JSON |
-//! | `gaitfarm/run/{run}/lease` | queryable | `worker_to_coordinator::LeaseRequest` -> `coordinator_to_worker::LeaseReply` |
-//! | `gaitfarm/run/{run}/result` | queryable | `worker_to_coordinator::JobResult` -> `coordinator_to_worker::ResultReply` |
+//! | `gaitfarm/run/{run}/lease/{worker}` | queryable | `worker_to_coordinator::LeaseRequest` -> `coordinator_to_worker::LeaseReply` |
+//! | `gaitfarm/run/{run}/result/{worker}` | queryable | `worker_to_coordinator::JobResult` -> `coordinator_to_worker::ResultReply` |
 //! | `gaitfarm/run/{run}/evaluations` | publication | `run_stream::CommittedEvaluation`, JSON |
 //! | `gaitfarm/run/{run}/generations` | publication | `run_stream::GenerationSummary`, JSON |
 //! | `gaitfarm/run/{run}/measurements` | publication | a calibration's measurements, JSON |
@@ -73,12 +73,35 @@ pub fn client_from_alive_key(key: &str) -> Option<ClientId> {
     ClientId::new(alive_key_id(key, "client")?).ok()
 }
 
-pub fn run_lease(run: &RunId) -> String {
-    format!("{ROOT}/run/{run}/lease")
+/// Where `worker` asks for a job of `run`. The key carries the worker's name so that a router's
+/// access control can let a host's credentials ask under that host's names only, and the
+/// coordinator takes a lease's or a result's worker from the key it came on.
+pub fn run_lease(run: &RunId, worker: &ClientId) -> String {
+    format!("{ROOT}/run/{run}/lease/{worker}")
 }
 
-pub fn run_result(run: &RunId) -> String {
-    format!("{ROOT}/run/{run}/result")
+/// Where `worker` hands in a result of `run`.
+pub fn run_result(run: &RunId, worker: &ClientId) -> String {
+    format!("{ROOT}/run/{run}/result/{worker}")
+}
+
+/// Every worker's [`run_lease`] key: what the coordinator serves.
+pub fn run_leases(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/lease/*")
+}
+
+/// Every worker's [`run_result`] key.
+pub fn run_results(run: &RunId) -> String {
+    format!("{ROOT}/run/{run}/result/*")
+}
+
+/// The worker a [`run_lease`] or [`run_result`] key names.
+pub fn worker_of_run_key(key: &str) -> Option<ClientId> {
+    let (path, worker) = key.rsplit_once('/')?;
+    if !(path.ends_with("/lease") || path.ends_with("/result")) {
+        return None;
+    }
+    ClientId::new(worker).ok()
 }
 
 pub fn run_evaluations(run: &RunId) -> String {
@@ -113,6 +136,16 @@ pub fn run_alive(run: &RunId) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn lease_and_result_keys_name_their_worker() {
+        let (run, worker) = (RunId::new("main").unwrap(), ClientId::new("lab3-0").unwrap());
+        assert_eq!(run_lease(&run, &worker), "gaitfarm/run/main/lease/lab3-0");
+        assert_eq!(worker_of_run_key(&run_lease(&run, &worker)), Some(worker.clone()));
+        assert_eq!(worker_of_run_key(&run_result(&run, &worker)), Some(worker));
+        assert_eq!(worker_of_run_key("gaitfarm/run/main/history"), None);
+        assert_eq!(worker_of_run_key("gaitfarm/run/main/lease/a*b"), None);
+    }
 
     #[test]
     fn alive_keys_round_trip() {

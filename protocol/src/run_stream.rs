@@ -114,6 +114,10 @@ pub struct Rejections {
     /// Results that decoded but were refused: from a worker that holds no lease on the job,
     /// for a job not of this generation, or holding a NaN.
     pub refused_results: u64,
+    /// Lease and result requests whose worker is not the one their key names (a session
+    /// acting under another worker's name).
+    #[serde(default)]
+    pub impostors: u64,
 }
 
 /// The answer of `keys::run_history`: everything committed from a sequence number on. `Config`

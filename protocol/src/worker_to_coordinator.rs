@@ -5,14 +5,14 @@ use crate::ids::ClientId;
 use crate::measurement::ArcMeasurement;
 use serde::{Deserialize, Serialize};
 
-/// Sent to `keys::run_lease`: "give me a job". The coordinator may hold the query until a job
+/// Sent to `keys::run_lease` under the worker's own name: "give me a job". The coordinator may hold the query until a job
 /// exists, so an idle worker learns of new work at once without polling.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LeaseRequest {
     pub worker: ClientId,
 }
 
-/// Sent to `keys::run_result`: the outcome of a leased job. The reply comes only once the
+/// Sent to `keys::run_result` under the worker's own name: the outcome of a leased job. The reply comes only once the
 /// result is committed to the run store (or known to be there already).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct JobResult {

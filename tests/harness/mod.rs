@@ -241,11 +241,42 @@ pub fn strs(args: &[String]) -> Vec<&str> {
     args.iter().map(String::as_str).collect()
 }
 
-/// A test that cannot run here says why. Under `CI=true` that is a failure, so a missing
-/// prerequisite never reads as a pass; elsewhere it prints `SKIPPED` and the test returns.
-pub fn prerequisite_missing(why: &str) {
-    if std::env::var("CI").is_ok_and(|ci| ci == "true" || ci == "1") {
-        panic!("CI=true and this test cannot run: {why}");
+/// What a test may need that a machine may lack, as `GAITFARM_SKIP` names it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Prerequisite {
+    /// root, for network namespaces, iptables and mounts
+    Root,
+    /// Chromium, for the dashboard in a real browser
+    Browser,
+    /// a Python with zenoh-python, for the example in another language
+    Python,
+}
+
+impl Prerequisite {
+    fn name(self) -> &'static str {
+        match self {
+            Prerequisite::Root => "root",
+            Prerequisite::Browser => "browser",
+            Prerequisite::Python => "python",
+        }
     }
-    eprintln!("SKIPPED: {why}");
+}
+
+/// The variable that skips tests whose prerequisite is missing, knowingly: a comma-separated
+/// list of `root`, `browser` and `python`.
+pub const SKIP_ENV: &str = "GAITFARM_SKIP";
+
+/// A test that cannot run here fails and says why, so that a missing prerequisite never reads
+/// as a pass; only a user who names the prerequisite in `GAITFARM_SKIP` has it skipped (the test
+/// prints `SKIPPED` and returns). `.ci/run` never sets it.
+pub fn prerequisite_missing(prerequisite: Prerequisite, why: &str) {
+    let skip = std::env::var(SKIP_ENV).unwrap_or_default();
+    if skip.split(',').any(|s| s.trim() == prerequisite.name()) {
+        eprintln!("SKIPPED ({SKIP_ENV} names {}): {why}", prerequisite.name());
+        return;
+    }
+    panic!(
+        "this test cannot run here: {why}. Provide it, or skip every test that needs it with {SKIP_ENV}={} (see the README)",
+        prerequisite.name()
+    );
 }

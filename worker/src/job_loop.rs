@@ -29,6 +29,8 @@ pub enum JobLoopError {
     Robot { job_id: String, source: LinkError },
     #[error("the coordinator sent job {job_id} with settings this worker cannot use: {reason}")]
     Settings { job_id: String, reason: String },
+    #[error("the coordinator of run {run} refused this worker: {reason}")]
+    Refused { run: RunId, reason: String },
     #[error(transparent)]
     Rpc(#[from] RpcError),
 }
@@ -67,7 +69,7 @@ pub async fn work_for_run(
     progress: &mut Progress,
 ) -> Result<(), JobLoopError> {
     let request = LeaseRequest { worker: worker.clone() };
-    let lease_key = keys::run_lease(run);
+    let lease_key = keys::run_lease(run, worker);
     let mut checked: Option<Settings> = None;
     loop {
         let lease = match progress.interrupted.take() {
@@ -111,6 +113,7 @@ async fn ask_for_job(
             Ok(LeaseReply::Paused { reason }) => {
                 backoff.wait(|| tracing::warn!(%run, reason, "the coordinator hands out no job for now")).await;
             }
+            Ok(LeaseReply::Refused { reason }) => return Err(JobLoopError::Refused { run: run.clone(), reason }),
             Err(error) if coordinator_unreachable(&error) => {
                 backoff.wait(|| tracing::info!(%run, %error, "waiting for the run's coordinator")).await;
             }
@@ -190,7 +193,7 @@ async fn hand_in(
     leased_at: Instant,
 ) -> Result<(), JobLoopError> {
     let result = JobResult { worker: worker.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
-    let key = keys::run_result(run);
+    let key = keys::run_result(run, worker);
     let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
         match call::<_, ResultReply>(session, &key, &result, RESULT_TIMEOUT).await {

@@ -1,7 +1,11 @@
 //! Localization on real simulated frames: standing and walking robots at several distances,
-//! against the ground truth the frames carry.
+//! against the ground truth the frames carry. The algorithm is checked on a robot whose eye is
+//! the calibration the localization assumes; the farm's typical eye errs as the paper's robot
+//! did, which `gaitfarm bench localization` measures (docs/benchmarks.md).
 
+use gaitfarm_protocol::body::BodyVariant;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::eye::EyeVariant;
 use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::{HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::robot::SimRobot;
@@ -16,8 +20,9 @@ fn looking_at_the_pattern(at: Pose2) -> HeadRequest {
     HeadRequest { tilt_rad: 0.0, pan_rad: gaitfarm_protocol::sensors::wrap_angle(bearing) }
 }
 
-fn robot_at(x_mm: f64, y_mm: f64, theta_rad: f64) -> SimRobot {
-    let config = RobotConfig { start: Pose2 { x_mm, y_mm, theta_rad }, ..default_config() };
+fn robot_at(x_mm: f64, y_mm: f64, theta_rad: f64, eye: EyeVariant) -> SimRobot {
+    let body = BodyVariant { eye, ..BodyVariant::NOMINAL };
+    let config = RobotConfig { start: Pose2 { x_mm, y_mm, theta_rad }, body, ..default_config() };
     SimRobot::new(config, SolverSettings::PRODUCTION).unwrap()
 }
 
@@ -27,7 +32,7 @@ fn a_standing_robot_is_localized_within_two_percent_of_its_distance() {
     // comes to rest a few millimetres off its start and about 0.06 rad askew as it is lowered
     // into its crouch, and then stands still.
     for (x, y, theta) in [(-1000.0, 0.0, 0.0), (-1500.0, 300.0, -0.2), (-2500.0, -500.0, 0.15)] {
-        let mut robot = robot_at(x, y, theta);
+        let mut robot = robot_at(x, y, theta, EyeVariant::CALIBRATED);
         let mut localizer = Localizer::new();
         // A second to come to rest and for the accelerometer's filtered "up" to settle.
         for _ in 0..30 {
@@ -53,9 +58,10 @@ fn a_standing_robot_is_localized_within_two_percent_of_its_distance() {
     }
 }
 
-#[test]
-fn a_walking_robot_is_localized_in_most_frames() {
-    let mut robot = robot_at(-2200.0, 100.0, 0.0);
+/// The share of frames the pattern was recognised in, and the median position error (mm), of
+/// a robot walking toward the pattern from 2.2 m with its head on the pattern.
+fn walking_toward_the_pattern(eye: EyeVariant) -> (f64, f64) {
+    let mut robot = robot_at(-2200.0, 100.0, 0.0, eye);
     let walk = WalkRequest { forward_mm_s: 200.0, ..WalkRequest::STAND };
     let (mut seen, mut errors) = (0, Vec::new());
     let mut localizer = Localizer::new();
@@ -70,8 +76,20 @@ fn a_walking_robot_is_localized_in_most_frames() {
             errors.push((pose.x_mm - t.x_mm).hypot(pose.y_mm - t.y_mm));
         }
     }
-    assert!(seen * 10 >= frames * 8, "pattern recognised in {seen} of {frames} frames");
     errors.sort_by(f64::total_cmp);
-    let median = errors[errors.len() / 2];
+    (seen as f64 / frames as f64, errors.get(errors.len() / 2).copied().unwrap_or(f64::INFINITY))
+}
+
+#[test]
+fn a_walking_robot_is_localized_in_most_frames() {
+    let (seen, median) = walking_toward_the_pattern(EyeVariant::CALIBRATED);
+    assert!(seen >= 0.8, "pattern recognised in {:.0} % of the frames", 100.0 * seen);
     assert!(median < 15.0, "median position error {median:.1} mm while walking");
+    // The typical eye sees as often and errs more, within 1.5 times the paper's 38 mm.
+    let (typical_seen, typical_median) = walking_toward_the_pattern(EyeVariant::TYPICAL);
+    assert!(typical_seen >= 0.8, "the typical eye recognised the pattern in {:.0} %", 100.0 * typical_seen);
+    assert!(
+        typical_median > median && typical_median < 57.0,
+        "median error {typical_median:.1} mm with the typical eye, {median:.1} with the calibrated one"
+    );
 }

@@ -181,6 +181,7 @@ pub fn lease_replies() -> Vec<SampleLeaseReply> {
         LeaseReply::NoJobYet,
         LeaseReply::Finished,
         LeaseReply::Paused { reason: "the run store is full".into() },
+        LeaseReply::Refused { reason: "asked on lab4's key as lab3-0".into() },
     ]
 }
 
