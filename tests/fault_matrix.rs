@@ -69,12 +69,22 @@ async fn farm(fault: Option<(&str, Fault)>) -> Finished {
         let committed = |log: &str| log.matches("{\"evaluation\"").count() >= FAULT_AFTER;
         deployment.wait_for_log("farm", RUN_TIMEOUT, "the farm never got to the fault", committed).await;
         let pid = child_pid(&run, child);
+        // Each fault is seen to happen: the process found dead, or found stopped.
         match fault {
-            Fault::Kill => signal(pid, libc::SIGKILL),
+            Fault::Kill => {
+                signal(pid, libc::SIGKILL);
+                assert!(becomes(pid, |state| state.is_none() || state == Some('Z')).await, "{child} ({pid}) survived SIGKILL");
+            }
             Fault::Freeze => {
                 signal(pid, libc::SIGSTOP);
+                assert!(becomes(pid, |state| state == Some('T')).await, "{child} ({pid}) did not stop");
                 tokio::time::sleep(FREEZE).await;
-                signal(pid, libc::SIGCONT);
+                // Still stopped, unless the run ended meanwhile and the farm stopped it for good.
+                let state = process_state(pid);
+                assert!(matches!(state, Some('T' | 'Z') | None), "{child} ({pid}) ran during its freeze: {state:?}");
+                if state == Some('T') {
+                    signal(pid, libc::SIGCONT);
+                }
             }
         }
     }
@@ -105,7 +115,27 @@ fn child_pid(run: &Path, child: &str) -> i32 {
 
 fn signal(pid: i32, signal: i32) {
     // SAFETY: kill(2) on a child of the farm this test started; no memory is involved.
-    unsafe { libc::kill(pid, signal) };
+    let sent = unsafe { libc::kill(pid, signal) };
+    assert_eq!(sent, 0, "kill({pid}, {signal}): {}", std::io::Error::last_os_error());
+}
+
+/// A process's state letter from /proc (`R`, `S`, `T` stopped, `Z` a zombie), or `None` once
+/// it is gone.
+fn process_state(pid: i32) -> Option<char> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // The command name, in parentheses, may hold spaces: the state follows the last ')'.
+    stat.rsplit_once(')')?.1.trim_start().chars().next()
+}
+
+/// Whether the process's state meets `condition` within a second.
+async fn becomes(pid: i32, condition: impl Fn(Option<char>) -> bool) -> bool {
+    for _ in 0..100 {
+        if condition(process_state(pid)) {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    false
 }
 
 static UNDISTURBED: OnceCell<(Results, Duration)> = OnceCell::const_new();

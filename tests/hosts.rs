@@ -9,7 +9,9 @@
 //! This machine's kernel has no `netem` queueing discipline, so the latency comes from a
 //! relay in the router host that holds every byte 50 ms in each direction (the worker host
 //! reaches the router through it), and the loss from iptables' `statistic` match on the worker
-//! host's interface. `-- --nocapture` prints the wall times.
+//! host's interface. Each disturbance is shown to have happened: host 0 hands in nothing during
+//! the cut while host 1 goes on, the relay held host 0's bytes, the loss rules dropped packets.
+//! `-- --nocapture` prints the wall times and those counts.
 
 mod harness;
 
@@ -47,10 +49,10 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     deployment.spawn_in_netns(&hosts.router, "router", &["router", "--listen", &router_listen, "--insecure"]);
     // Host 0 reaches the router through the slow relay in that run.
     let mut port = [ROUTER_PORT; 2];
+    let delay = Delay::default();
     if disturbance == Disturbance::SlowLossyLink {
-        let delay = Delay::default();
         delay.set(DELAY);
-        relay::start(&hosts.router, RELAY_PORT, ROUTER_PORT, delay)?;
+        relay::start(&hosts.router, RELAY_PORT, ROUTER_PORT, delay.clone())?;
         hosts.set_loss(0, 1.0, true)?;
         port[0] = RELAY_PORT;
     }
@@ -78,9 +80,21 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
             assert!(Instant::now() < deadline, "no evaluation before the cut:\n{}", deployment.log("coordinator"));
             tokio::time::sleep(Duration::from_millis(200)).await;
         }
+        // The cut shows in the store: host 0 hands in nothing while host 1 goes on.
+        let by = |worker: &str| -> usize {
+            let stored = Store::open(&store).and_then(|s| s.evaluations_from(0)).unwrap_or_default();
+            stored.iter().filter(|e| e.worker == worker).count()
+        };
         hosts.set_link(0, false)?;
-        tokio::time::sleep(CUT).await;
+        // A result already on its way when the link went down may still land.
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        let (host0, host1) = (by("w0"), by("w1"));
+        tokio::time::sleep(CUT - Duration::from_secs(2)).await;
+        let (host0_after, host1_after) = (by("w0"), by("w1"));
         hosts.set_link(0, true)?;
+        eprintln!("during the cut: host 0 {host0} -> {host0_after}, host 1 {host1} -> {host1_after} evaluations");
+        assert_eq!(host0_after, host0, "host 0 handed in evaluations through a cut link");
+        assert!(host1_after >= host1 + 2, "host 1 did not go on during the cut: {host1} -> {host1_after}");
     }
     let finished = deployment.wait("coordinator", RUN_TIMEOUT).await;
     let wall = started.elapsed();
@@ -93,6 +107,13 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
     jobs.dedup();
     assert_eq!((stored.len(), jobs.len()), (EVALUATIONS, EVALUATIONS), "{disturbance:?}: every evaluation once");
     let by_host0 = stored.iter().filter(|e| e.worker == "w0").count();
+    if disturbance == Disturbance::SlowLossyLink {
+        // The slow, lossy link shows in what it did: bytes held by the relay, packets dropped.
+        let (held, dropped) = (delay.held_bytes(), hosts.dropped_packets(0)?);
+        eprintln!("the slow link held {held} bytes {DELAY:?} each; the lossy one dropped {dropped} packets");
+        assert!(held > 10_000, "host 0's traffic did not go through the slow relay ({held} bytes)");
+        assert!(dropped > 0, "the loss rules dropped no packet");
+    }
     eprintln!("hosts: {disturbance:?}: {:.1} s; host 0 did {by_host0} of {EVALUATIONS}", wall.as_secs_f64());
     // Each host's worker took part: one host alone finishing the run would pass the rest.
     for host in ["w0", "w1"] {

@@ -14,6 +14,8 @@ use std::time::{Duration, Instant};
 
 /// How long a command may take to show it is alive.
 const PATIENCE: Duration = Duration::from_secs(90);
+/// How long each benchmark line runs before it is stopped.
+const BENCH_SECONDS: Duration = Duration::from_secs(3);
 
 /// The README's command lines, comments and optional parts removed.
 fn readme_commands() -> Vec<String> {
@@ -123,6 +125,20 @@ impl Running {
         panic!("`{}`: no {what} within {PATIENCE:?}:\n{}", self.line, self.seen.join("\n"));
     }
 
+    /// Fails if the command exits unsuccessfully within `time`; one that ends well is fine.
+    fn keep_going(&mut self, time: Duration) {
+        let deadline = Instant::now() + time;
+        while Instant::now() < deadline {
+            self.seen.extend(self.lines.try_iter());
+            if let Ok(Some(status)) = self.child.try_wait() {
+                self.drain();
+                assert!(status.success(), "`{}` failed ({status}):\n{}", self.line, self.seen.join("\n"));
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
     /// Stops the command as Ctrl-C would, and waits for it.
     fn stop(mut self) {
         if let Ok(pid) = i32::try_from(self.child.id()) {
@@ -159,10 +175,23 @@ fn fetch_page(line: &str) -> String {
 
 /// Whether a calibration directory's store holds a measurement.
 fn has_measurement(dir: &Path) -> bool {
+    measurements_stored(dir) > 0
+}
+
+/// How many measurements a calibration directory's store holds (0 before it exists).
+fn measurements_stored(dir: &Path) -> usize {
     use gaitfarm_coordinator::calibration::store::CalibrationStore;
     let store = dir.join(gaitfarm_coordinator::calibration::setup::STORE_FILE);
-    store.is_file()
-        && CalibrationStore::open(&store).ok().and_then(|s| s.measurements().ok()).is_some_and(|m| !m.is_empty())
+    if !store.is_file() {
+        return 0;
+    }
+    CalibrationStore::open(&store).ok().and_then(|s| s.measurements().ok()).map_or(0, |m| m.len())
+}
+
+/// How many evaluations a run directory's store holds.
+fn evaluations_stored(run: &Path) -> u64 {
+    use gaitfarm_coordinator::evolution::store::Store;
+    Store::open(&run.join("run.sqlite")).and_then(|s| s.evaluation_count()).unwrap_or(0)
 }
 
 /// The one directory under `parent/runs` whose name starts with `prefix`.
@@ -219,8 +248,11 @@ fn every_readme_command_starts() {
     cover(line);
     let run = run_dir(&farm_dir, "run-");
     let line = "gaitfarm farm --resume --run-dir runs/run-TIME";
+    // The resumed farm prints the stored history first: only an evaluation it adds shows that
+    // it goes on.
+    let stored_before = evaluations_stored(&run);
     let mut resumed = Running::start(line, &words(line, &[("runs/run-TIME", run.display().to_string())]), &farm_dir);
-    resumed.wait_for("combined");
+    resumed.wait_until("an evaluation not stored before", || evaluations_stored(&run) > stored_before);
     resumed.stop();
     cover(line);
     let line = "gaitfarm report runs/run-TIME";
@@ -286,8 +318,9 @@ fn every_readme_command_starts() {
     calibrate.stop();
     cover(line);
     let line = "gaitfarm calibrate --resume --run-dir DIR";
+    let measured_before = measurements_stored(&stored);
     let mut resumed = Running::start(line, &words(line, &[("DIR", stored.display().to_string())]), &calibration);
-    resumed.wait_for("resuming");
+    resumed.wait_until("a measurement not stored before", || measurements_stored(&stored) > measured_before);
     resumed.stop();
     cover(line);
     for (line, replaced) in [
@@ -309,8 +342,35 @@ fn every_readme_command_starts() {
         cover(line);
     }
 
-    // The benchmarks, to their help text: each takes minutes, and docs/benchmarks.md records
-    // what they measure.
+    // The benchmarks, each for a few seconds on small inputs (the runs above, the known gait):
+    // seen to start and to keep going, then stopped. In full each takes minutes, and
+    // docs/benchmarks.md records what they measure. Two show their help only: `bench chaos`
+    // needs root, and its network namespaces would outlive a run stopped early; `bench mujoco`
+    // needs pip's mujoco, which is no prerequisite of the tests.
+    let finished = files.join("runs/small");
+    let config = files.join("small.json");
+    std::fs::write(&config, r#"{"ga": {"population": 4}}"#).expect("written");
+    let small = Command::new(env!("CARGO_BIN_EXE_gaitfarm"))
+        .args(["farm", "--generations", "1", "--no-report", "--config"])
+        .arg(&config)
+        .arg("--run-dir")
+        .arg(&finished)
+        .current_dir(&files)
+        .output()
+        .expect("runs");
+    assert!(small.status.success(), "a small run for the benchmarks: {}", String::from_utf8_lossy(&small.stderr));
+    let finished = finished.display().to_string();
+    let known = files.join("runs/x/best-forward.json").display().to_string();
+    let inputs = [
+        ("runs/.../best-forward.json", known.clone()),
+        ("FILE.json", known.clone()),
+        ("runs/run-A", finished.clone()),
+        ("runs/run-B", finished.clone()),
+        ("runs/seed-1", finished.clone()),
+        ("runs/seed-2", finished),
+        (" ...", String::new()),
+        ("DIR/calibration.json", files.join("calibration.json").display().to_string()),
+    ];
     for line in lines.iter().filter(|l| l.starts_with("gaitfarm bench ")) {
         let names: Vec<String> = match line.strip_prefix("gaitfarm bench sim | ") {
             Some(_) => line["gaitfarm bench ".len()..].split(" | ").map(str::to_owned).collect(),
@@ -318,19 +378,24 @@ fn every_readme_command_starts() {
         };
         for name in names {
             let rest: Vec<String> =
-                if line.contains(" | ") { vec![] } else { words(line, &[]).into_iter().skip(2).collect() };
+                if line.contains(" | ") { vec![] } else { words(line, &inputs).into_iter().skip(2).collect() };
             let mut args = vec!["bench".to_owned(), name.clone()];
-            args.extend(rest.into_iter().map(|w| {
-                w.replace("runs/.../best-forward.json", &files.join("runs/x/best-forward.json").display().to_string())
-            }));
-            args.push("--help".into());
-            let output = Command::new(env!("CARGO_BIN_EXE_gaitfarm")).args(&args).output().expect("runs");
-            let text = String::from_utf8_lossy(&output.stdout);
-            assert!(
-                output.status.success() && text.contains(&format!("Usage: gaitfarm bench {name}")),
-                "`{line}` ({name}): {text}{}",
-                String::from_utf8_lossy(&output.stderr)
-            );
+            args.extend(rest);
+            if name == "chaos" || name == "mujoco" {
+                args.push("--help".into());
+                let output = Command::new(env!("CARGO_BIN_EXE_gaitfarm")).args(&args).output().expect("runs");
+                let text = String::from_utf8_lossy(&output.stdout);
+                assert!(
+                    output.status.success() && text.contains(&format!("Usage: gaitfarm bench {name}")),
+                    "`{line}` ({name}): {text}{}",
+                    String::from_utf8_lossy(&output.stderr)
+                );
+                continue;
+            }
+            let mut bench = Running::start(&format!("{line} ({name})"), &args, &dir(&format!("bench-{name}")));
+            bench.wait_for("");
+            bench.keep_going(BENCH_SECONDS);
+            bench.stop();
         }
         cover(line);
     }

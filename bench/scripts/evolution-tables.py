@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""The tables of docs/benchmarks.md's "The evolution over five seeds", from finished runs.
+"""The tables of the five seeds' runs (docs/benchmarks.md, "The evolution and the optimizers"), from finished runs.
 
 Usage: bench/scripts/evolution-tables.py runs/seed-1 runs/seed-2 ...
 

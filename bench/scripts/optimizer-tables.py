@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Issue 27's tables (docs/benchmarks.md) from a directory `bench/scripts/optimizers.sh` filled.
+"""The optimizers' tables (docs/benchmarks.md, "The evolution and the optimizers") from a directory `bench/scripts/optimizers.sh` filled.
 
     python3 bench/scripts/optimizer-tables.py DIR
 

@@ -10,7 +10,7 @@
 #   the environment evaluates every job on the nominal robot
 #
 # On two cores the whole of it took 50 minutes on machine B and 30 on machine D
-# (docs/benchmarks.md, "Issue 27" and "Issue 42").
+# (docs/benchmarks.md, "The evolution and the optimizers").
 set -euo pipefail
 gaitfarm=${GAITFARM:-target/release/gaitfarm}
 dir=${1:-runs/optimizers}

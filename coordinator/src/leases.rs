@@ -42,7 +42,12 @@ impl Leases {
         self.granted.clear();
     }
 
+    /// The next job for `worker`. A worker asks only when it holds no job, so one still leased
+    /// to it was lost on the way (the reply never reached it, or it restarted): that job goes
+    /// back to the front first, and the worker gets it again at once rather than idling until
+    /// its lease runs out. Its first lease still speaks for it.
     pub fn grant(&mut self, worker: &ClientId, now: Instant, duration: Duration) -> Option<Granted> {
+        self.take_back(|held| held.worker == *worker);
         let job_id = self.waiting.pop_front()?;
         self.held.insert(job_id.clone(), Held { worker: worker.clone(), deadline: now + duration });
         *self.attempts.entry(job_id.clone()).or_default() += 1;
@@ -162,6 +167,23 @@ mod tests {
         assert_eq!(leases.close("j2"), 2, "j2 was leased twice");
         assert!(!leases.is_open("j2"));
         assert_eq!((leases.waiting(), leases.held()), (2, 0));
+    }
+
+    #[test]
+    fn a_worker_that_asks_again_gets_the_job_it_never_received() {
+        let (a, b) = (ClientId::new("a").unwrap(), ClientId::new("b").unwrap());
+        let mut leases = Leases::default();
+        leases.open(["j1", "j2", "j3"].map(String::from));
+        let (now, minute) = (Instant::now(), Duration::from_secs(60));
+        let lost = leases.grant(&a, now, minute).unwrap();
+        assert_eq!(leases.grant(&b, now, minute).unwrap().job_id, "j2");
+        // a's reply was lost: it asks again and gets j1 again, under a new lease.
+        let again = leases.grant(&a, now, minute).unwrap();
+        assert_eq!(again.job_id, "j1");
+        assert_ne!(again.lease, lost.lease);
+        assert!(leases.was_granted("j1", lost.lease, &a), "the lost lease's result is still taken");
+        assert_eq!((leases.waiting(), leases.held()), (1, 2), "j3 waits; j1 and j2 are held, once each");
+        assert_eq!(leases.close("j1"), 2);
     }
 
     #[test]

@@ -32,9 +32,9 @@ fn job(lease: &Lease<Settings>) -> &Job {
     }
 }
 
-fn result(lease: &Lease<Settings>) -> JobResult {
+fn result(lease: &Lease<Settings>, worker: &ClientId) -> JobResult {
     JobResult {
-        worker: worker(),
+        worker: worker.clone(),
         job_id: lease.job_id.clone(),
         lease: lease.lease,
         outcome: TaskOutcome::Evaluated(synthetic_outcome(job(lease))),
@@ -46,19 +46,22 @@ fn result(lease: &Lease<Settings>) -> JobResult {
 fn drive(run: &mut Run, limit: usize, reversed: bool) -> usize {
     let mut committed = 0;
     while !run.is_finished() && committed < limit {
+        // One worker a job: a worker that asks again holds no job any more.
         let mut leases = Vec::new();
-        while let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()).unwrap() {
-            leases.push(*lease);
+        loop {
+            let holder = ClientId::new(format!("w{}", leases.len())).unwrap();
+            let LeaseReply::Job(lease) = run.lease(&holder, Instant::now()).unwrap() else { break };
+            leases.push((*lease, holder));
         }
         assert!(!leases.is_empty(), "an unfinished run with no job to lease: a job is held elsewhere");
         if reversed {
             leases.reverse();
         }
-        for lease in leases {
+        for (lease, holder) in leases {
             if committed == limit {
                 break;
             }
-            assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Committed { .. }));
+            assert!(matches!(run.submit(&result(&lease, &holder)).unwrap().reply, ResultReply::Committed { .. }));
             committed += 1;
         }
     }
@@ -105,11 +108,11 @@ fn duplicates_and_strangers_are_not_recorded() {
     let dir = tempfile::tempdir().unwrap();
     let mut run = Run::start(config(Populations::Two, false), &dir.path().join("run.sqlite")).unwrap();
     let LeaseReply::Job(lease) = run.lease(&worker(), Instant::now()).unwrap() else { panic!("a job") };
-    assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Committed { seq: 1 }));
-    assert_eq!(run.submit(&result(&lease)).unwrap().reply, ResultReply::AlreadyRecorded);
-    let stranger = JobResult { job_id: "g9-f1-b2".into(), ..result(&lease) };
+    assert!(matches!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::Committed { seq: 1 }));
+    assert_eq!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::AlreadyRecorded);
+    let stranger = JobResult { job_id: "g9-f1-b2".into(), ..result(&lease, &worker()) };
     assert!(matches!(run.submit(&stranger).unwrap().reply, ResultReply::Refused { .. }));
-    let hostile = JobResult { job_id: "x".repeat(10_000), ..result(&lease) };
+    let hostile = JobResult { job_id: "x".repeat(10_000), ..result(&lease, &worker()) };
     assert!(matches!(run.submit(&hostile).unwrap().reply, ResultReply::Refused { .. }));
     assert_eq!(run.store().evaluation_count().unwrap(), 1);
 }
@@ -148,7 +151,7 @@ fn a_single_population_is_scored_on_the_whole_run() {
     assert_eq!(lease.job_id, "g0-i0");
     assert_eq!(job(&lease).forward_gait, job(&lease).backward_gait);
     assert!(!job(&lease).always_run_backward);
-    run.submit(&result(&lease)).unwrap();
+    run.submit(&result(&lease, &worker())).unwrap();
     drive(&mut run, usize::MAX, false);
     assert_eq!(run.populations().len(), 1);
     let evaluations = run.store().evaluations_from(0).unwrap();
@@ -168,19 +171,19 @@ fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
         let LeaseReply::Job(lease) = run.lease(&holder, Instant::now()).unwrap() else { panic!("a job") };
         // Another worker, naming the holder, with a made-up lease number; and the holder's own
         // number from another worker.
-        let forged = JobResult { worker: holder.clone(), lease: lease.lease ^ 1, ..result(&lease) };
+        let forged = JobResult { worker: holder.clone(), lease: lease.lease ^ 1, ..result(&lease, &worker()) };
         let ResultReply::Refused { reason } = run.submit(&forged).unwrap().reply else {
             panic!("a forged lease taken")
         };
         assert!(reason.contains("holds no lease"), "{reason}");
-        assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }));
+        assert!(matches!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::Refused { .. }));
         assert_eq!(run.store().evaluation_count().unwrap(), 0);
         *lease
         // Dropped with the lease outstanding: the coordinator died.
     };
     let mut run = Run::resume(&path).unwrap();
-    assert!(matches!(run.submit(&result(&lease)).unwrap().reply, ResultReply::Refused { .. }), "still not w's");
-    let from_holder = JobResult { worker: holder, ..result(&lease) };
+    assert!(matches!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::Refused { .. }), "still not w's");
+    let from_holder = JobResult { worker: holder, ..result(&lease, &worker()) };
     assert!(
         matches!(run.submit(&from_holder).unwrap().reply, ResultReply::Committed { seq: 1 }),
         "the holder's lease outlived its coordinator"

@@ -97,6 +97,27 @@ impl Hosts {
         }
         Ok(())
     }
+
+    /// The packets worker host `i`'s loss rules have dropped so far, in and out: proof that
+    /// the loss happened (a rule that matches nothing drops nothing).
+    pub fn dropped_packets(&self, i: usize) -> Result<u64, String> {
+        let mut dropped = 0;
+        for chain in ["INPUT", "OUTPUT"] {
+            let command = ["ip", "netns", "exec", &self.workers[i], "iptables", "-L", chain, "-v", "-n", "-x"];
+            let output = Command::new(command[0]).args(&command[1..]).output().map_err(|e| format!("{command:?}: {e}"))?;
+            if !output.status.success() {
+                return Err(format!("{command:?}: {}", String::from_utf8_lossy(&output.stderr).trim()));
+            }
+            // Rule lines start with their packet count; the DROP rules are the loss rules.
+            for line in String::from_utf8_lossy(&output.stdout).lines() {
+                let fields: Vec<&str> = line.split_whitespace().collect();
+                if fields.get(2) == Some(&"DROP") && line.contains("statistic") {
+                    dropped += fields[0].parse::<u64>().map_err(|e| format!("{line:?}: {e}"))?;
+                }
+            }
+        }
+        Ok(dropped)
+    }
 }
 
 impl Drop for Hosts {

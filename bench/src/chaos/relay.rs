@@ -7,17 +7,25 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
-/// The relay's delay, shared with its connections.
+/// The relay's delay, shared with its connections, and the bytes it has held so far.
 #[derive(Clone, Default)]
-pub struct Delay(Arc<AtomicU64>);
+pub struct Delay {
+    micros: Arc<AtomicU64>,
+    held_bytes: Arc<AtomicU64>,
+}
 
 impl Delay {
     pub fn set(&self, delay: Duration) {
-        self.0.store(delay.as_micros() as u64, Ordering::Relaxed);
+        self.micros.store(delay.as_micros() as u64, Ordering::Relaxed);
     }
 
     pub fn get(&self) -> Duration {
-        Duration::from_micros(self.0.load(Ordering::Relaxed))
+        Duration::from_micros(self.micros.load(Ordering::Relaxed))
+    }
+
+    /// Bytes relayed while the delay was not zero: proof that traffic was slowed.
+    pub fn held_bytes(&self) -> u64 {
+        self.held_bytes.load(Ordering::Relaxed)
     }
 }
 
@@ -78,8 +86,12 @@ async fn delayed_copy(mut from: tokio::net::tcp::OwnedReadHalf, mut to: tokio::n
     });
     let mut buffer = vec![0u8; 64 * 1024];
     while let Ok(n) = from.read(&mut buffer).await {
-        if n == 0 || chunks.send((tokio::time::Instant::now() + delay.get(), buffer[..n].to_vec())).is_err() {
+        let held = delay.get();
+        if n == 0 || chunks.send((tokio::time::Instant::now() + held, buffer[..n].to_vec())).is_err() {
             break;
+        }
+        if !held.is_zero() {
+            delay.held_bytes.fetch_add(n as u64, Ordering::Relaxed);
         }
     }
     drop(chunks);
