@@ -174,7 +174,8 @@ async fn intrude(endpoint: &str, dir: &Path) -> Intrusion {
         lease: 1,
         outcome: TaskOutcome::Evaluated(finite_outcome()),
     };
-    let handed_in: Result<ResultReply, RpcError> = call(&rogue_watcher, &keys::run_result(&run, &me), &result, short).await;
+    let handed_in: Result<ResultReply, RpcError> =
+        call(&rogue_watcher, &keys::run_result(&run, &me), &result, short).await;
     assert!(matches!(handed_in, Err(RpcError::NoReply { .. })), "a watcher handed in a result: {handed_in:?}");
     let claim = Request { client: me.clone(), command: Command::Claim };
     let claimed: Result<Reply, RpcError> =

@@ -22,7 +22,10 @@ const ROWS: &str = "[...document.querySelectorAll('#evaluations tr[data-seq]')].
 #[tokio::test(flavor = "multi_thread")]
 async fn the_dashboard_shows_each_evaluation_once_as_committed_and_replays_one() {
     if browser::chromium().is_none() {
-        harness::prerequisite_missing(harness::Prerequisite::Browser, "no Chromium here (Debian's chromium package; .ci/run installs it)");
+        harness::prerequisite_missing(
+            harness::Prerequisite::Browser,
+            "no Chromium here (Debian's chromium package; .ci/run installs it)",
+        );
         return;
     }
     let artefacts = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-browser");

@@ -275,19 +275,27 @@ async fn bad_input_to_the_coordinator_is_refused_with_a_reason() {
         lease: 1,
         outcome: TaskOutcome::Evaluated(fake.outcome.clone()),
     };
-    let reply: ResultReply =
-        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/result/prober", &result, Duration::from_secs(5))
-            .await
-            .unwrap();
+    let reply: ResultReply = gaitfarm_net::connect::call(
+        &client.session,
+        "gaitfarm/run/main/result/prober",
+        &result,
+        Duration::from_secs(5),
+    )
+    .await
+    .unwrap();
     assert!(matches!(reply, ResultReply::Refused { ref reason } if reason.contains("not a job")), "{reply:?}");
     // A real job, leased, with a NaN in its outcome: refused too.
     use gaitfarm_protocol::coordinator_to_worker::LeaseReply;
     use gaitfarm_protocol::worker_to_coordinator::LeaseRequest;
     let request = LeaseRequest { worker: result.worker.clone() };
-    let lease: LeaseReply<gaitfarm_worker::evaluation::Settings> =
-        gaitfarm_net::connect::call(&client.session, "gaitfarm/run/main/lease/prober", &request, Duration::from_secs(10))
-            .await
-            .unwrap();
+    let lease: LeaseReply<gaitfarm_worker::evaluation::Settings> = gaitfarm_net::connect::call(
+        &client.session,
+        "gaitfarm/run/main/lease/prober",
+        &request,
+        Duration::from_secs(10),
+    )
+    .await
+    .unwrap();
     let LeaseReply::Job(lease) = lease else { panic!("no job leased: {lease:?}") };
     let mut nan = result.clone();
     nan.job_id = lease.job_id.clone();

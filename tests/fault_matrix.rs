@@ -73,7 +73,10 @@ async fn farm(fault: Option<(&str, Fault)>) -> Finished {
         match fault {
             Fault::Kill => {
                 signal(pid, libc::SIGKILL);
-                assert!(becomes(pid, |state| state.is_none() || state == Some('Z')).await, "{child} ({pid}) survived SIGKILL");
+                assert!(
+                    becomes(pid, |state| state.is_none() || state == Some('Z')).await,
+                    "{child} ({pid}) survived SIGKILL"
+                );
             }
             Fault::Freeze => {
                 signal(pid, libc::SIGSTOP);

@@ -97,7 +97,10 @@ async fn status_where(
 async fn a_full_disk_pauses_the_run_which_goes_on_when_space_returns() {
     // SAFETY: geteuid has no preconditions.
     if unsafe { libc::geteuid() } != 0 {
-        harness::prerequisite_missing(harness::Prerequisite::Root, "mounting a small tmpfs needs root (CI runs as root)");
+        harness::prerequisite_missing(
+            harness::Prerequisite::Root,
+            "mounting a small tmpfs needs root (CI runs as root)",
+        );
         return;
     }
     let dir = tempfile::tempdir().unwrap();
@@ -109,7 +112,10 @@ async fn a_full_disk_pauses_the_run_which_goes_on_when_space_returns() {
     let disk = match SmallDisk::mount(&dir.path().join("disk")) {
         Ok(disk) => disk,
         Err(error) => {
-            harness::prerequisite_missing(harness::Prerequisite::Root, &format!("this machine cannot mount a tmpfs: {error}"));
+            harness::prerequisite_missing(
+                harness::Prerequisite::Root,
+                &format!("this machine cannot mount a tmpfs: {error}"),
+            );
             return;
         }
     };

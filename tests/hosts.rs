@@ -4,7 +4,7 @@
 //! one worker host's link down for 30 s in the middle; and with that host's link slowed by
 //! 50 ms each way and losing 1 % of its packets throughout. Every run must record each
 //! evaluation exactly once and end with the same populations. Needs root (as CI runs); where
-//! namespaces cannot be built the test says why (and fails under `CI=true`).
+//! namespaces cannot be built the test fails and says why (unless `GAITFARM_SKIP=root`).
 //!
 //! This machine's kernel has no `netem` queueing discipline, so the latency comes from a
 //! relay in the router host that holds every byte 50 ms in each direction (the worker host

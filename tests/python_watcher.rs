@@ -27,7 +27,9 @@ fn cannot_run() -> Option<String> {
             "{python} has no zenoh-python ({}); `pip install eclipse-zenoh==1.10.2` into it, or set GAITFARM_PYTHON to a Python that has it",
             String::from_utf8_lossy(&output.stderr).lines().last().unwrap_or("").trim()
         )),
-        Err(error) => Some(format!("cannot run {python}: {error}; set GAITFARM_PYTHON to a Python with eclipse-zenoh==1.10.2")),
+        Err(error) => {
+            Some(format!("cannot run {python}: {error}; set GAITFARM_PYTHON to a Python with eclipse-zenoh==1.10.2"))
+        }
     }
 }
 
@@ -38,7 +40,8 @@ fn cannot_run() -> Option<String> {
 async fn watch_a_run(deployment: &mut Deployment, dir: &Path, endpoint: &str, secured: Option<&Path>) {
     let printed = dir.join("watch.out");
     let script = harness::repository_file("examples/watch.py");
-    let mut args = vec![script, "--connect".into(), endpoint.to_owned(), "--run".into(), "main".into(), "--json".into()];
+    let mut args =
+        vec![script, "--connect".into(), endpoint.to_owned(), "--run".into(), "main".into(), "--json".into()];
     let credentials = |user: &str| secured.map(|d| d.join(format!("{user}.credentials")).display().to_string());
     if let Some(watcher) = credentials("watcher") {
         args.extend(["--credentials".into(), watcher]);
@@ -95,7 +98,11 @@ async fn watch_a_run(deployment: &mut Deployment, dir: &Path, endpoint: &str, se
     }
     let committed = Store::open(&run.join("run.sqlite")).unwrap().evaluations_from(0).unwrap().len();
     assert!(committed < 6, "the first evaluation was printed only after all {committed} were committed");
-    assert!(deployment.wait("coordinator", PATIENCE).await, "the coordinator failed: {}", deployment.log("coordinator"));
+    assert!(
+        deployment.wait("coordinator", PATIENCE).await,
+        "the coordinator failed: {}",
+        deployment.log("coordinator")
+    );
     let status = tokio::time::timeout(Duration::from_secs(30), watcher.wait()).await;
     let status = status.expect("the watcher stops once the run is finished").unwrap();
     assert!(status.success(), "the watcher failed: {}", std::fs::read_to_string(dir.join("watch.err")).unwrap());

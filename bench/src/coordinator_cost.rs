@@ -41,19 +41,20 @@ async fn bench_worker(session: zenoh::Session, run: RunId, name: ClientId, done:
         return;
     }
     loop {
-        let lease = match call::<_, LeaseReply<Settings>>(&session, &keys::run_lease(&run, &name), &request, timeout).await {
-            Ok(LeaseReply::Job(lease)) => lease,
-            Ok(LeaseReply::NoJobYet) => continue,
-            Ok(LeaseReply::Finished) | Err(RpcError::NoReply { .. }) => break,
-            Ok(LeaseReply::Paused { reason } | LeaseReply::Refused { reason }) => {
-                tracing::warn!(reason, "benchmark worker stops: the coordinator hands out nothing");
-                break;
-            }
-            Err(error) => {
-                tracing::warn!(%error, "benchmark worker stops");
-                break;
-            }
-        };
+        let lease =
+            match call::<_, LeaseReply<Settings>>(&session, &keys::run_lease(&run, &name), &request, timeout).await {
+                Ok(LeaseReply::Job(lease)) => lease,
+                Ok(LeaseReply::NoJobYet) => continue,
+                Ok(LeaseReply::Finished) | Err(RpcError::NoReply { .. }) => break,
+                Ok(LeaseReply::Paused { reason } | LeaseReply::Refused { reason }) => {
+                    tracing::warn!(reason, "benchmark worker stops: the coordinator hands out nothing");
+                    break;
+                }
+                Err(error) => {
+                    tracing::warn!(%error, "benchmark worker stops");
+                    break;
+                }
+            };
         let Task::Evaluate { job, .. } = &lease.task else { break };
         let outcome = TaskOutcome::Evaluated(synthetic_outcome(job));
         let result = JobResult { worker: name.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };

@@ -141,12 +141,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let high = means.iter().copied().fold(f64::NEG_INFINITY, f64::max);
             format!("{low:.1} to {high:.1}")
         };
-        println!(
-            "{} drawn robots: single x {} / y {} mm",
-            drawn.len(),
-            range(|t| &t.single.x),
-            range(|t| &t.single.y)
-        );
+        println!("{} drawn robots: single x {} / y {} mm", drawn.len(), range(|t| &t.single.x), range(|t| &t.single.y));
     }
     Ok(())
 }

@@ -262,7 +262,7 @@ pub async fn serve<B: Board>(
             Some(event) = inbox.recv() => match event {
                 Event::Lease(query) => {
                     let started = Instant::now();
-                    match (decode::<LeaseRequest>(&query).map_err(Refusal::from).and_then(|r| own_name(&query, &r.worker).map(|()| r)), &paused) {
+                    match (lease_request(&query), &paused) {
                         (Err(Refusal::Impostor(reason)), _) => {
                             refuse_impostor(&mut run, &query, &reason);
                             reply_bincode(&query, &LeaseReply::<Settings>::Refused { reason }).await;
@@ -283,7 +283,7 @@ pub async fn serve<B: Board>(
                 }
                 Event::Result(query) => {
                     let started = Instant::now();
-                    match decode::<JobResult>(&query).map_err(Refusal::from).and_then(|r| own_name(&query, &r.worker).map(|()| r)) {
+                    match job_result(&query) {
                         Err(Refusal::Impostor(reason)) => {
                             refuse_impostor(&mut run, &query, &reason);
                             reply_bincode(&query, &ResultReply::Refused { reason }).await;
@@ -467,7 +467,6 @@ async fn pause(held: &mut Vec<Held>, reason: String, paused: &mut Option<Paused>
     }
 }
 
-/// A request that did not decode: counted, logged, and answered with the reason.
 /// Why a lease or result request was not taken.
 enum Refusal {
     Malformed(String),
@@ -480,13 +479,27 @@ impl From<String> for Refusal {
     }
 }
 
+fn lease_request(query: &Query) -> Result<LeaseRequest, Refusal> {
+    let request: LeaseRequest = decode(query)?;
+    own_name(query, &request.worker)?;
+    Ok(request)
+}
+
+fn job_result(query: &Query) -> Result<JobResult, Refusal> {
+    let result: JobResult = decode(query)?;
+    own_name(query, &result.worker)?;
+    Ok(result)
+}
+
 /// A request's worker must be the one its key names: the router's access control lets a
 /// host's credentials ask on that host's names' keys only, so the key is who asked.
 fn own_name(query: &Query, worker: &ClientId) -> Result<(), Refusal> {
     let key = query.key_expr().as_str();
     match keys::worker_of_run_key(key) {
         Some(named) if named == *worker => Ok(()),
-        _ => Err(Refusal::Impostor(format!("the request names worker {worker} but came on {key}: a worker asks under its own name"))),
+        _ => Err(Refusal::Impostor(format!(
+            "the request names worker {worker} but came on {key}: a worker asks under its own name"
+        ))),
     }
 }
 
@@ -498,6 +511,7 @@ fn refuse_impostor(run: &mut impl Board, query: &Query, reason: &str) {
     }
 }
 
+/// A request that did not decode: counted, logged, and answered with the reason.
 async fn refuse_malformed(run: &mut impl Board, query: &Query, reason: &str) {
     let malformed = &mut run.rejections().malformed;
     *malformed += 1;

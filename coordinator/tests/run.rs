@@ -182,7 +182,10 @@ fn only_a_worker_that_leased_a_job_hands_it_in_even_across_a_restart() {
         // Dropped with the lease outstanding: the coordinator died.
     };
     let mut run = Run::resume(&path).unwrap();
-    assert!(matches!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::Refused { .. }), "still not w's");
+    assert!(
+        matches!(run.submit(&result(&lease, &worker())).unwrap().reply, ResultReply::Refused { .. }),
+        "still not w's"
+    );
     let from_holder = JobResult { worker: holder, ..result(&lease, &worker()) };
     assert!(
         matches!(run.submit(&from_holder).unwrap().reply, ResultReply::Committed { seq: 1 }),

@@ -201,8 +201,8 @@ pub fn detect(image: &Image) -> Option<Detection> {
 mod tests {
     use super::*;
     use crate::undistort::Undistorter;
-    use gaitfarm_robot::camera::{Camera, CameraPose, PoseHistory, project};
     use gaitfarm_protocol::sensors::IMAGE_WIDTH;
+    use gaitfarm_robot::camera::{Camera, CameraPose, PoseHistory, project};
     use gaitfarm_robot::lens::CameraModel;
     use nalgebra::{Point3, Translation3, UnitQuaternion};
     use rand::SeedableRng;
@@ -290,7 +290,10 @@ mod tests {
                 let (c1, r1) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
                 let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
                 let found = detection.landmarks[k].column_at(row);
-                assert!((found - expected).abs() < 0.3, "yaw {yaw}: landmark {landmark} at {found}, projected {expected}");
+                assert!(
+                    (found - expected).abs() < 0.3,
+                    "yaw {yaw}: landmark {landmark} at {found}, projected {expected}"
+                );
             }
         }
     }

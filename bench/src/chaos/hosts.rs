@@ -104,7 +104,8 @@ impl Hosts {
         let mut dropped = 0;
         for chain in ["INPUT", "OUTPUT"] {
             let command = ["ip", "netns", "exec", &self.workers[i], "iptables", "-L", chain, "-v", "-n", "-x"];
-            let output = Command::new(command[0]).args(&command[1..]).output().map_err(|e| format!("{command:?}: {e}"))?;
+            let output =
+                Command::new(command[0]).args(&command[1..]).output().map_err(|e| format!("{command:?}: {e}"))?;
             if !output.status.success() {
                 return Err(format!("{command:?}: {}", String::from_utf8_lossy(&output.stderr).trim()));
             }

@@ -89,7 +89,9 @@ const MAX_MINUTES: f64 = 7.0 * 24.0 * 60.0;
 pub async fn run(args: Args) -> anyhow::Result<()> {
     // A week of faults at most: beyond it a duration overflows, and no run needs it.
     if !(args.minutes > 0.0 && args.minutes <= MAX_MINUTES && args.mean_gap_s > 0.0 && args.mean_gap_s.is_finite()) {
-        bail!("--minutes must be a number of minutes from 0 to {MAX_MINUTES} (a week), and --mean-gap-s a positive number of seconds");
+        bail!(
+            "--minutes must be a number of minutes from 0 to {MAX_MINUTES} (a week), and --mean-gap-s a positive number of seconds"
+        );
     }
     if let Some(why) = hosts::cannot_build() {
         bail!("the chaos run builds its hosts as network namespaces, and {why}; run it as root on Linux");
