@@ -231,20 +231,22 @@ mod tests {
                 UnitQuaternion::from_euler_angles(roll, 0.02, yaw),
             );
             let detection = detect(&still_frame(&pose, 3)).unwrap_or_else(|| panic!("no pattern seen from ({x}, {y})"));
-            let row = 0.5 * (detection.rows.0 + detection.rows.1);
-            let pinhole = undistorter().pinhole().to_owned();
-            for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
-                // Where the landmark's vertical edge crosses this image row: intersect the
-                // projected edge (two points) with the row.
-                let (c0, r0) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
-                let (c1, r1) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
-                let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
-                let found = detection.landmarks[k].column_at(row);
-                assert!(
-                    (found - expected).abs() < 0.3,
-                    "from ({x}, {y}): landmark {landmark} at {found}, projected {expected}"
-                );
-            }
+            assert_landmarks_where_projected(&detection, &pose, &format!("from ({x}, {y})"));
+        }
+    }
+
+    /// Each landmark's line crosses the detection's middle row within 0.3 px of where the
+    /// landmark's vertical edge, projected through the undistorted camera, crosses it.
+    fn assert_landmarks_where_projected(detection: &Detection, pose: &CameraPose, case: &str) {
+        let row = 0.5 * (detection.rows.0 + detection.rows.1);
+        let pinhole = undistorter().pinhole().to_owned();
+        for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
+            // Intersect the projected edge (two points) with the row.
+            let (c0, r0) = project(&pinhole, pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
+            let (c1, r1) = project(&pinhole, pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
+            let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
+            let found = detection.landmarks[k].column_at(row);
+            assert!((found - expected).abs() < 0.3, "{case}: landmark {landmark} at {found}, projected {expected}");
         }
     }
 
@@ -283,18 +285,7 @@ mod tests {
             let middle = &image.pixels[80 * IMAGE_WIDTH as usize..81 * IMAGE_WIDTH as usize];
             assert!((middle[border] as f32) < DARK_BELOW, "the bar reaches the border (yaw {yaw})");
             let detection = detect(&image).unwrap_or_else(|| panic!("no pattern seen with yaw {yaw}"));
-            let pinhole = undistorter().pinhole().to_owned();
-            let row = 0.5 * (detection.rows.0 + detection.rows.1);
-            for (k, landmark) in LANDMARKS_MM.iter().enumerate() {
-                let (c0, r0) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 120.0)).unwrap();
-                let (c1, r1) = project(&pinhole, &pose, Point3::new(0.0, *landmark, 380.0)).unwrap();
-                let expected = c0 + (c1 - c0) * (row - r0) / (r1 - r0);
-                let found = detection.landmarks[k].column_at(row);
-                assert!(
-                    (found - expected).abs() < 0.3,
-                    "yaw {yaw}: landmark {landmark} at {found}, projected {expected}"
-                );
-            }
+            assert_landmarks_where_projected(&detection, &pose, &format!("yaw {yaw}"));
         }
     }
 
