@@ -38,7 +38,7 @@ fn missing_or_broken_files_of_every_kind_exit_2() {
     std::fs::write(dir.path().join("gait.json"), r#"{"x_f": 1.0}"#).unwrap();
     std::fs::write(dir.path().join("settings.json"), r#"{"no_such_setting": 1}"#).unwrap();
     std::fs::write(dir.path().join("weights.json"), r#"{"weights": {"c_vibraton": 1}}"#).unwrap();
-    let cases: [&[&str]; 7] = [
+    let cases: [&[&str]; 8] = [
         &["eval", "--params", "gait.json"],
         &["eval", "--params", "absent.json"],
         &["eval", "--settings", "settings.json"],
@@ -46,6 +46,7 @@ fn missing_or_broken_files_of_every_kind_exit_2() {
         &["worker", "--job", "absent.json"],
         &["watch", "--zenoh-config", "absent.json5"],
         &["watch", "--cfg", "no-colon"],
+        &["watch", "--cfg", "scouting/multicast/enabled:true"],
     ];
     for args in cases {
         let (code, stderr) = gaitfarm(dir.path(), args);

@@ -79,6 +79,11 @@ pub enum ConnectError {
     CfgSyntax { entry: String },
     #[error("zenoh refused the setting {key} = {value}: {reason}")]
     Setting { key: String, value: String, reason: String },
+    #[error(
+        "--cfg {entry:?}: multicast scouting stays off, so that nothing on the network joins the farm past \
+         --connect and --listen"
+    )]
+    Multicast { entry: String },
     #[error(transparent)]
     Credentials(#[from] CredentialsError),
     #[error(transparent)]
@@ -151,12 +156,7 @@ impl ConnectArgs {
         for entry in &self.cfg {
             let (key, value) = entry.split_once(':').ok_or_else(|| ConnectError::CfgSyntax { entry: entry.clone() })?;
             if key.trim_matches('/') == "scouting/multicast/enabled" && value.trim() != "false" {
-                // Any process on the LAN could join the farm by multicast, past --connect.
-                return Err(ConnectError::Setting {
-                    key: key.into(),
-                    value: value.into(),
-                    reason: "multicast scouting stays off: the farm's processes find each other through --connect and --listen".into(),
-                });
+                return Err(ConnectError::Multicast { entry: entry.clone() });
             }
             set(&mut config, key, value)?;
         }
