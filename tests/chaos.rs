@@ -10,7 +10,7 @@ use std::process::Command;
 
 #[test]
 fn a_run_under_minutes_of_random_faults_ends_as_the_undisturbed_run() {
-    if let Some(why) = gaitfarm_bench::chaos::hosts::cannot_build() {
+    if let Some(why) = gaitfarm_chaos::hosts::cannot_build() {
         harness::prerequisite_missing(harness::Prerequisite::Root, &format!("{why} (CI runs as root)"));
         return;
     }

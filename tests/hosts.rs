@@ -15,8 +15,8 @@
 
 mod harness;
 
-use gaitfarm_bench::chaos::hosts::{Hosts, router_address};
-use gaitfarm_bench::chaos::relay::{self, Delay};
+use gaitfarm_chaos::hosts::{Hosts, router_address};
+use gaitfarm_chaos::relay::{self, Delay};
 use gaitfarm_coordinator::evolution::store::Store;
 use harness::{Deployment, run_results};
 use std::path::Path;
@@ -124,7 +124,7 @@ async fn run(disturbance: Disturbance, dir: &Path) -> Result<(harness::Results, 
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_farm_over_three_hosts_survives_a_cut_link_and_a_slow_lossy_one() {
-    if let Some(why) = gaitfarm_bench::chaos::hosts::cannot_build() {
+    if let Some(why) = gaitfarm_chaos::hosts::cannot_build() {
         harness::prerequisite_missing(harness::Prerequisite::Root, &format!("{why} (CI runs as root)"));
         return;
     }

@@ -22,13 +22,13 @@
 //! round, so that a machine whose speed drifts compares each farm with its own time.
 
 use super::cpu_time::thread_cpu_time;
-use super::median::median;
 use super::proc_counters::{TreeCpu, TreeCpuWatch};
 use anyhow::Context;
 use gaitfarm_coordinator::evolution::config::RunConfig;
 use gaitfarm_coordinator::evolution::store::Store;
 use gaitfarm_farm::children::{ChildProcess, Log};
 use gaitfarm_farm::farm::Simulation;
+use gaitfarm_fidelity::median::median;
 use gaitfarm_protocol::evaluation::{Job, Outcome};
 use gaitfarm_robot_sim::world::SolverSettings;
 use gaitfarm_worker::evaluation::{Settings, evaluate};

@@ -1,31 +1,25 @@
-//! The measurements behind `docs/benchmarks.md`, run as `gaitfarm bench NAME`.
+//! `gaitfarm bench NAME`: how fast gaitfarm runs (this crate), how closely its robot matches a
+//! real ERS-7 (`gaitfarm_fidelity`), and the run under random faults (`gaitfarm_chaos`).
 //!
 //! Each prints its figures with the settings it ran under; `examples/` and `scripts/` beside
-//! it measure too.
+//! it measure too. docs/benchmarks.md has the figures.
 
-mod body_args;
-pub mod chaos;
 mod coordinator_cost;
 mod cpu_time;
 mod eval_cost;
 mod farm_throughput;
-mod fidelity;
-mod localization;
-mod median;
 mod mujoco;
-mod period_sweep;
 mod placement;
 mod proc_counters;
-mod real_walks;
-mod rectangle;
-mod reevaluate;
 mod robot_sim_child;
 mod roundtrip;
 mod sim_speed;
-mod top_speeds;
-mod transfer;
 mod transport;
-mod vibration;
+
+use gaitfarm_chaos as chaos;
+use gaitfarm_fidelity::{
+    fidelity, localization, period_sweep, real_walks, rectangle, reevaluate, top_speeds, transfer, vibration,
+};
 
 pub use cpu_time::thread_cpu_time;
 

@@ -1,7 +1,9 @@
-//! `gaitfarm bench chaos`: an hour of random faults. A farm over three hosts (network
-//! namespaces: the router and the coordinator on one, a robot-sim and a worker on each of the
-//! others) evolves a run while a seeded schedule kills and freezes any of its processes, cuts
-//! the worker hosts' links, and slows them and makes them lose packets. The same run is first
+//! `gaitfarm bench chaos`: an hour of random faults, and the hosts it strikes them on.
+//!
+//! A farm over three hosts (network namespaces: the router and the coordinator on one, a
+//! robot-sim and a worker on each of the others) evolves a run while a seeded schedule kills
+//! and freezes any of its processes, cuts the worker hosts' links, and slows them and makes
+//! them lose packets. The same run is first
 //! evolved over the same hosts undisturbed; the two must end with the same populations and
 //! the same outcome of every evaluation, each stored once. Needs root.
 
