@@ -46,18 +46,12 @@ impl EyeVariant {
     /// The farm's robot when no other is drawn: every deviation at the root mean square of its
     /// range (a uniform draw within +-h has h / sqrt(3)), with signs of no meaning but fixed.
     pub const TYPICAL: EyeVariant = {
-        const RMS: f64 = EYE_SPREAD * 0.577_350_269_189_625_8;
-        let h = EYE_HALF_WIDTHS;
-        EyeVariant {
-            focal: 1.0 + RMS * h.focal,
-            principal_px: [RMS * h.principal_px[0], -RMS * h.principal_px[1]],
-            k1: RMS * h.k1,
-            reading_offsets_rad: [-RMS * h.reading_offsets_rad[0], RMS * h.reading_offsets_rad[1]],
-        }
+        const RMS: f64 = 0.577_350_269_189_625_8;
+        Self::within_range([RMS, RMS, -RMS, RMS, -RMS, RMS])
     };
 
     /// The eye with every deviation a fraction `u` (each in -1..=1) of its range.
-    pub fn within_range(u: [f64; 6]) -> EyeVariant {
+    pub const fn within_range(u: [f64; 6]) -> EyeVariant {
         let h = EYE_HALF_WIDTHS;
         let s = EYE_SPREAD;
         EyeVariant {

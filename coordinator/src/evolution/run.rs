@@ -287,7 +287,6 @@ impl Run {
         records
     }
 
-    /// The next job for `worker`, if one is waiting.
     /// The next job for `worker`, if one is waiting; the lease is in the store before the
     /// reply leaves.
     pub fn lease(&mut self, worker: &ClientId, now: Instant) -> Result<LeaseReply<Settings>, RunError> {
