@@ -2,6 +2,8 @@
 //! library crate that does its work.
 
 mod calibrate;
+mod campaign;
+mod compare;
 mod coordinator;
 mod credentials;
 mod dashboard;
@@ -33,6 +35,8 @@ struct Cli {
 enum Role {
     /// Run a whole local farm (router, coordinator, robot-sim, workers), restarting any that fails, and watch the evolution live
     Farm(farm::Args),
+    /// Run every run of a campaign file (optimizers x seeds, say) on one local farm whose workers serve all of them, and report them together
+    Campaign(campaign::Args),
     /// Hold a run's populations and store, lease evaluation jobs to workers, publish the run
     Coordinator(coordinator::Args),
     /// Serve simulated ERS-7 robots over zenoh until interrupted
@@ -55,6 +59,8 @@ enum Role {
     Demo(demo::Args),
     /// Draw a run's or a calibration's figures (the paper's 3, 4, 5, 6a, 6b) as SVG and PNG, and report.html
     Report(report::Args),
+    /// Whether two runs, or two directories of runs by name, stored the same run (wall times aside)
+    Compare(compare::Args),
     /// Run one evaluation of a gait on the course in this process and print every fitness term
     Eval(eval::Args),
     /// Measure the simulator: speed, fidelity against a fine reference, zenoh round trip
@@ -79,6 +85,7 @@ fn main() -> ExitCode {
     let result = runtime.block_on(async {
         match cli.command {
             Role::Farm(args) => farm::run(args).await,
+            Role::Campaign(args) => campaign::run(args).await,
             Role::Coordinator(args) => coordinator::run(args).await,
             Role::Watch(args) => watch::run(args).await,
             Role::Dashboard(args) => dashboard::run(args).await,
@@ -90,6 +97,7 @@ fn main() -> ExitCode {
             Role::Demo(args) => demo::run(args).await,
             Role::Bench(args) => gaitfarm_bench::run(args).await,
             Role::Eval(args) => eval::run(args).await,
+            Role::Compare(args) => compare::run(args),
             Role::Report(args) => report::run(args).await,
             Role::Worker(args) => worker::run(args).await,
         }

@@ -7,8 +7,9 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A run's directory (run.sqlite) or a calibration's (calibration.sqlite); with several
-    /// runs' directories, their learning curves in one figure (optimizers over seeds, say)
+    /// A run's directory (run.sqlite), a calibration's (calibration.sqlite) or a campaign's
+    /// (campaign.json); with several runs' directories, their learning curves in one figure
+    /// (optimizers over seeds, say)
     #[arg(required = true, value_name = "RUN_DIR")]
     pub run_dirs: Vec<PathBuf>,
     /// Where the figures and report.html go [default: RUN_DIR/report; needed with several]
@@ -25,6 +26,17 @@ pub struct Args {
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
+    if let [dir] = &args.run_dirs[..]
+        && dir.join(gaitfarm_coordinator::campaign::plan::PLAN_FILE).exists()
+    {
+        let out = args.out.clone().unwrap_or_else(|| dir.join("report"));
+        let written = gaitfarm_report::campaign::write(dir, &out)?;
+        for figure in &written.figures {
+            println!("{:<20} {}", figure.name, figure.files[0].display());
+        }
+        println!("report: {}\nas JSON: {}", written.page.display(), written.json.display());
+        return Ok(());
+    }
     let written = match &args.run_dirs[..] {
         [run_dir] => {
             let options = ReportOptions {

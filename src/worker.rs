@@ -1,13 +1,14 @@
-//! `gaitfarm worker`: evaluates a coordinator's jobs on a robot until the run is finished, or
-//! with `--job FILE` that one job, printing its outcome.
+//! `gaitfarm worker`: evaluates a coordinator's jobs on a robot until the run (or every run
+//! of a campaign) is finished, or with `--job FILE` that one job, printing its outcome.
 
 use gaitfarm_cli::input_file::{check, load_settings, read_json};
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
 use gaitfarm_net::access_control::Identity;
 use gaitfarm_net::connect::{ConnectArgs, stream_publisher};
-use gaitfarm_protocol::{ClientId, RobotId, RunId, keys};
+use gaitfarm_protocol::{CampaignId, ClientId, RobotId, RunId, keys};
 use gaitfarm_robot_sim::client::Presence;
 use gaitfarm_worker::evaluation::Job;
+use gaitfarm_worker::job_loop::JobSource;
 use gaitfarm_worker::serving::{Worker, WorkerOptions};
 use std::path::Path;
 use std::time::Duration;
@@ -19,6 +20,10 @@ pub struct Args {
     /// The run whose coordinator hands out the jobs
     #[arg(long, default_value = "main")]
     pub run: RunId,
+    /// Serve a campaign instead of one run: take jobs of any of its unfinished runs, as the
+    /// campaign's coordinator shares them out, until every run has ended
+    #[arg(long, conflicts_with = "run")]
+    pub campaign: Option<CampaignId>,
     /// Run this one job instead of serving a coordinator, and print its outcome as JSON:
     /// {"forward_gait": {...}, "backward_gait": {...}, "seed": 1, "surface": "Carpet"};
     /// "known" runs the known gait for both parts with --seed
@@ -100,7 +105,10 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let presence = Presence::declare(&session, name.clone()).await?;
     let fitness = stream_publisher(&session, keys::worker_fitness(&name))?;
     let options = WorkerOptions {
-        run: args.run.clone(),
+        source: match &args.campaign {
+            Some(campaign) => JobSource::Campaign(campaign.clone()),
+            None => JobSource::Run(args.run.clone()),
+        },
         robot: args.robot.clone(),
         realtime: args.realtime,
         simulate_here: args.simulate_here,

@@ -2,8 +2,8 @@
 //! share, and the run's configuration they read.
 
 use crate::input_file::{check, read_json};
-use gaitfarm_coordinator::evolution::config::{Populations, RunConfig};
-use gaitfarm_coordinator::evolution::optimizer::{Method, OptimizerSettings};
+use gaitfarm_coordinator::evolution::config::{Overrides, Populations, RunConfig};
+use gaitfarm_coordinator::evolution::optimizer::Method;
 use gaitfarm_protocol::RunId;
 use std::path::{Path, PathBuf};
 
@@ -59,28 +59,25 @@ pub enum Toggle {
 impl RunArgs {
     pub fn load_config(&self) -> anyhow::Result<RunConfig> {
         let hint = " (gaitfarm coordinator --print-config shows every setting)";
-        let mut config: RunConfig = match &self.config {
+        let config: RunConfig = match &self.config {
             Some(path) => read_json(path, "a run configuration", hint)?,
             None => RunConfig::default(),
         };
-        config.seed = self.seed.unwrap_or(config.seed);
-        config.generations = self.generations.unwrap_or(config.generations);
-        config.populations = self.populations.unwrap_or(config.populations);
-        if let Some(method) = self.optimizer.filter(|m| *m != config.optimizer.method()) {
-            config.optimizer = OptimizerSettings::default_for(method);
-        }
-        match self.robustness {
-            Some(Toggle::On) => config.robustness = Some(config.robustness.unwrap_or_default()),
-            Some(Toggle::Off) => config.robustness = None,
-            None => {}
-        }
         let source = self.config.as_deref().unwrap_or(Path::new("the run configuration"));
-        check(source, config.validate())?;
-        if let Some(budget) = self.budget {
-            config.generations = check(source, config.generations_within(budget))?;
-            check(source, config.validate())?;
+        check(source, config.with_overrides(&self.overrides()))
+    }
+
+    /// What the options set over the configuration.
+    pub fn overrides(&self) -> Overrides {
+        Overrides {
+            seed: self.seed,
+            generations: self.generations,
+            populations: self.populations,
+            optimizer: self.optimizer,
+            robustness: self.robustness.map(|toggle| toggle == Toggle::On),
+            budget: self.budget,
+            surface: None,
         }
-        Ok(config)
     }
 
     /// The arguments that give a coordinator child this run: `--resume` when resuming, else

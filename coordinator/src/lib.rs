@@ -5,8 +5,10 @@
 //! its store; [`calibration`] is the calibration over the 127 boundary points with its store.
 //! Under both: [`sqlite`] (the versioned file and its meta values), the [`lease_ledger`] and
 //! the [`leases`] of open jobs, and the [`service`] that serves either kind of run on zenoh.
+//! A [`campaign`] is many evolution runs served together.
 
 pub mod calibration;
+pub mod campaign;
 pub mod evolution;
 pub mod lease_ledger;
 pub mod leases;

@@ -110,7 +110,7 @@ pub async fn on_farm(farm: &CalibrationFarm, dir: &Path, board: CalibrationBoard
     let session =
         router.open().await.with_context(|| format!("cannot listen on {}: is a farm running there?", farm.listen))?;
     let mut children = Farm::new(&farm.listen, &dir.join("logs"))?;
-    children.start_workers(&farm.run, "calib", farm.workers, Simulation::RobotSim)?;
+    children.start_workers(&["--run".into(), farm.run.to_string()], "calib", farm.workers, Simulation::RobotSim)?;
     let bar = measurement_bar(0);
     let statuses = session
         .declare_subscriber(keys::run_status(&farm.run))

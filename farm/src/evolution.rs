@@ -13,6 +13,7 @@ use gaitfarm_coordinator::evolution::run::RunHistory;
 use gaitfarm_coordinator::evolution::run_dir::{STORE_FILE, timestamped_run_dir};
 use gaitfarm_coordinator::evolution::store::Store;
 use gaitfarm_net::connect::{ConnectArgs, Mode};
+use gaitfarm_protocol::keys;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -83,8 +84,8 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
     farm.start_coordinator(&first, &restart)?;
     let session =
         ConnectArgs { mode: Some(Mode::Client), ..ConnectArgs::connecting_to(args.listen.clone()) }.open().await?;
-    farm.wait_for_coordinator(&session, &args.run.run).await?;
-    farm.start_workers(&args.run.run, "farm", args.workers, args.simulation)?;
+    farm.wait_for_coordinator(&session, &keys::run_alive(&args.run.run)).await?;
+    farm.start_workers(&["--run".into(), args.run.run.to_string()], "farm", args.workers, args.simulation)?;
     let dashboard = match &args.dashboard {
         Some(listen) => {
             let dashboard = gaitfarm_dashboard::start(session.clone(), args.run.run.clone(), listen).await?;

@@ -5,7 +5,6 @@
 
 use crate::supervisor::{Children, Supervised, log_tail};
 use anyhow::{Context, bail};
-use gaitfarm_protocol::{RunId, keys};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -66,10 +65,9 @@ impl Farm {
         Ok(())
     }
 
-    /// Waits for the coordinator of `run` to serve (its liveliness token), failing early if
-    /// the coordinator child exits.
-    pub async fn wait_for_coordinator(&mut self, session: &Session, run: &RunId) -> anyhow::Result<()> {
-        let key = keys::run_alive(run);
+    /// Waits for the coordinator to serve (its liveliness token `key`: a run's or a
+    /// campaign's), failing early if the coordinator child exits.
+    pub async fn wait_for_coordinator(&mut self, session: &Session, key: &str) -> anyhow::Result<()> {
         let deadline = Instant::now() + START_PATIENCE;
         while Instant::now() < deadline {
             if let Some(coordinator) = self.children.find("coordinator")
@@ -77,7 +75,7 @@ impl Farm {
             {
                 bail!("the coordinator exited ({status}) before serving:\n{}", log_tail(coordinator.log()));
             }
-            if let Ok(replies) = session.liveliness().get(&key).timeout(Duration::from_millis(500)).await
+            if let Ok(replies) = session.liveliness().get(key).timeout(Duration::from_millis(500)).await
                 && replies.recv_async().await.is_ok()
             {
                 return Ok(());
@@ -87,11 +85,12 @@ impl Farm {
         bail!("the coordinator did not start serving within 30 s; its log:\n{}", self.log_tail_of("coordinator"))
     }
 
-    /// Starts `workers` workers for `run`, named `PREFIX-wI`, with their robots simulated as
-    /// `simulation` says: a robot-sim process serving `PREFIX-I` for each, or in the workers.
+    /// Starts `workers` workers, named `PREFIX-wI`, that take their jobs as `jobs` says
+    /// (`--run RUN` or `--campaign CAMPAIGN`), with their robots simulated as `simulation` says:
+    /// a robot-sim process serving `PREFIX-I` for each, or in the workers.
     pub fn start_workers(
         &mut self,
-        run: &RunId,
+        jobs: &[String],
         prefix: &str,
         workers: u16,
         simulation: Simulation,
@@ -103,7 +102,8 @@ impl Farm {
         }
         for i in 0..workers {
             let mut worker = self.connected("worker");
-            worker.extend(["--run".into(), run.to_string(), "--name".into(), format!("{prefix}-w{i}")]);
+            worker.extend(jobs.iter().cloned());
+            worker.extend(["--name".into(), format!("{prefix}-w{i}")]);
             match simulation {
                 Simulation::RobotSim => worker.extend(["--robot".into(), format!("{prefix}-{i}")]),
                 Simulation::Worker => worker.push("--simulate-here".into()),

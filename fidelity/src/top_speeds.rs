@@ -6,10 +6,10 @@
 use super::body_args::BodyArgs;
 use anyhow::Context;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
-use gaitfarm_protocol::sensors::{SensorFrame, wrap_angle};
 use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::ers7::Drive;
+pub use gaitfarm_robot_sim::motion::{Motion, measure, measure_motion};
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::step_limits::steppable;
@@ -40,27 +40,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// What the body did over the timed stretch, in the body frame at its start.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Motion {
-    pub forward_mm_s: f64,
-    pub left_mm_s: f64,
-    pub turn_rad_s: f64,
-    pub fell: bool,
-}
-
-/// Walks `gait` with a constant request and measures the body's motion from ground truth after
-/// `run_up_s`, over `timed_s`.
-pub fn measure_motion(
-    gait: GaitParams,
-    settings: SolverSettings,
-    request: WalkRequest,
-    run_up_s: f64,
-    timed_s: f64,
-) -> anyhow::Result<Motion> {
-    measure_motion_with(gait, settings, &BodyArgs::default(), request, run_up_s, timed_s)
-}
-
 /// [`measure_motion`] on a robot whose body is changed as `body` says.
 pub fn measure_motion_with(
     gait: GaitParams,
@@ -73,45 +52,7 @@ pub fn measure_motion_with(
     let config = RobotConfig { gait, body: body.body(), ..default_config() };
     let drive = body.apply(Drive::paper());
     let mut robot = SimRobot::with_drive(config, settings, drive).context("the parameter set is out of bounds")?;
-    measure(&mut robot, |robot| robot.step(request, HeadRequest::default()), run_up_s, timed_s)
-}
-
-/// The body's motion from ground truth while `step` advances `robot` one camera frame at a
-/// time, after `run_up_s` and over `timed_s`: each frame's displacement in the body's own frame
-/// then, so that a walk that also turns is measured along its own axes.
-pub fn measure(
-    robot: &mut SimRobot,
-    mut step: impl FnMut(&mut SimRobot) -> SensorFrame,
-    run_up_s: f64,
-    timed_s: f64,
-) -> anyhow::Result<Motion> {
-    let run_up = (run_up_s * 30.0).round().max(1.0) as usize;
-    let timed = (timed_s * 30.0).round().max(1.0) as usize;
-    let (mut forward, mut left, mut turned) = (0.0, 0.0, 0.0);
-    let mut previous: Option<(f64, gaitfarm_protocol::sensors::Pose2)> = None;
-    let mut start_s = 0.0;
-    for i in 0..run_up + timed {
-        let frame = step(robot);
-        if frame.ground_truth.fallen {
-            return Ok(Motion { forward_mm_s: 0.0, left_mm_s: 0.0, turn_rad_s: 0.0, fell: true });
-        }
-        let pose = frame.ground_truth.planar;
-        if let Some((_, p0)) = previous.filter(|_| i >= run_up) {
-            // The displacement in the body frame halfway through the frame's turn.
-            let heading = p0.theta_rad + 0.5 * wrap_angle(pose.theta_rad - p0.theta_rad);
-            let (s, c) = heading.sin_cos();
-            let (dx, dy) = (pose.x_mm - p0.x_mm, pose.y_mm - p0.y_mm);
-            forward += c * dx + s * dy;
-            left += -s * dx + c * dy;
-            turned += wrap_angle(pose.theta_rad - p0.theta_rad);
-        }
-        if i + 1 == run_up {
-            start_s = frame.time_s;
-        }
-        previous = Some((frame.time_s, pose));
-    }
-    let seconds = previous.context("no frame")?.0 - start_s;
-    Ok(Motion { forward_mm_s: forward / seconds, left_mm_s: left / seconds, turn_rad_s: turned / seconds, fell: false })
+    Ok(measure(&mut robot, |robot| robot.step(request, HeadRequest::default()), run_up_s, timed_s)?)
 }
 
 /// One measured direction or turn of one parameter set.

@@ -123,7 +123,12 @@ const ROUTED: [&str; 9] = [
 /// The rules every role shares, and the coordinator's, the router's and the robot-driving ones.
 fn shared_rules() -> Vec<Value> {
     let everything = keys(&["gaitfarm/**"]);
-    let run_queries = keys(&["gaitfarm/run/*/lease/*", "gaitfarm/run/*/result/*", "gaitfarm/run/*/history"]);
+    let run_queries = keys(&[
+        "gaitfarm/run/*/lease/*",
+        "gaitfarm/run/*/result/*",
+        "gaitfarm/run/*/history",
+        "gaitfarm/campaign/*/lease/*",
+    ]);
     let robot_queries = keys(&["gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"]);
     vec![
         rule(
@@ -159,9 +164,15 @@ fn shared_rules() -> Vec<Value> {
                 "gaitfarm/run/*/generations",
                 "gaitfarm/run/*/measurements",
                 "gaitfarm/run/*/status",
+                "gaitfarm/campaign/*/status",
             ]),
         ),
-        rule("announce-run", "ingress", &["liveliness_token"], &keys(&["gaitfarm/run/*/alive"])),
+        rule(
+            "announce-run",
+            "ingress",
+            &["liveliness_token"],
+            &keys(&["gaitfarm/run/*/alive", "gaitfarm/campaign/*/alive"]),
+        ),
         rule("be-asked-for-jobs", "egress", &["query"], &run_queries),
         rule("drive-robots", "ingress", &["query"], &keys(&["gaitfarm/robot/*/rpc", "gaitfarm/robot/*/steps"])),
         // A lockstep stream's later steps are puts, answered on the step query the robot keeps.
@@ -198,7 +209,13 @@ fn host_rules(identity: &Identity) -> Vec<Value> {
                     &["query"],
                     &names
                         .iter()
-                        .flat_map(|n| [format!("gaitfarm/run/*/lease/{n}"), format!("gaitfarm/run/*/result/{n}")])
+                        .flat_map(|n| {
+                            [
+                                format!("gaitfarm/run/*/lease/{n}"),
+                                format!("gaitfarm/run/*/result/{n}"),
+                                format!("gaitfarm/campaign/*/lease/{n}"),
+                            ]
+                        })
                         .collect::<Vec<_>>(),
                 ),
             ]

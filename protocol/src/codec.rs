@@ -23,7 +23,7 @@ pub const ROBOT_MESSAGE_LIMIT: usize = 60 * 1024;
 /// `Paused` to a lease request and `NotStored` to a result; 10: a job and a robot's
 /// configuration carry the robot's body, `BodyVariant`; 11: the body carries its eye,
 /// `EyeVariant`, and a worker leases and hands in on keys that carry its name).
-pub const PROTOCOL_VERSION: u16 = 11;
+pub const PROTOCOL_VERSION: u16 = 12;
 
 /// Marks the bytes as a gaitfarm message ("GF" in ASCII), so that stray traffic on a key is
 /// recognised as such rather than misread.

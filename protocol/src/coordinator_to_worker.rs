@@ -5,6 +5,7 @@
 //! `Scoring` as a parameter, so that it needs no scoring of its own.
 
 use crate::evaluation::Job;
+use crate::ids::RunId;
 use crate::measurement::ArcJob;
 use serde::{Deserialize, Serialize};
 
@@ -22,6 +23,28 @@ pub enum LeaseReply<Scoring> {
     },
     /// The request named another worker than the key it came on (`keys::run_lease`): a worker
     /// asks under its own name only. Nothing was leased.
+    Refused {
+        reason: String,
+    },
+}
+
+/// The answer to a lease request on `keys::campaign_lease`: a job of one of the campaign's
+/// runs, handed in on that run's own result key, or why there is none.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum CampaignLeaseReply<Scoring> {
+    Job {
+        run: RunId,
+        lease: Box<Lease<Scoring>>,
+    },
+    /// No run has a job to hand out now; ask again.
+    NoJobYet,
+    /// Every run of the campaign has ended.
+    Finished,
+    /// Every unfinished run is paused (its store cannot write); ask again later.
+    Paused {
+        reason: String,
+    },
+    /// The request named another worker than its key; nothing was leased.
     Refused {
         reason: String,
     },

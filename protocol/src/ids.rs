@@ -85,6 +85,11 @@ key_safe_id!(
     /// `gaitfarm/run/{run}/`.
     RunId, "run"
 );
+key_safe_id!(
+    /// Names one campaign on the network: many runs served together, whose workers ask for a
+    /// job of any of them under `gaitfarm/campaign/{campaign}/`.
+    CampaignId, "campaign"
+);
 
 #[cfg(test)]
 mod tests {

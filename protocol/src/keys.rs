@@ -17,8 +17,11 @@
 //! | `gaitfarm/run/{run}/status` | publication | the run's status (`run_stream::RunStatus` for an evolution), JSON |
 //! | `gaitfarm/run/{run}/history` | queryable | `from=SEQ` parameter -> `run_stream::History`, JSON |
 //! | `gaitfarm/run/{run}/alive` | liveliness token | declared once the coordinator serves |
+//! | `gaitfarm/campaign/{campaign}/lease/{worker}` | queryable | `worker_to_coordinator::LeaseRequest` -> `coordinator_to_worker::CampaignLeaseReply`: a job of any of the campaign's runs |
+//! | `gaitfarm/campaign/{campaign}/status` | publication | `run_stream::CampaignStatus`, JSON |
+//! | `gaitfarm/campaign/{campaign}/alive` | liveliness token | declared once the campaign's coordinator serves |
 
-use crate::ids::{ClientId, RobotId, RunId};
+use crate::ids::{CampaignId, ClientId, RobotId, RunId};
 
 pub const ROOT: &str = "gaitfarm";
 
@@ -95,7 +98,7 @@ pub fn run_results(run: &RunId) -> String {
     format!("{ROOT}/run/{run}/result/*")
 }
 
-/// The worker a [`run_lease`] or [`run_result`] key names.
+/// The worker a [`run_lease`], [`run_result`] or [`campaign_lease`] key names.
 pub fn worker_of_run_key(key: &str) -> Option<ClientId> {
     let (path, worker) = key.rsplit_once('/')?;
     if !(path.ends_with("/lease") || path.ends_with("/result")) {
@@ -133,6 +136,30 @@ pub fn run_alive(run: &RunId) -> String {
     format!("{ROOT}/run/{run}/alive")
 }
 
+/// Matches every run's [`run_alive`] token.
+pub fn run_alive_any() -> String {
+    format!("{ROOT}/run/*/alive")
+}
+
+/// Where `worker` asks for a job of any of `campaign`'s runs; it hands the result in on the
+/// run's own [`run_result`] key.
+pub fn campaign_lease(campaign: &CampaignId, worker: &ClientId) -> String {
+    format!("{ROOT}/campaign/{campaign}/lease/{worker}")
+}
+
+/// Every worker's [`campaign_lease`] key: what the campaign's coordinator serves.
+pub fn campaign_leases(campaign: &CampaignId) -> String {
+    format!("{ROOT}/campaign/{campaign}/lease/*")
+}
+
+pub fn campaign_status(campaign: &CampaignId) -> String {
+    format!("{ROOT}/campaign/{campaign}/status")
+}
+
+pub fn campaign_alive(campaign: &CampaignId) -> String {
+    format!("{ROOT}/campaign/{campaign}/alive")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -142,7 +169,10 @@ mod tests {
         let (run, worker) = (RunId::new("main").unwrap(), ClientId::new("lab3-0").unwrap());
         assert_eq!(run_lease(&run, &worker), "gaitfarm/run/main/lease/lab3-0");
         assert_eq!(worker_of_run_key(&run_lease(&run, &worker)), Some(worker.clone()));
-        assert_eq!(worker_of_run_key(&run_result(&run, &worker)), Some(worker));
+        assert_eq!(worker_of_run_key(&run_result(&run, &worker)), Some(worker.clone()));
+        let campaign = CampaignId::new("optimizers").unwrap();
+        assert_eq!(campaign_lease(&campaign, &worker), "gaitfarm/campaign/optimizers/lease/lab3-0");
+        assert_eq!(worker_of_run_key(&campaign_lease(&campaign, &worker)), Some(worker));
         assert_eq!(worker_of_run_key("gaitfarm/run/main/history"), None);
         assert_eq!(worker_of_run_key("gaitfarm/run/main/lease/a*b"), None);
     }

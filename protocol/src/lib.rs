@@ -27,5 +27,5 @@ pub mod worker_to_coordinator;
 
 pub use codec::{CodecError, decode, encode};
 pub use gait_params::{GaitParams, ParamError};
-pub use ids::{ClientId, IdError, RobotId, RunId};
+pub use ids::{CampaignId, ClientId, IdError, RobotId, RunId};
 pub use walk::{HeadRequest, WalkRequest};

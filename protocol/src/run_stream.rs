@@ -120,6 +120,26 @@ pub struct Rejections {
     pub impostors: u64,
 }
 
+/// A campaign as a whole, on `keys::campaign_status` whenever any of its runs changes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignStatus {
+    pub campaign: String,
+    /// Every run of the campaign, in the campaign's order.
+    pub runs: Vec<CampaignRun>,
+    /// Campaign lease requests turned away since the coordinator started.
+    pub rejected: Rejections,
+}
+
+/// One run of a campaign: its share of the workers and its own status.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CampaignRun {
+    /// Its share of the campaign's workers against the others' (1 unless the campaign says).
+    pub weight: f64,
+    /// Jobs handed to workers that asked the campaign, since the coordinator started.
+    pub campaign_leases: u64,
+    pub status: RunStatus,
+}
+
 /// The answer of `keys::run_history`: everything committed from a sequence number on. `Config`
 /// is the run's configuration as the coordinator defines it (its `RunConfig`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,6 +1,7 @@
 //! Learning curves: the best fitness found so far against the evaluations made, for several
-//! runs in one figure. The runs of one optimizer (its seeds) are drawn as their mean, with a
-//! band of one standard deviation either side; a run that ended sooner keeps its last value.
+//! runs in one figure. The runs of one group (an optimizer's seeds, say) are drawn as their
+//! mean, with a band of one standard deviation either side; a run that ended sooner keeps its
+//! last value.
 
 use crate::figure::{FONT, Figure, legend_line, lower_right_legend, padded_range};
 use crate::run_data::RunData;
@@ -9,7 +10,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 pub struct LearningCurves<'a> {
-    pub runs: &'a [RunData],
+    /// Each group's label and runs, in the order of the legend.
+    pub groups: Vec<(String, Vec<&'a RunData>)>,
 }
 
 /// `population`'s best fitness after each of the run's evaluations, in commit order.
@@ -53,18 +55,26 @@ pub fn by_method(runs: &[RunData]) -> Vec<(Method, Vec<&RunData>)> {
         .collect()
 }
 
-fn colour(method: Method) -> RGBColor {
-    match method {
-        Method::Ga => RGBColor(214, 39, 40),
-        Method::Cmaes => RGBColor(31, 119, 180),
-        Method::PolicyGradient => RGBColor(44, 160, 44),
-        Method::HillClimber => RGBColor(255, 127, 14),
-    }
+/// The `index`th group's colour (Tableau's ten, then again).
+fn colour(index: usize) -> RGBColor {
+    const COLOURS: [RGBColor; 10] = [
+        RGBColor(214, 39, 40),
+        RGBColor(31, 119, 180),
+        RGBColor(44, 160, 44),
+        RGBColor(255, 127, 14),
+        RGBColor(148, 103, 189),
+        RGBColor(140, 86, 75),
+        RGBColor(227, 119, 194),
+        RGBColor(127, 127, 127),
+        RGBColor(188, 189, 34),
+        RGBColor(23, 190, 207),
+    ];
+    COLOURS[index % COLOURS.len()]
 }
 
-/// One optimizer's runs as drawn: how many seeds, and the mean and spread after each evaluation.
-struct Curve {
-    method: Method,
+/// One group's runs as drawn: how many seeds, and the mean and spread after each evaluation.
+struct Curve<'a> {
+    label: &'a str,
     seeds: usize,
     points: Vec<(f64, f64)>,
 }
@@ -83,16 +93,16 @@ impl Figure for LearningCurves<'_> {
     where
         DB::ErrorType: 'static,
     {
-        let Some(first) = self.runs.first() else { return Ok(()) };
+        let Some(first) = self.groups.iter().find_map(|(_, runs)| runs.first()) else { return Ok(()) };
         let populations = first.populations();
-        let groups = by_method(self.runs);
+        let groups = &self.groups;
         let panels = root.split_evenly((1, populations.len()));
         for (panel, population) in panels.iter().zip(populations) {
             let curves: Vec<Curve> = groups
                 .iter()
-                .map(|(method, runs)| {
+                .map(|(label, runs)| {
                     let curves: Vec<Vec<f64>> = runs.iter().map(|r| best_so_far(r, population)).collect();
-                    Curve { method: *method, seeds: runs.len(), points: mean_and_spread(&curves) }
+                    Curve { label, seeds: runs.len(), points: mean_and_spread(&curves) }
                 })
                 .collect();
             let length = curves.iter().map(|c| c.points.len()).max().unwrap_or(1);
@@ -112,13 +122,13 @@ impl Figure for LearningCurves<'_> {
                 .light_line_style(WHITE.mix(0.0))
                 .label_style((FONT, 12))
                 .draw()?;
-            for Curve { method, seeds, points: curve } in &curves {
-                let colour = colour(*method);
+            for (index, Curve { label, seeds, points: curve }) in curves.iter().enumerate() {
+                let colour = colour(index);
                 let x = |k: usize| (k + 1) as f64;
                 let mut band: Vec<(f64, f64)> = curve.iter().enumerate().map(|(k, (m, s))| (x(k), m + s)).collect();
                 band.extend(curve.iter().enumerate().rev().map(|(k, (m, s))| (x(k), m - s)));
                 chart.draw_series(std::iter::once(Polygon::new(band, colour.mix(0.15).filled())))?;
-                let label = format!("{} ({seeds} seed{})", method.name(), if *seeds == 1 { "" } else { "s" });
+                let label = format!("{label} ({seeds} seed{})", if *seeds == 1 { "" } else { "s" });
                 chart
                     .draw_series(LineSeries::new(
                         curve.iter().enumerate().map(|(k, (m, _))| (x(k), *m)),

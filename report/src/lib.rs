@@ -8,6 +8,7 @@
 
 mod calibration_data;
 mod calibration_figures;
+pub mod campaign;
 mod course_figure;
 mod figure;
 mod fitness_figure;
@@ -93,9 +94,8 @@ pub async fn write(dir: &Path, options: &ReportOptions) -> anyhow::Result<Writte
         let run = RunData::load(&run_store)?;
         figures.push(render(&FitnessFigure { run: &run }, &options.out)?);
         figures.push(render(&TermsFigure { run: &run }, &options.out)?);
-        let runs = [run];
-        figures.push(render(&LearningCurves { runs: &runs }, &options.out)?);
-        let [run] = runs;
+        let label = run.config.optimizer.method().name().to_owned();
+        figures.push(render(&LearningCurves { groups: vec![(label, vec![&run])] }, &options.out)?);
         if options.course {
             let (course, notes) = course_replays(&run).await?;
             figures.push(render(&course, &options.out)?);
@@ -158,7 +158,8 @@ pub fn write_comparison(dirs: &[PathBuf], out: &Path) -> anyhow::Result<Written>
         .into());
     }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let figures = vec![render(&LearningCurves { runs: &runs }, out)?];
+    let groups = learning_curves::by_method(&runs).into_iter().map(|(m, runs)| (m.name().to_owned(), runs)).collect();
+    let figures = vec![render(&LearningCurves { groups }, out)?];
     let mut header = vec!["run", "optimizer", "seed", "evaluations"];
     let best_headers: Vec<String> = populations.iter().map(|p| format!("best {p}")).collect();
     header.extend(best_headers.iter().map(String::as_str));

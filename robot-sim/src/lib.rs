@@ -15,6 +15,7 @@ pub use gaitfarm_robot::{camera, client, ers7, kinematics, lens, pattern};
 pub mod actuators;
 pub mod foot_path;
 pub mod gait;
+pub mod motion;
 pub mod pipeline;
 pub mod real_walks;
 pub mod rhomboid;

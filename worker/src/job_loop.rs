@@ -1,6 +1,7 @@
-//! A worker's life on a farm: ask the run's coordinator for a job, run it on the robot (an
-//! evaluation, whose fitness is published at once, or a calibration measurement), hand in the
-//! result until the coordinator confirms it is committed, and ask again, until the run is
+//! A worker's life on a farm: ask the run's coordinator for a job (or the campaign's, for a
+//! job of any of its runs), run it on the robot (an evaluation, whose fitness is published at
+//! once, or a calibration measurement), hand in the result to its run until the coordinator
+//! confirms it is committed, and ask again, until the run (or every run of the campaign) is
 //! finished. The worker keeps nothing between jobs.
 //!
 //! Nothing the worker can outlive ends the loop: a coordinator that does not answer (stopped,
@@ -14,9 +15,9 @@ use crate::backoff::Backoff;
 use crate::evaluation::{Job, Outcome, Settings, evaluate};
 use crate::link::{LinkError, RobotLink};
 use gaitfarm_net::connect::{RpcError, call};
-use gaitfarm_protocol::coordinator_to_worker::{Lease, LeaseReply, ResultReply, Task};
+use gaitfarm_protocol::coordinator_to_worker::{CampaignLeaseReply, Lease, LeaseReply, ResultReply, Task};
 use gaitfarm_protocol::worker_to_coordinator::{JobResult, LeaseRequest, TaskOutcome};
-use gaitfarm_protocol::{ClientId, RunId, keys};
+use gaitfarm_protocol::{CampaignId, ClientId, RunId, keys};
 use std::time::{Duration, Instant};
 use zenoh::Session;
 use zenoh::pubsub::Publisher;
@@ -29,8 +30,8 @@ pub enum JobLoopError {
     Robot { job_id: String, source: LinkError },
     #[error("the coordinator sent job {job_id} with settings this worker cannot use: {reason}")]
     Settings { job_id: String, reason: String },
-    #[error("the coordinator of run {run} refused this worker: {reason}")]
-    Refused { run: RunId, reason: String },
+    #[error("the coordinator of {source_of_jobs} refused this worker: {reason}")]
+    Refused { source_of_jobs: JobSource, reason: String },
     #[error(transparent)]
     Rpc(#[from] RpcError),
 }
@@ -49,73 +50,139 @@ fn coordinator_unreachable(error: &RpcError) -> bool {
     matches!(error, RpcError::NoReply { .. } | RpcError::Zenoh { .. })
 }
 
-/// A worker's part of a run, carried over from one robot to the next.
+/// Whose jobs a worker runs: one run's, or those of every run of a campaign.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum JobSource {
+    Run(RunId),
+    Campaign(CampaignId),
+}
+
+impl std::fmt::Display for JobSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            JobSource::Run(run) => write!(f, "run {run}"),
+            JobSource::Campaign(campaign) => write!(f, "campaign {campaign}"),
+        }
+    }
+}
+
+/// A job and the run it belongs to, where its result is handed in.
+#[derive(Debug, Clone)]
+pub struct RunLease {
+    pub run: RunId,
+    pub lease: Lease<Settings>,
+}
+
+/// A worker's part of a run or campaign, carried over from one robot to the next.
 #[derive(Debug, Default)]
 pub struct Progress {
     /// Jobs whose results were handed in.
     pub done: u64,
     /// A job whose robot went away during it, to be run again from its start.
-    pub interrupted: Option<Lease<Settings>>,
+    pub interrupted: Option<RunLease>,
 }
 
-/// Works until the coordinator says the run is finished. A job interrupted by a robot that
-/// went away is left in `progress` for the next call, which runs it first.
-pub async fn work_for_run(
+/// Works until the coordinator says the run (or every run of the campaign) is finished. A job
+/// interrupted by a robot that went away is left in `progress` for the next call, which runs
+/// it first.
+pub async fn work_for(
     session: &Session,
     worker: &ClientId,
-    run: &RunId,
+    source: &JobSource,
     robot: &mut impl RobotLink,
     fitness: &Publisher<'_>,
     progress: &mut Progress,
 ) -> Result<(), JobLoopError> {
     let request = LeaseRequest { worker: worker.clone() };
-    let lease_key = keys::run_lease(run, worker);
     let mut checked: Option<Settings> = None;
     loop {
-        let lease = match progress.interrupted.take() {
-            Some(lease) => {
-                tracing::info!(job = %lease.job_id, "running the interrupted job again from its start");
-                lease
+        let leased = match progress.interrupted.take() {
+            Some(leased) => {
+                tracing::info!(run = %leased.run, job = %leased.lease.job_id, "running the interrupted job again from its start");
+                leased
             }
-            None => match ask_for_job(session, run, &lease_key, &request).await? {
-                Some(lease) => lease,
+            None => match ask_for_job(session, worker, source, &request).await? {
+                Some(leased) => leased,
                 None => return Ok(()),
             },
         };
         let leased_at = Instant::now();
-        let outcome = match run_task(robot, &lease, fitness, &mut checked).await {
+        let outcome = match run_task(robot, &leased, fitness, &mut checked).await {
             Ok(outcome) => outcome,
             Err(JobLoopError::RobotLost { job_id, source }) => {
-                progress.interrupted = Some(lease);
+                progress.interrupted = Some(leased);
                 return Err(JobLoopError::RobotLost { job_id, source });
             }
             Err(error) => return Err(error),
         };
-        hand_in(session, worker, run, &lease, outcome, leased_at).await?;
+        hand_in(session, worker, &leased, outcome, leased_at).await?;
         progress.done += 1;
     }
 }
 
-/// The next job, or `None` once the run is finished; waits out a coordinator that does not
-/// answer.
+/// What a lease request got, whichever key it went to.
+enum Answer {
+    Job(Box<RunLease>),
+    NoJobYet,
+    Finished,
+    Paused(String),
+    Refused(String),
+}
+
+/// Asks `source`'s coordinator once for a job.
+async fn ask_once(
+    session: &Session,
+    worker: &ClientId,
+    source: &JobSource,
+    request: &LeaseRequest,
+) -> Result<Answer, RpcError> {
+    Ok(match source {
+        JobSource::Run(run) => {
+            match call::<_, LeaseReply<Settings>>(session, &keys::run_lease(run, worker), request, LEASE_TIMEOUT)
+                .await?
+            {
+                LeaseReply::Job(lease) => Answer::Job(Box::new(RunLease { run: run.clone(), lease: *lease })),
+                LeaseReply::NoJobYet => Answer::NoJobYet,
+                LeaseReply::Finished => Answer::Finished,
+                LeaseReply::Paused { reason } => Answer::Paused(reason),
+                LeaseReply::Refused { reason } => Answer::Refused(reason),
+            }
+        }
+        JobSource::Campaign(campaign) => {
+            let key = keys::campaign_lease(campaign, worker);
+            match call::<_, CampaignLeaseReply<Settings>>(session, &key, request, LEASE_TIMEOUT).await? {
+                CampaignLeaseReply::Job { run, lease } => Answer::Job(Box::new(RunLease { run, lease: *lease })),
+                CampaignLeaseReply::NoJobYet => Answer::NoJobYet,
+                CampaignLeaseReply::Finished => Answer::Finished,
+                CampaignLeaseReply::Paused { reason } => Answer::Paused(reason),
+                CampaignLeaseReply::Refused { reason } => Answer::Refused(reason),
+            }
+        }
+    })
+}
+
+/// The next job, or `None` once the run (or campaign) is finished; waits out a coordinator
+/// that does not answer.
 async fn ask_for_job(
     session: &Session,
-    run: &RunId,
-    lease_key: &str,
+    worker: &ClientId,
+    source: &JobSource,
     request: &LeaseRequest,
-) -> Result<Option<Lease<Settings>>, JobLoopError> {
+) -> Result<Option<RunLease>, JobLoopError> {
     let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
-        match call::<_, LeaseReply<Settings>>(session, lease_key, request, LEASE_TIMEOUT).await {
-            Ok(LeaseReply::Job(lease)) => return Ok(Some(*lease)),
-            Ok(LeaseReply::NoJobYet) => backoff.reset(),
-            Ok(LeaseReply::Finished) => return Ok(None),
-            Ok(LeaseReply::Paused { reason }) => {
-                backoff.wait(|| tracing::warn!(%run, reason, "the coordinator hands out no job for now")).await;
+        match ask_once(session, worker, source, request).await {
+            Ok(Answer::Job(leased)) => return Ok(Some(*leased)),
+            Ok(Answer::NoJobYet) => backoff.reset(),
+            Ok(Answer::Finished) => return Ok(None),
+            Ok(Answer::Paused(reason)) => {
+                backoff.wait(|| tracing::warn!(%source, reason, "the coordinator hands out no job for now")).await;
             }
-            Ok(LeaseReply::Refused { reason }) => return Err(JobLoopError::Refused { run: run.clone(), reason }),
+            Ok(Answer::Refused(reason)) => {
+                return Err(JobLoopError::Refused { source_of_jobs: source.clone(), reason });
+            }
             Err(error) if coordinator_unreachable(&error) => {
-                backoff.wait(|| tracing::info!(%run, %error, "waiting for the run's coordinator")).await;
+                backoff.wait(|| tracing::info!(%source, %error, "waiting for the coordinator")).await;
             }
             Err(error) => return Err(error.into()),
         }
@@ -126,10 +193,11 @@ async fn ask_for_job(
 /// refused the job.
 async fn run_task(
     robot: &mut impl RobotLink,
-    lease: &Lease<Settings>,
+    leased: &RunLease,
     fitness: &Publisher<'_>,
     checked: &mut Option<Settings>,
 ) -> Result<TaskOutcome, JobLoopError> {
+    let lease = &leased.lease;
     let robot_failed = |source: LinkError| match source.is_robot_lost() {
         true => JobLoopError::RobotLost { job_id: lease.job_id.clone(), source },
         false => JobLoopError::Robot { job_id: lease.job_id.clone(), source },
@@ -138,13 +206,13 @@ async fn run_task(
         Task::Evaluate { job, scoring } => {
             check_task(&lease.job_id, job, scoring, checked)?;
             let settings = scoring.as_ref();
-            tracing::info!(job = %lease.job_id, lease = lease.lease, "evaluating");
+            tracing::info!(run = %leased.run, job = %lease.job_id, lease = lease.lease, "evaluating");
             let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
             publish_fitness(fitness, &outcome).await;
             Ok(TaskOutcome::Evaluated(outcome))
         }
         Task::MeasureArc(job) => {
-            tracing::info!(job = %lease.job_id, lease = lease.lease, "measuring");
+            tracing::info!(run = %leased.run, job = %lease.job_id, lease = lease.lease, "measuring");
             match measure_arc(robot, job, &MeasureSettings::default()).await {
                 Ok(measured) => Ok(TaskOutcome::Measured(Some(measured))),
                 Err(MeasureError::Blind(end)) => {
@@ -187,13 +255,13 @@ fn check_task(job_id: &str, job: &Job, scoring: &Settings, checked: &mut Option<
 async fn hand_in(
     session: &Session,
     worker: &ClientId,
-    run: &RunId,
-    lease: &Lease<Settings>,
+    leased: &RunLease,
     outcome: TaskOutcome,
     leased_at: Instant,
 ) -> Result<(), JobLoopError> {
+    let lease = &leased.lease;
     let result = JobResult { worker: worker.clone(), job_id: lease.job_id.clone(), lease: lease.lease, outcome };
-    let key = keys::run_result(run, worker);
+    let key = keys::run_result(&leased.run, worker);
     let mut backoff = Backoff::new(RETRY_FIRST, RETRY_MAX);
     loop {
         match call::<_, ResultReply>(session, &key, &result, RESULT_TIMEOUT).await {

@@ -1,6 +1,7 @@
 //! The worker as a process: it claims a robot over zenoh (or simulates one in this process),
-//! then takes evaluation jobs from the run's coordinator until the run is finished,
-//! publishing each fitness; or runs one job and prints its outcome.
+//! then takes evaluation jobs from the run's coordinator (or from any run of a campaign) until
+//! the run (or campaign) is finished, publishing each fitness; or runs one job and prints its
+//! outcome.
 //!
 //! Serving a run, a worker outlives its robot: a robot that stops answering or loses the claim
 //! (robot-sim restarted, frozen, cut off) is claimed again, or any free one where none was
@@ -9,10 +10,10 @@
 
 use crate::backoff::Backoff;
 use crate::evaluation::{Job, Settings, evaluate};
-use crate::job_loop::{JobLoopError, Progress, work_for_run};
+use crate::job_loop::{JobLoopError, JobSource, Progress, work_for};
 use crate::link::{Lockstep, Realtime, RobotLink};
 use anyhow::bail;
-use gaitfarm_protocol::{RobotId, RunId, keys};
+use gaitfarm_protocol::{RobotId, keys};
 use gaitfarm_robot::client::{Presence, RobotClient};
 use std::time::Duration;
 use zenoh::Session;
@@ -21,8 +22,8 @@ use zenoh::pubsub::Publisher;
 /// Where a worker gets its robot and whose jobs it runs.
 #[derive(Debug, Clone)]
 pub struct WorkerOptions {
-    /// The run whose coordinator hands out the jobs.
-    pub run: RunId,
+    /// Whose jobs to run: one run's, or any run's of a campaign.
+    pub source: JobSource,
     /// The robot to claim; the first free one found if none.
     pub robot: Option<RobotId>,
     /// The robot runs in real time: drive it and read its frames instead of stepping it.
@@ -127,7 +128,7 @@ impl Worker<'_> {
             };
             match served {
                 Ok(()) => {
-                    tracing::info!(jobs = progress.done, run = %self.options.run, "the run is finished");
+                    tracing::info!(jobs = progress.done, source = %self.options.source, "finished");
                     return Ok(());
                 }
                 Err(JobLoopError::RobotLost { job_id, source }) => {
@@ -161,10 +162,10 @@ impl Worker<'_> {
         Ok(())
     }
 
-    /// The coordinator's jobs until the run is finished, or until the robot goes.
+    /// The coordinator's jobs until the run (or campaign) is finished, or until the robot goes.
     async fn serve_run(&self, link: &mut impl RobotLink, progress: &mut Progress) -> Result<(), JobLoopError> {
-        let run = &self.options.run;
-        tracing::info!(%run, "asking the coordinator for jobs");
-        work_for_run(self.session, &self.presence.client, run, link, self.fitness, progress).await
+        let source = &self.options.source;
+        tracing::info!(%source, "asking the coordinator for jobs");
+        work_for(self.session, &self.presence.client, source, link, self.fitness, progress).await
     }
 }

@@ -2,7 +2,7 @@
 //! JSON file, checked before anything starts.
 
 use super::generation::GaSettings;
-use super::optimizer::{OptimizerSettings, SettingError};
+use super::optimizer::{Method, OptimizerSettings, SettingError};
 use super::robustness::{RangeError, Robustness};
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::client_to_robot::Surface;
@@ -81,7 +81,63 @@ pub enum ConfigError {
     Robustness(#[from] RangeError),
 }
 
+/// What `gaitfarm farm`'s options and a campaign's runs set over a configuration, applied the
+/// same way by both, so that a campaign's run is the run `gaitfarm farm` makes with the same
+/// options.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Overrides {
+    pub seed: Option<u64>,
+    pub generations: Option<u32>,
+    pub populations: Option<Populations>,
+    /// Another optimizer, with its default settings.
+    pub optimizer: Option<Method>,
+    /// Robust evaluation on (the configuration's ranges, or the default ones) or off.
+    pub robustness: Option<bool>,
+    /// Evaluations the run may make: as many whole generations as fit (instead of
+    /// `generations`).
+    pub budget: Option<u64>,
+    pub surface: Option<Surface>,
+}
+
+impl Overrides {
+    /// These overrides with `later`'s on top.
+    pub fn then(self, later: Overrides) -> Overrides {
+        Overrides {
+            seed: later.seed.or(self.seed),
+            generations: later.generations.or(self.generations),
+            populations: later.populations.or(self.populations),
+            optimizer: later.optimizer.or(self.optimizer),
+            robustness: later.robustness.or(self.robustness),
+            budget: later.budget.or(self.budget),
+            surface: later.surface.or(self.surface),
+        }
+    }
+}
+
 impl RunConfig {
+    /// This configuration with `overrides` applied, checked.
+    pub fn with_overrides(mut self, overrides: &Overrides) -> Result<Self, ConfigError> {
+        self.seed = overrides.seed.unwrap_or(self.seed);
+        self.generations = overrides.generations.unwrap_or(self.generations);
+        self.populations = overrides.populations.unwrap_or(self.populations);
+        self.surface = overrides.surface.unwrap_or(self.surface);
+        if let Some(method) = overrides.optimizer.filter(|m| *m != self.optimizer.method()) {
+            self.optimizer = OptimizerSettings::default_for(method);
+        }
+        match overrides.robustness {
+            Some(true) => self.robustness = Some(self.robustness.unwrap_or_default()),
+            Some(false) => self.robustness = None,
+            None => {}
+        }
+        self.validate()?;
+        if let Some(budget) = overrides.budget {
+            self.generations = self.generations_within(budget)?;
+            self.validate()?;
+        }
+        Ok(self)
+    }
+
     pub fn validate(&self) -> Result<(), ConfigError> {
         let check = |name: &'static str, value: f64, ok: bool, rule: &'static str| {
             if value.is_finite() && ok { Ok(()) } else { Err(ConfigError::Value { name, value, rule }) }
