@@ -54,3 +54,28 @@ fn missing_or_broken_files_of_every_kind_exit_2() {
         assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
     }
 }
+
+#[test]
+fn bad_campaigns_exit_2_and_say_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("axis.json", r#"{"grid": {"sead": [1, 2]}}"#, "unknown field `sead`"),
+        ("empty.json", r#"{"set": {"budget": 100}}"#, "names no run"),
+        ("budget.json", r#"{"set": {"budget": 3}, "grid": {"seed": [1]}}"#, "budget of 3"),
+        ("weight.json", r#"{"runs": [{"name": "a", "weight": 0}]}"#, "weight"),
+        ("twice.json", r#"{"runs": [{"name": "a"}, {"name": "a"}]}"#, "two runs are named a"),
+        ("reserved.json", r#"{"runs": [{"name": "reevaluate"}]}"#, "reevaluate"),
+        ("typo.json", r#"{"grdi": {"seed": [1]}}"#, "unknown field `grdi`"),
+    ];
+    for (file, text, expected) in cases {
+        std::fs::write(dir.path().join(file), text).unwrap();
+        let (code, stderr) = gaitfarm(dir.path(), &["campaign", file, "--dir", "c", "--dry-run"]);
+        assert_eq!(code, Some(2), "{file}: {stderr}");
+        assert!(stderr.contains(file) && stderr.contains(expected), "{file}: {stderr}");
+    }
+    let (code, stderr) = gaitfarm(dir.path(), &["campaign", "absent.json"]);
+    assert_eq!(code, Some(2), "{stderr}");
+    let (code, stderr) = gaitfarm(dir.path(), &["campaign", "--resume", "--dir", "nothing-here"]);
+    assert!(code == Some(2) && stderr.contains("holds no campaign"), "{stderr}");
+    assert!(!dir.path().join("c").exists(), "nothing was started");
+}

@@ -4,6 +4,7 @@
 //! Each prints its figures with the settings it ran under; `examples/` and `scripts/` beside
 //! it measure too. docs/benchmarks.md has the figures.
 
+mod campaign_throughput;
 mod coordinator_cost;
 mod cpu_time;
 mod eval_cost;
@@ -60,6 +61,8 @@ pub enum Which {
     Coordinator(coordinator_cost::Args),
     /// A whole farm's throughput against twice one core's in-process rate and against its own jobs on two threads
     Farm(farm_throughput::Args),
+    /// A campaign on one farm against the farm's ideal and, with --alone, against its runs made one farm after the other
+    Campaign(campaign_throughput::Args),
     /// Walking a rectangle on odometry alone, uncalibrated and with a calibration table
     Rectangle(rectangle::Args),
     /// A parameter set's top speeds in the 8 walk directions and turning, beside a real ERS-7's
@@ -91,6 +94,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::Eval(args) => eval_cost::run(args).await,
         Which::Coordinator(args) => coordinator_cost::run(args).await,
         Which::Farm(args) => farm_throughput::run(args).await,
+        Which::Campaign(args) => campaign_throughput::run(args).await,
         Which::Rectangle(args) => rectangle::run(args),
         Which::Speeds(args) if args.period_sweep => period_sweep::run_parameter_sets(args),
         Which::Speeds(args) => top_speeds::run(args),

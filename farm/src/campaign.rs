@@ -5,8 +5,9 @@
 
 use crate::farm::{Farm, Simulation};
 use anyhow::Context;
-use gaitfarm_cli::input_file::read_json;
+use gaitfarm_cli::input_file::{BadInput, check, read_json};
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
+use gaitfarm_coordinator::campaign::campaign_dir::CampaignDirError;
 use gaitfarm_coordinator::campaign::campaign_dir::{create, read_plan};
 use gaitfarm_coordinator::campaign::plan::{CampaignFile, CampaignPlan};
 use gaitfarm_coordinator::campaign::reevaluation::{FRESH_SEEDS, REEVALUATION_STORE, Reevaluation};
@@ -56,13 +57,24 @@ pub struct RunOutcome {
 fn plan_and_dir(args: &CampaignFarm) -> anyhow::Result<(CampaignPlan, PathBuf)> {
     if args.resume {
         let dir = args.dir.clone().context("--resume needs the campaign's --dir")?;
-        return Ok((read_plan(&dir)?, dir));
+        return Ok((read_plan(&dir).map_err(mistake)?, dir));
     }
     let file = args.file.as_deref().context("name a campaign file, or --resume --dir DIR")?;
     let campaign: CampaignFile = read_json(file, "a campaign", " (see gaitfarm campaign --help)")?;
-    let plan = campaign.plan(file).with_context(|| format!("{}: not a campaign that can run", file.display()))?;
+    let plan = check(file, campaign.plan(file))?;
     let dir = args.dir.clone().unwrap_or_else(|| timestamped_run_dir(&format!("campaign-{}", plan.campaign)));
     Ok((plan, dir))
+}
+
+/// A campaign directory that is not what the command line says (none to resume, one where a new
+/// campaign was to start) is the user's mistake; one that cannot be written is not.
+fn mistake(error: CampaignDirError) -> anyhow::Error {
+    match error {
+        CampaignDirError::Exists(_) | CampaignDirError::Missing(_) | CampaignDirError::Read(..) => {
+            BadInput(error.to_string()).into()
+        }
+        other => other.into(),
+    }
 }
 
 fn print_plan(plan: &CampaignPlan) {
@@ -88,7 +100,7 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
         return Ok(());
     }
     if !args.resume {
-        create(&dir, &plan)?;
+        create(&dir, &plan).map_err(mistake)?;
     }
     let logs = dir.join("logs");
     let mut farm = Farm::new(&args.listen, &logs)?;

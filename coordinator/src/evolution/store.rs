@@ -218,6 +218,17 @@ impl Store {
         Ok(span.unwrap_or(0.0))
     }
 
+    /// The first and the last commit, in seconds on one clock (SQLite's Julian days), to
+    /// compare across stores; `None` for a store without evaluations.
+    pub fn commit_times_s(&self) -> Result<Option<(f64, f64)>, StoreError> {
+        let times: (Option<f64>, Option<f64>) = self.db.connection.query_row(
+            "SELECT julianday(MIN(committed_at)) * 86400.0, julianday(MAX(committed_at)) * 86400.0 FROM evaluations",
+            [],
+            |row| Ok((row.get(0)?, row.get(1)?)),
+        )?;
+        Ok(times.0.zip(times.1))
+    }
+
     pub fn evaluation_count(&self) -> Result<u64, StoreError> {
         Ok(self.db.connection.query_row("SELECT COUNT(*) FROM evaluations", [], |row| row.get::<_, i64>(0))? as u64)
     }
