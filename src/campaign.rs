@@ -33,6 +33,10 @@ pub struct Args {
     /// robot would be, or inside each worker (no robot traffic; the fastest farm)
     #[arg(long, value_enum, default_value_t = Simulation::RobotSim)]
     pub simulation: Simulation,
+    /// Serve the campaign's dashboard (at ADDR, by default 127.0.0.1:8047) and print its
+    /// address; the farm then keeps serving it after the campaign, until interrupted
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = gaitfarm_dashboard::DEFAULT_LISTEN)]
+    pub dashboard: Option<String>,
     /// Do not write the report (DIR/report) at the end
     #[arg(long)]
     pub no_report: bool,
@@ -74,6 +78,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         listen: args.listen,
         workers: args.workers,
         simulation: args.simulation,
+        dashboard: args.dashboard,
         report: !args.no_report,
         json: args.json,
     };

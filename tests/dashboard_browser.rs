@@ -120,3 +120,90 @@ async fn the_dashboard_shows_each_evaluation_once_as_committed_and_replays_one()
     deployment.interrupt("farm");
     assert!(deployment.wait("farm", Duration::from_secs(30)).await, "the farm stops when interrupted");
 }
+
+/// Whether tick labels are evenly spaced by 1, 2 or 5 times a power of ten.
+fn round_ticks(labels: &[f64]) -> bool {
+    let steps: Vec<f64> = labels.windows(2).map(|w| w[1] - w[0]).collect();
+    let Some(&step) = steps.first() else { return false };
+    let power = 10f64.powf(step.abs().log10().floor());
+    let mantissa = step.abs() / power;
+    steps.iter().all(|s| (s - step).abs() < 1e-6 * step.abs().max(1.0))
+        && [1.0, 2.0, 5.0].iter().any(|m| (mantissa - m).abs() < 1e-6)
+        && labels.iter().all(|l| (l / step - (l / step).round()).abs() < 1e-6)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_campaigns_dashboard_lists_its_runs_and_a_runs_page_shows_genes_ticks_and_a_legend() {
+    if browser::chromium().is_none() {
+        harness::prerequisite_missing(
+            harness::Prerequisite::Browser,
+            "no Chromium here (Debian's chromium package; .ci/run installs it)",
+        );
+        return;
+    }
+    let artefacts = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-browser");
+    std::fs::create_dir_all(&artefacts).unwrap();
+    let mut deployment = Deployment::new().await;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("pair.json");
+    std::fs::write(&file, r#"{"set": {"budget": 20, "robustness": false}, "grid": {"seed": [1, 2]}}"#).unwrap();
+    let args: Vec<String> = ["campaign", &file.display().to_string(), "--simulation", "worker", "--no-report"]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([
+            "--listen".into(),
+            harness::free_endpoint(),
+            "--dir".into(),
+            dir.path().join("c").display().to_string(),
+        ])
+        .chain(["--dashboard".into(), "127.0.0.1:0".into()])
+        .collect();
+    deployment.spawn_alone("campaign", &strs(&args));
+    deployment
+        .wait_for_log("campaign", TIMEOUT, "the campaign prints the dashboard's address", |log| {
+            log.contains("dashboard at http://")
+        })
+        .await;
+    let log = deployment.log("campaign");
+    let url = log.lines().find_map(|l| l.strip_prefix("dashboard at ")).unwrap().trim().to_owned();
+    tokio::task::block_in_place(|| {
+        let mut page = Browser::open(&url).expect("chromium opens the campaign's dashboard");
+        let finished = "document.getElementById('campaign-state') !== null \
+                        && document.getElementById('campaign-state').textContent === 'finished' \
+                        && document.querySelectorAll('#runs tr[data-run]').length === 3";
+        assert!(page.wait_for(finished, TIMEOUT), "the page never showed the two runs and the race finished");
+        let runs = page.eval("[...document.querySelectorAll('#runs tr[data-run]')].map(r => r.dataset.run)");
+        assert_eq!(runs, json!(["pair-seed1", "pair-seed2", "pair-reevaluate"]));
+        page.screenshot(&artefacts.join("campaign.png"));
+
+        // A click on a run's name: its own page, with its evaluations.
+        page.eval("document.querySelector('#runs tr[data-run=\"pair-seed2\"] a').click(); true");
+        let loaded = "location.pathname === '/run/pair-seed2/' && document.readyState === 'complete' \
+                      && document.querySelectorAll('#evaluations tr[data-seq]').length === 20";
+        assert!(page.wait_for(loaded, Duration::from_secs(30)), "the run's page did not show its 20 evaluations");
+        assert!(page.wait_for("document.querySelectorAll('#genes tr').length === 18", Duration::from_secs(10)));
+        // The best sets as a table of genes beside the known set, each to 0.2 % of its range.
+        let header = page.eval("[...document.querySelectorAll('#genes tr:first-child th')].map(c => c.textContent)");
+        let header: Vec<String> = serde_json::from_value(header).unwrap();
+        assert_eq!(&header[..2], ["gene", "known"]);
+        assert!(header[2].starts_with("best forward") && header[3].starts_with("best backward"), "{header:?}");
+        let t_row = page.eval("[...document.querySelectorAll('#genes tr')].find(r => r.firstChild.textContent === 'T').children[1].textContent");
+        assert_eq!(t_row, json!("56.0"), "the known set's step period, to a tenth of a frame");
+        // Round ticks on the fitness axis, and a legend that says what the lines are.
+        let labels = page.eval(
+            "[...document.querySelectorAll('#fitness-chart text[text-anchor=end]')].map(t => Number(t.textContent))",
+        );
+        let labels: Vec<f64> = serde_json::from_value(labels).unwrap();
+        let (forward, backward) = labels.split_at(labels.len() / 2);
+        assert!(round_ticks(forward) && round_ticks(backward), "ticks {labels:?}");
+        let legend = page.eval("[...document.querySelectorAll('#fitness-chart text.legend')].map(t => t.textContent)");
+        let legend: Vec<String> = serde_json::from_value(legend).unwrap();
+        assert!(
+            legend.contains(&"best of the generation".to_owned())
+                && legend.contains(&"mean of the generation".to_owned())
+        );
+        page.screenshot(&artefacts.join("campaign-run.png"));
+    });
+    deployment.interrupt("campaign");
+    assert!(deployment.wait("campaign", Duration::from_secs(30)).await, "the campaign's farm stops when interrupted");
+}

@@ -176,7 +176,9 @@ fn serve_on_a_thread(
                 }
             }
         }))?;
-        let Some((wall, jobs, loop_cpu, process_cpu_s)) = measured else { anyhow::bail!("the benchmark stopped early") };
+        let Some((wall, jobs, loop_cpu, process_cpu_s)) = measured else {
+            anyhow::bail!("the benchmark stopped early")
+        };
         let stats = served.stats;
         // The loop's busy time over all its results, scaled to the measured ones.
         let busy = stats.busy.mul_f64(jobs as f64 / stats.results.max(1) as f64);
@@ -200,7 +202,15 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let link = Link::new(args.transport)?;
     println!(
         "{:>5} {:>9} {:>11} {:>9} {:>12} {:>12} {:>14} {:>14} {:>16}",
-        "runs", "sessions", "population", "jobs/s", "lease p50", "lease p99", "busy per job", "loop CPU/job", "process CPU/job"
+        "runs",
+        "sessions",
+        "population",
+        "jobs/s",
+        "lease p50",
+        "lease p99",
+        "busy per job",
+        "loop CPU/job",
+        "process CPU/job"
     );
     for &runs in &args.runs {
         for &sessions in &args.sessions {

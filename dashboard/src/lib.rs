@@ -1,11 +1,13 @@
 //! A page in the browser that follows a run live and replays any committed evaluation frame by
-//! frame.
+//! frame; or a campaign: its runs with their progress and best fitness, each run's own page a
+//! click away.
 //!
-//! It shows the fitness chart growing point by point, the generation's evaluations with their
-//! terms, the workers and robots and what each does, the best parameter sets and the run's
-//! state; a replay shows the camera's images too.
+//! A run's page shows the fitness chart growing point by point, the generation's evaluations
+//! with their terms, the workers and robots and what each does, the best parameter sets gene by
+//! gene beside the known set, and the run's state; a replay shows the camera's images too.
 
 mod board;
+mod campaign;
 mod http;
 mod presence;
 mod replays;
@@ -14,8 +16,8 @@ use anyhow::Context;
 use board::Board;
 use gaitfarm_coordinator::evolution::config::RunConfig;
 use gaitfarm_coordinator::evolution::follower::{self as run_follower, RunView};
-use gaitfarm_protocol::RunId;
 use gaitfarm_protocol::run_stream::{CommittedEvaluation, GenerationSummary, RunStatus};
+use gaitfarm_protocol::{CampaignId, RunId};
 use std::net::SocketAddr;
 use zenoh::Session;
 
@@ -45,8 +47,23 @@ pub struct Dashboard {
     pub served: tokio::task::JoinHandle<()>,
 }
 
-/// Serves a dashboard of `run` on `listen`, following the run over `session`.
-pub async fn start(session: Session, run: RunId, listen: &str) -> anyhow::Result<Dashboard> {
+/// A run's board, kept up to date from the farm for as long as the returned task runs.
+async fn follow_run(session: &Session, run: &RunId) -> anyhow::Result<(Board, tokio::task::JoinHandle<()>)> {
+    let board = Board::default();
+    let presence = presence::follow_presence(session, run, &board).await?;
+    let (session, run, follower_board) = (session.clone(), run.clone(), board.clone());
+    let following = tokio::spawn(async move {
+        let _presence = presence;
+        match run_follower::follow(&session, &run, OnBoard(follower_board), std::future::pending()).await {
+            Ok((_, status)) => tracing::info!(run = %status.run, "the run is finished; the dashboard keeps serving it"),
+            Err(error) => tracing::error!(%error, %run, "the dashboard cannot follow the run"),
+        }
+        std::future::pending::<()>().await
+    });
+    Ok((board, following))
+}
+
+async fn bind(listen: &str) -> anyhow::Result<tokio::net::TcpListener> {
     let listener = tokio::net::TcpListener::bind(listen)
         .await
         .with_context(|| format!("the dashboard cannot listen on {listen}: choose another page address"))?;
@@ -54,27 +71,40 @@ pub async fn start(session: Session, run: RunId, listen: &str) -> anyhow::Result
     if !address.ip().is_loopback() {
         tracing::warn!(%address, "the dashboard listens beyond loopback and has no access control");
     }
-    let board = Board::default();
-    let presence = presence::follow_presence(&session, &run, &board).await?;
-    let follower_board = board.clone();
+    Ok(listener)
+}
+
+fn serve(listener: tokio::net::TcpListener, router: axum::Router, keep: impl Send + 'static) -> Dashboard {
+    let address = listener.local_addr().unwrap_or_else(|_| SocketAddr::from(([127, 0, 0, 1], 0)));
     let served = tokio::spawn(async move {
-        let _presence = presence;
-        let follow = async {
-            match run_follower::follow(&session, &run, OnBoard(follower_board), std::future::pending()).await {
-                Ok((_, status)) => {
-                    tracing::info!(run = %status.run, "the run is finished; the dashboard keeps serving it")
-                }
-                Err(error) => tracing::error!(%error, "the dashboard cannot follow the run"),
-            }
-            std::future::pending::<()>().await
-        };
-        let serve = axum::serve(listener, http::router(board));
-        tokio::select! {
-            () = follow => {}
-            result = serve => if let Err(error) = result {
-                tracing::error!(%error, "the dashboard's web server stopped");
-            }
+        let _keep = keep;
+        if let Err(error) = axum::serve(listener, router).await {
+            tracing::error!(%error, "the dashboard's web server stopped");
         }
     });
-    Ok(Dashboard { address, served })
+    Dashboard { address, served }
+}
+
+/// Serves a dashboard of `run` on `listen`, following the run over `session`.
+pub async fn start(session: Session, run: RunId, listen: &str) -> anyhow::Result<Dashboard> {
+    let listener = bind(listen).await?;
+    let (board, following) = follow_run(&session, &run).await?;
+    Ok(serve(listener, http::run_router(board), AbortOnDrop(following)))
+}
+
+/// Serves a dashboard of `campaign` on `listen`: the campaign's page, and each run's page,
+/// whose run is followed from the first visit on.
+pub async fn start_campaign(session: Session, campaign: CampaignId, listen: &str) -> anyhow::Result<Dashboard> {
+    let listener = bind(listen).await?;
+    let pages = campaign::Campaign::follow(session, &campaign).await?;
+    Ok(serve(listener, http::campaign_router(pages), ()))
+}
+
+/// A task stopped when its handle is dropped.
+struct AbortOnDrop(tokio::task::JoinHandle<()>);
+
+impl Drop for AbortOnDrop {
+    fn drop(&mut self) {
+        self.0.abort();
+    }
 }

@@ -36,6 +36,8 @@ pub struct CampaignFarm {
     pub listen: String,
     pub workers: u16,
     pub simulation: Simulation,
+    /// Serve the campaign's dashboard at this address, and keep serving it after the campaign.
+    pub dashboard: Option<String>,
     /// Write the report at the end.
     pub report: bool,
     /// JSON lines instead of a progress bar.
@@ -111,6 +113,20 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
         ConnectArgs { mode: Some(Mode::Client), ..ConnectArgs::connecting_to(args.listen.clone()) }.open().await?;
     farm.wait_for_coordinator(&session, &keys::campaign_alive(&plan.campaign)).await?;
     farm.start_workers(&["--campaign".into(), plan.campaign.to_string()], "campaign", args.workers, args.simulation)?;
+    let dashboard = match &args.dashboard {
+        Some(listen) => {
+            let dashboard = gaitfarm_dashboard::start_campaign(session.clone(), plan.campaign.clone(), listen).await?;
+            // On standard error in JSON mode, which keeps standard output for the campaign's lines.
+            let line = format!("dashboard at http://{}/", dashboard.address);
+            if args.json {
+                eprintln!("{line}")
+            } else {
+                println!("{line}")
+            }
+            Some(dashboard)
+        }
+        None => None,
+    };
     if !args.json {
         println!(
             "campaign {}: {} runs on {} workers, coordinator on {}, in {} (logs in {})",
@@ -123,10 +139,13 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
         );
     }
     let started = Instant::now();
+    // One listener for the whole farm: a Ctrl-C between two waits is not lost.
+    let stop = wait_for_stop_signal();
+    tokio::pin!(stop);
     tokio::select! {
         followed = follow(&session, &plan, &dir, args.json) => followed?,
         error = farm.supervise() => return Err(error),
-        () = wait_for_stop_signal() => {
+        () = &mut stop => {
             let line = format!("interrupted: stopping the campaign; continue with gaitfarm campaign --resume --dir {}", dir.display());
             if args.json {
                 println!("{}", serde_json::json!({ "campaign": { "interrupted": true, "resume": dir.display().to_string() } }));
@@ -158,6 +177,13 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
         println!("runs in {}", dir.display());
         if let Some(page) = &report {
             println!("report: {}", page.display());
+        }
+    }
+    if let Some(dashboard) = dashboard {
+        println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
+        tokio::select! {
+            _ = dashboard.served => {}
+            () = &mut stop => {}
         }
     }
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;

@@ -111,10 +111,13 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
         );
     }
     let started = Instant::now();
+    // One listener for the whole farm: a Ctrl-C between two waits is not lost.
+    let stop = wait_for_stop_signal();
+    tokio::pin!(stop);
     let status = tokio::select! {
         status = terminal::follow(&session, &args.run.run, args.json, stored_history_once_finished(&dir, &args.run)) => status?,
         error = farm.supervise() => return Err(error),
-        () = wait_for_stop_signal() => {
+        () = &mut stop => {
             let line = format!("interrupted: stopping the farm; continue with gaitfarm farm --resume --run-dir {}", dir.display());
             // Standard output carries only JSON lines in JSON mode.
             if args.json {
@@ -154,7 +157,7 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
         println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
         tokio::select! {
             _ = dashboard.served => {}
-            () = wait_for_stop_signal() => {}
+            () = &mut stop => {}
         }
     }
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
