@@ -18,11 +18,14 @@ pub struct RunPage {
     pub replays: Replays,
 }
 
+/// A run's page and the task that keeps its board up to date.
+type Followed = (RunPage, tokio::task::JoinHandle<()>);
+
 #[derive(Clone)]
 pub struct Campaign {
     session: Session,
     pub status: watch::Receiver<Option<CampaignStatus>>,
-    pages: Arc<Mutex<HashMap<RunId, (RunPage, tokio::task::JoinHandle<()>)>>>,
+    pages: Arc<Mutex<HashMap<RunId, Followed>>>,
     _subscriber: Arc<zenoh::pubsub::Subscriber<()>>,
 }
 
