@@ -19,7 +19,16 @@ pub struct HostsFarm {
     children: Children,
     delays: [Delay; WORKER_HOSTS],
     hosts: Hosts,
-    pub run_dir: PathBuf,
+}
+
+/// What the farm over the hosts works on.
+#[derive(Debug, Clone)]
+pub enum Work {
+    /// One run, kept in `DIR/run`.
+    Run { seed: u64, generations: u32 },
+    /// Every run of the campaign kept in this directory (made with its plan beforehand), the
+    /// workers serving the campaign.
+    Campaign { dir: PathBuf, campaign: gaitfarm_protocol::CampaignId },
 }
 
 pub enum Struck {
@@ -39,16 +48,15 @@ pub enum Undo {
 }
 
 impl HostsFarm {
-    /// Builds the hosts and starts the run `seed` of `generations` in `dir` (its store in
-    /// `dir/run`, the logs in `dir/logs`).
-    pub fn start(dir: &Path, seed: u64, generations: u32) -> anyhow::Result<Self> {
+    /// Builds the hosts and starts `work`, logging into `dir/logs` (a run's store in
+    /// `dir/run`).
+    pub fn start(dir: &Path, work: &Work) -> anyhow::Result<Self> {
         let hosts = Hosts::build().map_err(anyhow::Error::msg)?;
         let delays = [Delay::default(), Delay::default()];
         for (i, delay) in delays.iter().enumerate() {
             relay::start(&hosts.router, RELAY_PORT + i as u16, ROUTER_PORT, delay.clone())
                 .map_err(anyhow::Error::msg)?;
         }
-        let run_dir = dir.join("run");
         let logs = dir.join("logs");
         std::fs::create_dir_all(&logs)?;
         let strings = |args: &[&str]| args.iter().map(|a| a.to_string()).collect::<Vec<_>>();
@@ -59,11 +67,21 @@ impl HostsFarm {
         let router = strings(&["router", "--listen", &listen, "--insecure"]);
         children.push(Supervised::start_in("router", router.clone(), router, &logs, Some(&router_host))?);
         let local = format!("tcp/127.0.0.1:{ROUTER_PORT}");
-        let run = run_dir.display().to_string();
-        let serving = strings(&["coordinator", "--mode", "client", "--connect", &local, "--run-dir", &run]);
-        let first =
-            [serving.clone(), strings(&["--seed", &seed.to_string(), "--generations", &generations.to_string()])];
-        let restart = [serving, strings(&["--resume"])];
+        let coordinator = strings(&["coordinator", "--mode", "client", "--connect", &local]);
+        let (first, restart, jobs) = match work {
+            Work::Run { seed, generations } => {
+                let serving = [coordinator, strings(&["--run-dir", &dir.join("run").display().to_string()])].concat();
+                let first = [
+                    serving.clone(),
+                    strings(&["--seed", &seed.to_string(), "--generations", &generations.to_string()]),
+                ];
+                (first, [serving, strings(&["--resume"])], strings(&[]))
+            }
+            Work::Campaign { dir, campaign } => {
+                let serving = [coordinator, strings(&["--campaign-dir", &dir.display().to_string()])].concat();
+                ([serving.clone(), Vec::new()], [serving, Vec::new()], strings(&["--campaign", campaign.as_str()]))
+            }
+        };
         children.push(Supervised::start_in(
             "coordinator",
             first.concat(),
@@ -77,10 +95,12 @@ impl HostsFarm {
             let sim = strings(&["robot-sim", "--name", letter, "--robots", "1", "--connect", &endpoint]);
             children.push(Supervised::start_in(robot_sim, sim.clone(), sim, &logs, Some(&host))?);
             let robot = format!("{letter}-0");
-            let args = strings(&["worker", "--name", &format!("w{letter}"), "--robot", &robot, "--connect", &endpoint]);
+            let mut args =
+                strings(&["worker", "--name", &format!("w{letter}"), "--robot", &robot, "--connect", &endpoint]);
+            args.extend(jobs.iter().cloned());
             children.push(Supervised::start_in(worker, args.clone(), args, &logs, Some(&host))?);
         }
-        Ok(Self { children, delays, hosts, run_dir })
+        Ok(Self { children, delays, hosts })
     }
 
     /// Looks after the processes once; errors when one fails for good.
@@ -93,7 +113,8 @@ impl HostsFarm {
         self.children.restarts()
     }
 
-    /// Whether the coordinator has exited after finishing the run.
+    /// Whether the coordinator has exited after finishing the run (or every run of the
+    /// campaign).
     pub fn is_finished(&mut self) -> bool {
         self.children.find("coordinator").is_some_and(|c| c.is_done())
     }

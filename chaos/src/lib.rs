@@ -5,15 +5,20 @@
 //! and freezes any of its processes, cuts the worker hosts' links, and slows them and makes
 //! them lose packets. The same run is first
 //! evolved over the same hosts undisturbed; the two must end with the same populations and
-//! the same outcome of every evaluation, each stored once. Needs root.
+//! the same outcome of every evaluation, each stored once. With `--campaign FILE` the farm
+//! works on a whole campaign instead, and every run of it (and the race of its best sets) must
+//! end as undisturbed. Needs root.
 
-mod farm;
+pub mod farm;
 pub mod hosts;
 pub mod relay;
 pub mod schedule;
 
 use anyhow::{Context, bail};
-use farm::{HostsFarm, Struck, Undo};
+use farm::{HostsFarm, Struck, Undo, Work};
+use gaitfarm_coordinator::campaign::campaign_dir::create;
+use gaitfarm_coordinator::campaign::plan::{CampaignFile, CampaignPlan};
+use gaitfarm_coordinator::campaign::reevaluation::{REEVALUATION_STORE, Reevaluation};
 use gaitfarm_coordinator::evolution::store::Store;
 use schedule::{Fault, Kind};
 use serde::Serialize;
@@ -42,6 +47,10 @@ pub struct Args {
     /// (`chaos/faults.jsonl`) and the summary (`chaos.json`) [default: a new one in /tmp]
     #[arg(long)]
     pub dir: Option<PathBuf>,
+    /// Strike a whole campaign instead of one run (--seed and --generations then are the
+    /// campaign's own)
+    #[arg(long, value_name = "FILE")]
+    pub campaign: Option<PathBuf>,
     /// Print the summary as one JSON line
     #[arg(long)]
     pub json: bool,
@@ -80,6 +89,9 @@ pub struct Summary {
     /// Jobs whose outcome differs from the undisturbed run's, and jobs it did not have.
     differing: usize,
     populations_identical: bool,
+    /// A campaign's races of its best sets, and whether they are the undisturbed campaign's.
+    races: usize,
+    races_identical: bool,
     /// Leases beyond each job's first, as the coordinator that committed it counted them
     /// (a restarted coordinator counts from its restart).
     leased_again: u64,
@@ -95,6 +107,13 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
             "--minutes must be a number of minutes from 0 to {MAX_MINUTES} (a week), and --mean-gap-s a positive number of seconds"
         );
     }
+    let plan = match &args.campaign {
+        Some(file) => {
+            let campaign: CampaignFile = gaitfarm_cli::input_file::read_json(file, "a campaign", "")?;
+            Some(gaitfarm_cli::input_file::check(file, campaign.plan(file))?)
+        }
+        None => None,
+    };
     if let Some(why) = hosts::cannot_build() {
         bail!("the chaos run builds its hosts as network namespaces, and {why}; run it as root on Linux");
     }
@@ -112,13 +131,15 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let faults = schedule::draw(args.schedule_seed, length, Duration::from_secs_f64(args.mean_gap_s));
     eprintln!("chaos: {} faults over {} min; runs in {}", faults.len(), args.minutes, dir.display());
 
-    eprintln!("chaos: the undisturbed run");
-    let (undisturbed_wall, _, _) = evolve(&dir.join("undisturbed"), &args, &[]).await?;
+    let (undisturbed_wall, _, _) = {
+        eprintln!("chaos: the undisturbed run");
+        evolve(&dir.join("undisturbed"), &args, plan.as_ref(), &[]).await?
+    };
     eprintln!("chaos: undisturbed in {:.1} s; now the run with faults", undisturbed_wall.as_secs_f64());
-    let (chaos_wall, done, restarts) = evolve(&dir.join("chaos"), &args, &faults).await?;
+    let (chaos_wall, done, restarts) = evolve(&dir.join("chaos"), &args, plan.as_ref(), &faults).await?;
 
-    let expected = stored(&dir.join("undisturbed"))?;
-    let got = stored(&dir.join("chaos"))?;
+    let expected = stored(&dir.join("undisturbed"), plan.as_ref())?;
+    let got = stored(&dir.join("chaos"), plan.as_ref())?;
     let mut summary = compare(&expected, &got);
     summary.seed = args.seed;
     summary.schedule_seed = args.schedule_seed;
@@ -157,10 +178,18 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
 async fn evolve(
     dir: &Path,
     args: &Args,
+    plan: Option<&CampaignPlan>,
     faults: &[Fault],
 ) -> anyhow::Result<(Duration, BTreeMap<Duration, Duration>, BTreeMap<String, u32>)> {
     std::fs::create_dir_all(dir)?;
-    let mut farm = HostsFarm::start(dir, args.seed, args.generations)?;
+    let work = match plan {
+        Some(plan) => {
+            create(&dir.join("campaign"), plan)?;
+            Work::Campaign { dir: dir.join("campaign"), campaign: plan.campaign.clone() }
+        }
+        None => Work::Run { seed: args.seed, generations: args.generations },
+    };
+    let mut farm = HostsFarm::start(dir, &work)?;
     let mut log = std::fs::File::create(dir.join("faults.jsonl"))?;
     let started = Instant::now();
     let mut next = faults.iter().peekable();
@@ -214,8 +243,10 @@ async fn evolve(
         }
         if now >= next_progress {
             next_progress += Duration::from_secs(60);
-            let evaluations =
-                Store::open(&farm.run_dir.join("run.sqlite")).and_then(|s| s.evaluation_count()).unwrap_or(0);
+            let evaluations: u64 = run_stores(dir, plan)
+                .iter()
+                .map(|(_, store)| Store::open(store).and_then(|s| s.evaluation_count()).unwrap_or(0))
+                .sum();
             eprintln!("chaos: {:.0} min, {evaluations} evaluations stored", now.as_secs_f64() / 60.0);
         }
         tokio::time::sleep(TICK).await;
@@ -234,29 +265,59 @@ async fn evolve(
     Ok((wall, done, farm.restarts()))
 }
 
-/// What a run stored: its final populations, and every evaluation's outcome by job.
-struct Stored {
-    populations: serde_json::Value,
-    /// Without the wall time, which differs between runs of the same seed.
-    outcomes: BTreeMap<String, serde_json::Value>,
-    rows: usize,
-    leased_again: u64,
+/// The stores the farm keeps in `dir`: its run's, or every run's of the campaign, by name.
+fn run_stores(dir: &Path, plan: Option<&CampaignPlan>) -> Vec<(String, PathBuf)> {
+    match plan {
+        None => vec![(String::new(), dir.join("run").join("run.sqlite"))],
+        Some(plan) => plan
+            .runs
+            .iter()
+            .map(|run| (run.name.clone(), dir.join("campaign").join(&run.name).join("run.sqlite")))
+            .collect(),
+    }
 }
 
-fn stored(dir: &Path) -> anyhow::Result<Stored> {
-    let path = dir.join("run").join("run.sqlite");
-    let store = Store::open(&path).with_context(|| format!("cannot open {}", path.display()))?;
-    let state = store.database().meta("state")?.context("the store has no run state")?;
-    let state: serde_json::Value = serde_json::from_str(&state)?;
-    let evaluations = store.evaluations_from(0)?;
-    let rows = evaluations.len();
-    let leased_again = evaluations.iter().map(|e| u64::from(e.attempts.saturating_sub(1))).sum();
-    let mut outcomes = BTreeMap::new();
-    for mut evaluation in evaluations {
-        evaluation.outcome.wall_s = 0.0;
-        outcomes.insert(evaluation.job_id, serde_json::to_value(&evaluation.outcome)?);
+/// What the runs stored: their final populations, and every evaluation's outcome by run and
+/// job; and a campaign's races of its best sets.
+struct Stored {
+    populations: BTreeMap<String, serde_json::Value>,
+    /// Without the wall time, which differs between runs of the same seed.
+    outcomes: BTreeMap<(String, String), serde_json::Value>,
+    rows: usize,
+    leased_again: u64,
+    races: Vec<String>,
+}
+
+fn stored(dir: &Path, plan: Option<&CampaignPlan>) -> anyhow::Result<Stored> {
+    let mut all =
+        Stored { populations: BTreeMap::new(), outcomes: BTreeMap::new(), rows: 0, leased_again: 0, races: Vec::new() };
+    for (name, path) in run_stores(dir, plan) {
+        let store = Store::open(&path).with_context(|| format!("cannot open {}", path.display()))?;
+        let state = store.database().meta("state")?.context("the store has no run state")?;
+        let state: serde_json::Value = serde_json::from_str(&state)?;
+        let evaluations = store.evaluations_from(0)?;
+        all.rows += evaluations.len();
+        all.leased_again += evaluations.iter().map(|e| u64::from(e.attempts.saturating_sub(1))).sum::<u64>();
+        for mut evaluation in evaluations {
+            evaluation.outcome.wall_s = 0.0;
+            all.outcomes.insert((name.clone(), evaluation.job_id), serde_json::to_value(&evaluation.outcome)?);
+        }
+        all.populations.insert(name, state["populations"].clone());
     }
-    Ok(Stored { populations: state["populations"].clone(), outcomes, rows, leased_again })
+    let races = dir.join("campaign").join(REEVALUATION_STORE);
+    if plan.is_some() {
+        let mut results: Vec<String> = Reevaluation::results(&races)
+            .with_context(|| format!("cannot read {}", races.display()))?
+            .into_iter()
+            .map(|mut r| {
+                r.outcome.wall_s = 0.0;
+                serde_json::to_string(&r).unwrap_or_default()
+            })
+            .collect();
+        results.sort();
+        all.races = results;
+    }
+    Ok(all)
 }
 
 fn compare(expected: &Stored, got: &Stored) -> Summary {
@@ -264,14 +325,22 @@ fn compare(expected: &Stored, got: &Stored) -> Summary {
     let differing = got.outcomes.iter().filter(|(job, outcome)| expected.outcomes.get(*job) != Some(outcome)).count();
     let doubled = got.rows - got.outcomes.len();
     let populations_identical = expected.populations == got.populations;
+    let races_identical = expected.races == got.races;
     Summary {
         evaluations: expected.outcomes.len(),
         lost,
         doubled,
         differing,
         populations_identical,
+        races: got.races.len(),
+        races_identical,
         leased_again: got.leased_again,
-        identical: lost == 0 && doubled == 0 && differing == 0 && populations_identical && expected.rows == got.rows,
+        identical: lost == 0
+            && doubled == 0
+            && differing == 0
+            && populations_identical
+            && races_identical
+            && expected.rows == got.rows,
         ..Summary::default()
     }
 }

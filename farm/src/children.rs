@@ -1,11 +1,15 @@
-//! Child processes of this same executable, killed when their handle drops, so that neither an
-//! error nor Ctrl-C leaves orphans behind.
+//! Child processes of this same executable (or of `$GAITFARM_EXE`), killed when their handle
+//! drops, so that neither an error nor Ctrl-C leaves orphans behind.
 
 use anyhow::Context;
 use gaitfarm_net::credentials::{CREDENTIALS_FILE_ENV, PASSWORD_ENV, USER_ENV, USERS_FILE_ENV};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
+
+/// The gaitfarm executable children are started from, where it is not this process's own
+/// (a test's process is its test harness).
+pub const EXECUTABLE_ENV: &str = "GAITFARM_EXE";
 
 pub struct ChildProcess {
     name: String,
@@ -29,7 +33,10 @@ impl ChildProcess {
     /// Starts `gaitfarm ARGS...` in the network namespace at `netns` (such as
     /// `/var/run/netns/NAME`, a host of its own), or in this process's where `None`.
     pub fn spawn_in(name: &str, args: &[String], log: Log, netns: Option<&Path>) -> anyhow::Result<Self> {
-        let exe = std::env::current_exe().context("cannot find the gaitfarm executable")?;
+        let exe = match std::env::var_os(EXECUTABLE_ENV) {
+            Some(exe) => std::path::PathBuf::from(exe),
+            None => std::env::current_exe().context("cannot find the gaitfarm executable")?,
+        };
         let mut command = Command::new(exe);
         // Opened here: the child, between fork and exec, may only make system calls.
         let netns = match netns {
