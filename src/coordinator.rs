@@ -3,10 +3,12 @@
 //! every run of a campaign, resumed where each stopped.
 
 use anyhow::bail;
+use gaitfarm_cli::input_file::{BadInput, check, read_json};
 use gaitfarm_cli::run_args::RunArgs;
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
 use gaitfarm_coordinator::campaign::board::CampaignBoard;
-use gaitfarm_coordinator::campaign::campaign_dir::{open_runs, read_plan};
+use gaitfarm_coordinator::campaign::campaign_dir::{CampaignDirError, create, open_runs, read_plan};
+use gaitfarm_coordinator::campaign::plan::CampaignFile;
 use gaitfarm_coordinator::campaign::plan::REEVALUATION_RUN;
 use gaitfarm_coordinator::campaign::reevaluation::{FinishedRun, REEVALUATION_STORE, Reevaluation};
 use gaitfarm_coordinator::evolution::config::RunConfig;
@@ -33,10 +35,17 @@ pub struct Args {
         conflicts_with_all = ["run_dir", "resume", "config", "seed", "generations", "optimizer", "budget", "populations", "robustness"]
     )]
     pub campaign_dir: Option<std::path::PathBuf>,
+    /// The campaign file whose plan --campaign-dir keeps: planned there on the first start; on
+    /// every later one it must plan the same runs
+    #[arg(long, value_name = "FILE", requires = "campaign_dir")]
+    pub campaign: Option<std::path::PathBuf>,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
     if let Some(dir) = &args.campaign_dir {
+        if let Some(file) = &args.campaign {
+            plan_campaign_dir(file, dir)?;
+        }
         return serve_campaign_dir(args.connect, dir).await;
     }
     if args.run.print_config {
@@ -76,6 +85,24 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         tracing::warn!("the zenoh session did not close within 3 s");
     }
     Ok(())
+}
+
+/// Makes `dir` the home of `file`'s campaign, or checks that it already is.
+fn plan_campaign_dir(file: &Path, dir: &Path) -> anyhow::Result<()> {
+    let campaign: CampaignFile = read_json(file, "a campaign", " (see gaitfarm campaign --help)")?;
+    let plan = check(file, campaign.plan(file))?;
+    match read_plan(dir) {
+        Ok(kept) if kept == plan => Ok(()),
+        Ok(kept) => Err(BadInput(format!(
+            "{} holds campaign {}, whose plan differs from {}'s: leave out --campaign to go on with it, or give another --campaign-dir",
+            dir.display(),
+            kept.campaign,
+            file.display()
+        ))
+        .into()),
+        Err(CampaignDirError::Missing(_)) => Ok(create(dir, &plan)?),
+        Err(error) => Err(error.into()),
+    }
 }
 
 async fn serve_campaign_dir(connect: ConnectArgs, dir: &Path) -> anyhow::Result<()> {

@@ -194,6 +194,11 @@ fn evaluations_stored(run: &Path) -> u64 {
     Store::open(&run.join("run.sqlite")).and_then(|s| s.evaluation_count()).unwrap_or(0)
 }
 
+/// Evaluations stored in all the runs of the campaign in `dir`.
+fn campaign_evaluations(dir: &Path) -> u64 {
+    std::fs::read_dir(dir).map(|entries| entries.flatten().map(|e| evaluations_stored(&e.path())).sum()).unwrap_or(0)
+}
+
 /// The one directory under `parent/runs` whose name starts with `prefix`.
 fn run_dir(parent: &Path, prefix: &str) -> PathBuf {
     let found: Vec<PathBuf> = std::fs::read_dir(parent.join("runs"))
@@ -283,6 +288,26 @@ fn every_readme_command_starts() {
         ("runs/run-B", run_dir(&optimizer_dir, "run-").display().to_string()),
     ];
     Running::start(line, &words(line, &compared), &farm_dir).wait_for("report: ");
+    cover(line);
+    let line = "gaitfarm compare runs/run-A runs/run-B";
+    let same = [("runs/run-A", run.display().to_string()), ("runs/run-B", run.display().to_string())];
+    Running::start(line, &words(line, &same), &farm_dir).wait_for("the same run");
+    cover(line);
+    let line = "gaitfarm campaign bench/campaigns/optimizers.json";
+    let campaign_dir = dir("campaign");
+    let mut campaign =
+        Running::start(line, &words(line, &[("bench/campaigns/", repository("bench/campaigns/"))]), &campaign_dir);
+    campaign.wait_for("campaign optimizers: 20 runs");
+    let made = run_dir(&campaign_dir, "campaign-optimizers-");
+    campaign.wait_until("a stored evaluation", || campaign_evaluations(&made) > 0);
+    campaign.stop();
+    cover(line);
+    let line = "gaitfarm campaign --resume --dir runs/campaign-NAME-TIME";
+    let stored_before = campaign_evaluations(&made);
+    let resume = words(line, &[("runs/campaign-NAME-TIME", made.display().to_string())]);
+    let mut resumed = Running::start(line, &resume, &campaign_dir);
+    resumed.wait_until("an evaluation not stored before", || campaign_evaluations(&made) > stored_before);
+    resumed.stop();
     cover(line);
     let line = "gaitfarm farm --dashboard";
     let mut watched = Running::start(line, &words(line, &[]), &dir("farm-dashboard"));

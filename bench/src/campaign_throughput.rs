@@ -1,7 +1,7 @@
 //! `gaitfarm bench campaign FILE`: a whole campaign on one farm against the farm's ideal (twice
 //! one core's in-process rate of the known gait, measured first) and, with `--alone`, against
-//! the same runs made one after the other, a whole `gaitfarm farm` each, as
-//! `bench/scripts/optimizers.sh` made them. Each run of the campaign must be the run made alone
+//! the same runs made one after the other, a whole `gaitfarm farm` each, as the comparison of
+//! the optimizers was made before there were campaigns (a shell script starting twenty farms). Each run of the campaign must be the run made alone
 //! (`gaitfarm compare`). All children are this executable; frames are counted from the stores.
 
 use super::proc_counters::TreeCpuWatch;

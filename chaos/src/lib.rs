@@ -368,6 +368,9 @@ fn print_summary(summary: &Summary) {
         "evaluations: {} expected, {} lost, {} doubled, {} differing; populations identical: {}",
         summary.evaluations, summary.lost, summary.doubled, summary.differing, summary.populations_identical
     );
+    if summary.races > 0 {
+        println!("races of the campaign's best sets: {}, identical: {}", summary.races, summary.races_identical);
+    }
     println!(
         "{}",
         if summary.identical { "identical to the undisturbed run" } else { "NOT identical to the undisturbed run" }
