@@ -27,7 +27,7 @@ for run in $(seq 1 "$runs"); do
   for transport in "${transports[@]}"; do
     bench peers 120 "$transport" "$run" roundtrip --steps 1500
     bench clients 120 "$transport" "$run" roundtrip --steps 1500 --clients
-    bench coordinator 60 "$transport" "$run" coordinator --sessions 1 --jobs 1000
+    bench coordinator 60 "$transport" "$run" coordinator --runs 1 --sessions 1 --jobs 1000
   done
 done
 echo "stalled or failed, of runs:"

@@ -4,8 +4,8 @@
 //!
 //! | user | may |
 //! |---|---|
-//! | `coordinator` | serve runs' leases, results and history; publish their streams |
-//! | `worker@HOST` | drive robots; lease, hand in, publish fitness and liveliness as `HOST` or `HOST-*` |
+//! | `coordinator` | serve runs' and campaigns' leases, results and history; publish their streams |
+//! | `worker@HOST` | drive robots; lease (of a run or a campaign), hand in, publish fitness and liveliness as `HOST` or `HOST-*` |
 //! | `robot-sim@HOST` | serve and announce robots `HOST-*` and publish their frames |
 //! | `watcher` | follow: subscribe, see who is there, read a run's history |
 //! | `router@SITE` | authenticate a link from another site's router |
@@ -353,6 +353,7 @@ mod tests {
         let text = acl.to_string();
         assert!(text.contains("gaitfarm/worker/a/fitness") && text.contains("gaitfarm/worker/a-$*/fitness"));
         assert!(text.contains("gaitfarm/robot/s-$*/rpc"));
+        assert!(text.contains("gaitfarm/campaign/*/lease/a") && text.contains("gaitfarm/campaign/*/lease/a-$*"));
         assert!(!text.contains("gaitfarm/worker/*/fitness") && !text.contains("gaitfarm/robot/*/sensors"));
         assert_eq!(acl["subjects"].as_array().unwrap().len(), 3);
         // zenoh reads it.

@@ -98,7 +98,7 @@ pub async fn work_for(
     loop {
         let leased = match progress.interrupted.take() {
             Some(leased) => {
-                tracing::info!(run = %leased.run, job = %leased.lease.job_id, "running the interrupted job again from its start");
+                tracing::info!(job = %leased.lease.job_id, run = %leased.run, "running the interrupted job again from its start");
                 leased
             }
             None => match ask_for_job(session, worker, source, &request).await? {
@@ -206,13 +206,13 @@ async fn run_task(
         Task::Evaluate { job, scoring } => {
             check_task(&lease.job_id, job, scoring, checked)?;
             let settings = scoring.as_ref();
-            tracing::info!(run = %leased.run, job = %lease.job_id, lease = lease.lease, "evaluating");
+            tracing::info!(job = %lease.job_id, run = %leased.run, lease = lease.lease, "evaluating");
             let outcome = evaluate(robot, job, settings, None).await.map_err(robot_failed)?;
             publish_fitness(fitness, &outcome).await;
             Ok(TaskOutcome::Evaluated(outcome))
         }
         Task::MeasureArc(job) => {
-            tracing::info!(run = %leased.run, job = %lease.job_id, lease = lease.lease, "measuring");
+            tracing::info!(job = %lease.job_id, run = %leased.run, lease = lease.lease, "measuring");
             match measure_arc(robot, job, &MeasureSettings::default()).await {
                 Ok(measured) => Ok(TaskOutcome::Measured(Some(measured))),
                 Err(MeasureError::Blind(end)) => {
