@@ -3,6 +3,9 @@
 //! the same runs made one after the other, a whole `gaitfarm farm` each, as the comparison of
 //! the optimizers was made before there were campaigns (a shell script starting twenty farms). Each run of the campaign must be the run made alone
 //! (`gaitfarm compare`). All children are this executable; frames are counted from the stores.
+//! Beside the known gait's ideal, the same work's: a sample of the campaign's own evaluations
+//! evaluated again in this process on one core (evolved gaits, aborted runs and resets cost
+//! otherwise per frame than the known gait).
 
 use super::proc_counters::TreeCpuWatch;
 use anyhow::Context;
@@ -38,6 +41,10 @@ pub struct Args {
     /// In-process evaluations of the known gait that measure one core's rate
     #[arg(long, default_value_t = 4)]
     pub runs: u64,
+    /// One in how many of the campaign's evaluations is evaluated again in process, one after
+    /// the other, for the same work's rate on one core (its outcome must be the campaign's)
+    #[arg(long, default_value_t = 50, value_parser = clap::value_parser!(u64).range(1..))]
+    pub sample_every: u64,
 }
 
 /// Frames stored under the campaign's runs (and its races), and the span from the first job's
@@ -68,6 +75,32 @@ fn stored(dir: &Path, names: &[String]) -> anyhow::Result<Stored> {
         false => 0,
     };
     Ok(Stored { frames, race_frames, evaluations, span_s: (last - first).max(0.0) })
+}
+
+/// Every `every`-th evaluation of the runs in `dir` (in commit order, run by run) evaluated
+/// again in this process, one after the other: frames, seconds, evaluations. Fails if one ends
+/// otherwise than on the farm.
+async fn replay_sample(dir: &Path, names: &[String], every: u64) -> anyhow::Result<(u64, f64, usize)> {
+    let mut jobs = Vec::new();
+    for name in names {
+        let store = Store::open(&dir.join(name).join(STORE_FILE))?;
+        let config: gaitfarm_coordinator::evolution::config::RunConfig = serde_json::from_value(store.config()?)?;
+        for evaluation in store.evaluations_from(0)?.into_iter().filter(|e| e.seq % every == 0) {
+            let job = evaluation.job.context("an evaluation was stored without its job")?;
+            jobs.push((job, evaluation.outcome, config.scoring.clone()));
+        }
+    }
+    let mut robot = InProcess::new(SolverSettings::PRODUCTION);
+    let (started, mut frames) = (Instant::now(), 0);
+    for (job, on_the_farm, scoring) in &jobs {
+        let outcome = evaluate(&mut robot, job, scoring, None).await?;
+        anyhow::ensure!(
+            outcome.frames == on_the_farm.frames && outcome.combined.to_bits() == on_the_farm.combined.to_bits(),
+            "an evaluation again in process ended otherwise than on the farm: a run is not deterministic"
+        );
+        frames += outcome.frames;
+    }
+    Ok((frames, started.elapsed().as_secs_f64(), jobs.len()))
 }
 
 /// `gaitfarm ARGS` to its end, its wall seconds and its process tree's CPU seconds.
@@ -140,6 +173,12 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         campaign.span_s,
         100.0 * rate / ideal,
         campaign.race_frames
+    );
+    let (sample_frames, sample_s, sampled) = replay_sample(&campaign_dir, &names, args.sample_every).await?;
+    let same_work_ideal = 2.0 * sample_frames as f64 / sample_s;
+    println!(
+        "the same work's ideal: {same_work_ideal:.1} frames/s (twice one core's rate over {sampled} of the campaign's evaluations evaluated again in process, each ending as on the farm); the campaign at {:.0} % of it",
+        100.0 * rate / same_work_ideal
     );
     if !args.alone {
         return Ok(());
