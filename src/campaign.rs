@@ -2,9 +2,8 @@
 //! take jobs of any unfinished run, followed live, their best sets raced again at the end, and
 //! one report for all of them.
 
+use crate::farm::LocalFarmArgs;
 use gaitfarm_farm::campaign::CampaignFarm;
-use gaitfarm_farm::farm::Simulation;
-use gaitfarm_net::connect::DEFAULT_ROUTER;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -23,27 +22,8 @@ pub struct Args {
     /// Print the runs the file plans, with their groups and evaluations, and exit
     #[arg(long)]
     pub dry_run: bool,
-    /// Where the farm's zenoh router listens; every child connects there
-    #[arg(long, default_value = DEFAULT_ROUTER)]
-    pub listen: String,
-    /// Workers, each driving a simulated robot of its own, shared by all the runs
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=64))]
-    pub workers: u16,
-    /// Where the robots are simulated: in a robot-sim process, reached over zenoh as a real
-    /// robot would be, or inside each worker (no robot traffic; the fastest farm)
-    #[arg(long, value_enum, default_value_t = Simulation::RobotSim)]
-    pub simulation: Simulation,
-    /// Serve the campaign's dashboard (at ADDR, by default 127.0.0.1:8047) and print its
-    /// address; the farm then keeps serving it after the campaign, until interrupted
-    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = gaitfarm_dashboard::DEFAULT_LISTEN)]
-    pub dashboard: Option<String>,
-    /// Do not write the report (DIR/report) at the end
-    #[arg(long)]
-    pub no_report: bool,
-    /// Print the campaign as JSON lines (a line as each run finishes, one at the end) instead
-    /// of a progress bar
-    #[arg(long)]
-    pub json: bool,
+    #[command(flatten)]
+    pub farm: LocalFarmArgs,
 }
 
 const CAMPAIGN_FILE_HELP: &str = r#"A campaign file names its runs as a grid, a list, or both:
@@ -70,17 +50,18 @@ Each run gives exactly what gaitfarm farm gives with the same options: DIR/RUN/c
 runs it alone (gaitfarm farm --config DIR/RUN/config.json)."#;
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
+    let LocalFarmArgs { listen, workers, simulation, dashboard, no_report, json } = args.farm;
     let farm = CampaignFarm {
         file: args.file,
         dir: args.dir,
         resume: args.resume,
         dry_run: args.dry_run,
-        listen: args.listen,
-        workers: args.workers,
-        simulation: args.simulation,
-        dashboard: args.dashboard,
-        report: !args.no_report,
-        json: args.json,
+        listen,
+        workers,
+        simulation,
+        dashboard,
+        report: !no_report,
+        json,
     };
     gaitfarm_farm::campaign::run(farm).await
 }

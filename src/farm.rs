@@ -11,6 +11,13 @@ use gaitfarm_net::connect::DEFAULT_ROUTER;
 pub struct Args {
     #[command(flatten)]
     pub run: RunArgs,
+    #[command(flatten)]
+    pub farm: LocalFarmArgs,
+}
+
+/// How a local farm is laid out and shown: `gaitfarm farm`'s and `gaitfarm campaign`'s.
+#[derive(Debug, clap::Args)]
+pub struct LocalFarmArgs {
     /// Where the farm's zenoh router listens; every child connects there
     #[arg(long, default_value = DEFAULT_ROUTER)]
     pub listen: String,
@@ -22,27 +29,22 @@ pub struct Args {
     /// robot would be, or inside each worker (no robot traffic; the fastest farm)
     #[arg(long, value_enum, default_value_t = Simulation::RobotSim)]
     pub simulation: Simulation,
-    /// Serve the dashboard of the run (at ADDR, by default 127.0.0.1:8047) and print its
-    /// address; the farm then keeps serving it after the run, until interrupted
+    /// Serve the dashboard (at ADDR, by default 127.0.0.1:8047) and print its address; the
+    /// farm then keeps serving it after its work, until interrupted
     #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = gaitfarm_dashboard::DEFAULT_LISTEN)]
     pub dashboard: Option<String>,
-    /// Do not write the report (the figures and report.html in RUN_DIR/report) at the end
+    /// Do not write the report (the figures, report.html, a campaign's report.json: in
+    /// DIR/report) at the end
     #[arg(long)]
     pub no_report: bool,
-    /// Print the run as JSON lines (as `gaitfarm watch --json`) instead of a progress bar
+    /// Print JSON lines (a run's as `gaitfarm watch --json` prints them, a campaign's as each
+    /// run ends) instead of a progress bar
     #[arg(long)]
     pub json: bool,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
-    let farm = EvolutionFarm {
-        run: args.run,
-        listen: args.listen,
-        workers: args.workers,
-        simulation: args.simulation,
-        dashboard: args.dashboard,
-        report: !args.no_report,
-        json: args.json,
-    };
+    let LocalFarmArgs { listen, workers, simulation, dashboard, no_report, json } = args.farm;
+    let farm = EvolutionFarm { run: args.run, listen, workers, simulation, dashboard, report: !no_report, json };
     gaitfarm_farm::evolution::run(farm).await
 }

@@ -3,7 +3,9 @@
 //! supervised process, followed live, and the campaign's report at the end. Ctrl-C stops every
 //! child cleanly and leaves a campaign that `--resume` continues.
 
+use crate::evolution::stored_run_is_finished;
 use crate::farm::{Farm, Simulation};
+use crate::terminal;
 use anyhow::Context;
 use gaitfarm_cli::input_file::{BadInput, check, read_json};
 use gaitfarm_cli::stop_signal::wait_for_stop_signal;
@@ -146,13 +148,8 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
         followed = follow(&session, &plan, &dir, args.json) => followed?,
         error = farm.supervise() => return Err(error),
         () = &mut stop => {
-            let line = format!("interrupted: stopping the campaign; continue with gaitfarm campaign --resume --dir {}", dir.display());
-            if args.json {
-                println!("{}", serde_json::json!({ "campaign": { "interrupted": true, "resume": dir.display().to_string() } }));
-                eprintln!("{line}");
-            } else {
-                println!("{line}");
-            }
+            let resume = format!("gaitfarm campaign --resume --dir {}", dir.display());
+            terminal::say_interrupted("campaign", args.json, &dir, &resume);
             return Ok(());
         }
     }
@@ -179,13 +176,7 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
             println!("report: {}", page.display());
         }
     }
-    if let Some(dashboard) = dashboard {
-        println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
-        tokio::select! {
-            _ = dashboard.served => {}
-            () = &mut stop => {}
-        }
-    }
+    terminal::keep_serving(dashboard, &mut stop).await;
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }
@@ -249,14 +240,6 @@ fn stored_campaign_is_finished(plan: &CampaignPlan, dir: &Path) -> bool {
     plan.runs.iter().all(|run| stored_run_is_finished(&plan.run_dir(dir, run).join(STORE_FILE)))
         && races.exists()
         && Reevaluation::results(&races).is_ok_and(|done| done.len() == plan.runs.len() * 2 * FRESH_SEEDS)
-}
-
-fn stored_run_is_finished(store: &Path) -> bool {
-    let state = gaitfarm_coordinator::evolution::store::Store::open(store)
-        .ok()
-        .and_then(|store| store.database().meta("state").ok().flatten());
-    let state: Option<serde_json::Value> = state.and_then(|text| serde_json::from_str(&text).ok());
-    state.is_some_and(|state| state["finished"] == true)
 }
 
 /// Every run's end, from its store (read once the coordinator is gone).

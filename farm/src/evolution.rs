@@ -59,7 +59,8 @@ async fn stored_history_once_finished(dir: &Path, args: &RunArgs) -> RunHistory 
     }
 }
 
-fn stored_run_is_finished(store: &Path) -> bool {
+/// Whether the run in `store` is finished, by its stored state (false for no store).
+pub(crate) fn stored_run_is_finished(store: &Path) -> bool {
     let state = Store::open(store).ok().and_then(|store| store.database().meta("state").ok().flatten());
     let state: Option<serde_json::Value> = state.and_then(|text| serde_json::from_str(&text).ok());
     state.is_some_and(|state| state["finished"] == true)
@@ -118,14 +119,8 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
         status = terminal::follow(&session, &args.run.run, args.json, stored_history_once_finished(&dir, &args.run)) => status?,
         error = farm.supervise() => return Err(error),
         () = &mut stop => {
-            let line = format!("interrupted: stopping the farm; continue with gaitfarm farm --resume --run-dir {}", dir.display());
-            // Standard output carries only JSON lines in JSON mode.
-            if args.json {
-                println!("{}", serde_json::json!({ "farm": { "interrupted": true, "resume": dir.display().to_string() } }));
-                eprintln!("{line}");
-            } else {
-                println!("{line}");
-            }
+            let resume = format!("gaitfarm farm --resume --run-dir {}", dir.display());
+            terminal::say_interrupted("farm", args.json, &dir, &resume);
             return Ok(());
         }
     };
@@ -153,13 +148,7 @@ pub async fn run(args: EvolutionFarm) -> anyhow::Result<()> {
             println!("report: {}", page.display());
         }
     }
-    if let Some(dashboard) = dashboard {
-        println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
-        tokio::select! {
-            _ = dashboard.served => {}
-            () = &mut stop => {}
-        }
-    }
+    terminal::keep_serving(dashboard, &mut stop).await;
     let _ = tokio::time::timeout(Duration::from_secs(3), session.close()).await;
     Ok(())
 }

@@ -126,3 +126,30 @@ pub async fn follow(
     }
     Ok(status)
 }
+
+/// Says that a farm was interrupted and how to continue it (`resume`, a command line), on
+/// standard output, or in JSON mode as a JSON line under `kind` with the text on standard
+/// error: standard output carries only JSON lines then.
+pub fn say_interrupted(kind: &str, json: bool, dir: &std::path::Path, resume: &str) {
+    let line = format!("interrupted: stopping the {kind}; continue with {resume}");
+    if json {
+        println!("{}", serde_json::json!({ kind: { "interrupted": true, "resume": dir.display().to_string() } }));
+        eprintln!("{line}");
+    } else {
+        println!("{line}");
+    }
+}
+
+/// Keeps serving `dashboard` after the farm's work, until it stops or `stop` completes.
+pub async fn keep_serving(
+    dashboard: Option<gaitfarm_dashboard::Dashboard>,
+    stop: impl std::future::Future<Output = ()>,
+) {
+    if let Some(dashboard) = dashboard {
+        println!("the dashboard stays at http://{}/ until interrupted (Ctrl-C)", dashboard.address);
+        tokio::select! {
+            _ = dashboard.served => {}
+            () = stop => {}
+        }
+    }
+}

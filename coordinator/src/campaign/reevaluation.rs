@@ -180,15 +180,7 @@ impl Reevaluation {
 
     /// Every race committed, in the order it came in.
     pub fn results(path: &Path) -> Result<Vec<RaceResult>, StoreError> {
-        let db = Database::open(path, SCHEMA_VERSION, &[])?;
-        let mut statement = db.connection.prepare("SELECT race, outcome FROM races ORDER BY seq")?;
-        let rows = statement.query_map([], |row| Ok((row.get::<_, String>(0)?, row.get::<_, String>(1)?)))?;
-        let mut results = Vec::new();
-        for row in rows {
-            let (race, outcome) = row?;
-            results.push(RaceResult { race: serde_json::from_str(&race)?, outcome: serde_json::from_str(&outcome)? });
-        }
-        Ok(results)
+        races_from(&Database::open(path, SCHEMA_VERSION, &[])?, 0)
     }
 
     fn status(&self) -> RunStatus {
@@ -215,6 +207,19 @@ impl Reevaluation {
             optimizer: None,
         }
     }
+}
+
+/// The races committed from sequence number `from` on, in order.
+fn races_from(db: &Database, from: u64) -> Result<Vec<RaceResult>, StoreError> {
+    let mut statement = db.connection.prepare("SELECT race, outcome FROM races WHERE seq >= ?1 ORDER BY seq")?;
+    let rows =
+        statement.query_map(params![from as i64], |row| Ok((row.get::<_, String>(0)?, row.get::<_, String>(1)?)))?;
+    let mut results = Vec::new();
+    for row in rows {
+        let (race, outcome) = row?;
+        results.push(RaceResult { race: serde_json::from_str(&race)?, outcome: serde_json::from_str(&outcome)? });
+    }
+    Ok(results)
 }
 
 /// Where a race stands in the planned order (known before best, run by run).
