@@ -19,17 +19,24 @@ const TIMEOUT: Duration = Duration::from_secs(300);
 /// The sequence numbers of the evaluation rows, in the page's order.
 const ROWS: &str = "[...document.querySelectorAll('#evaluations tr[data-seq]')].map(r => Number(r.dataset.seq))";
 
-#[tokio::test(flavor = "multi_thread")]
-async fn the_dashboard_shows_each_evaluation_once_as_committed_and_replays_one() {
+/// Where the screenshots go, if Chromium is here; without it the test fails and says why
+/// (unless `GAITFARM_SKIP` names the browser).
+fn browser_and_artefacts() -> Option<PathBuf> {
     if browser::chromium().is_none() {
         harness::prerequisite_missing(
             harness::Prerequisite::Browser,
             "no Chromium here (Debian's chromium package; .ci/run installs it)",
         );
-        return;
+        return None;
     }
     let artefacts = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-browser");
     std::fs::create_dir_all(&artefacts).unwrap();
+    Some(artefacts)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_dashboard_shows_each_evaluation_once_as_committed_and_replays_one() {
+    let Some(artefacts) = browser_and_artefacts() else { return };
     let mut deployment = Deployment::new().await;
     let dir = tempfile::tempdir().unwrap();
     let run = dir.path().join("run");
@@ -134,15 +141,7 @@ fn round_ticks(labels: &[f64]) -> bool {
 
 #[tokio::test(flavor = "multi_thread")]
 async fn a_campaigns_dashboard_lists_its_runs_and_a_runs_page_shows_genes_ticks_and_a_legend() {
-    if browser::chromium().is_none() {
-        harness::prerequisite_missing(
-            harness::Prerequisite::Browser,
-            "no Chromium here (Debian's chromium package; .ci/run installs it)",
-        );
-        return;
-    }
-    let artefacts = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard-browser");
-    std::fs::create_dir_all(&artefacts).unwrap();
+    let Some(artefacts) = browser_and_artefacts() else { return };
     let mut deployment = Deployment::new().await;
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("pair.json");

@@ -118,13 +118,7 @@ pub async fn run(args: CampaignFarm) -> anyhow::Result<()> {
     let dashboard = match &args.dashboard {
         Some(listen) => {
             let dashboard = gaitfarm_dashboard::start_campaign(session.clone(), plan.campaign.clone(), listen).await?;
-            // On standard error in JSON mode, which keeps standard output for the campaign's lines.
-            let line = format!("dashboard at http://{}/", dashboard.address);
-            if args.json {
-                eprintln!("{line}")
-            } else {
-                println!("{line}")
-            }
+            terminal::say_dashboard(args.json, &dashboard);
             Some(dashboard)
         }
         None => None,

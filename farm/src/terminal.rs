@@ -153,3 +153,10 @@ pub async fn keep_serving(
         }
     }
 }
+
+/// Says where the dashboard is: on standard error in JSON mode, which keeps standard output
+/// for the JSON lines.
+pub fn say_dashboard(json: bool, dashboard: &gaitfarm_dashboard::Dashboard) {
+    let line = format!("dashboard at http://{}/", dashboard.address);
+    if json { eprintln!("{line}") } else { println!("{line}") }
+}
