@@ -118,6 +118,15 @@ async fn child(name: &str, args: &[String]) -> anyhow::Result<(f64, f64)> {
     Ok((started.elapsed().as_secs_f64(), cpu.by_kind().total_s()))
 }
 
+/// `command` (a campaign's or a run's) on a local farm of the benchmark's workers and
+/// simulation, on a free port, without a report, in JSON lines.
+fn on_a_farm(command: &[&str], args: &Args, simulation: &str) -> anyhow::Result<Vec<String>> {
+    let mut all: Vec<String> = command.iter().map(|s| s.to_string()).collect();
+    all.extend(["--workers".into(), args.workers.to_string(), "--simulation".into(), simulation.into()]);
+    all.extend(["--listen".into(), free_endpoint()?, "--no-report".into(), "--json".into()]);
+    Ok(all)
+}
+
 fn free_endpoint() -> anyhow::Result<String> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
     Ok(format!("tcp/127.0.0.1:{port}"))
@@ -142,22 +151,11 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let ideal = 2.0 * known_frames as f64 / started.elapsed().as_secs_f64();
     println!("ideal for two cores: {ideal:.1} frames/s (twice one core's rate of the known gait, in process)");
 
-    let campaign_args: Vec<String> = [
-        "campaign",
-        &args.file.display().to_string(),
-        "--dir",
-        &campaign_dir.display().to_string(),
-        "--workers",
-        &args.workers.to_string(),
-        "--simulation",
+    let campaign_args = on_a_farm(
+        &["campaign", &args.file.display().to_string(), "--dir", &campaign_dir.display().to_string()],
+        &args,
         simulation,
-        "--listen",
-        &free_endpoint()?,
-        "--no-report",
-        "--json",
-    ]
-    .map(String::from)
-    .to_vec();
+    )?;
     let (campaign_wall, campaign_cpu) = child("campaign", &campaign_args).await?;
     let plan = read_plan(&campaign_dir)?;
     let names: Vec<String> = plan.runs.iter().map(|r| r.name.clone()).collect();
@@ -186,23 +184,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     let alone_dir = root.join("alone");
     let (mut alone_wall, mut alone_cpu) = (0.0, 0.0);
     for name in &names {
-        let alone_args: Vec<String> = [
-            "farm",
-            "--config",
-            &campaign_dir.join(name).join(RUN_CONFIG_FILE).display().to_string(),
-            "--run-dir",
-            &alone_dir.join(name).display().to_string(),
-            "--workers",
-            &args.workers.to_string(),
-            "--simulation",
-            simulation,
-            "--listen",
-            &free_endpoint()?,
-            "--no-report",
-            "--json",
-        ]
-        .map(String::from)
-        .to_vec();
+        let config = campaign_dir.join(name).join(RUN_CONFIG_FILE).display().to_string();
+        let run_dir = alone_dir.join(name).display().to_string();
+        let alone_args = on_a_farm(&["farm", "--config", &config, "--run-dir", &run_dir], &args, simulation)?;
         let (wall, cpu) = child(name, &alone_args).await.with_context(|| format!("run {name} alone"))?;
         eprintln!("{name} alone: {wall:.1} s");
         alone_wall += wall;
