@@ -14,7 +14,7 @@ use gaitfarm_protocol::sensors::Pose2;
 use gaitfarm_protocol::walk::{HEAD_PAN_RANGE, HEAD_TILT_RANGE, MOTOR_FRAME_SECONDS};
 use gaitfarm_robot_sim::actuators::Actuators;
 use gaitfarm_robot_sim::ers7::{self, CommandPipeline, Drive, Leg, ServoGains};
-use gaitfarm_robot_sim::world::{SolverSettings, World, knee_anchor, leg_vector, lower_leg_shell};
+use gaitfarm_robot_sim::world::{SolverSettings, World, knee_anchor, leg_bodies, leg_vector, lower_leg_shell};
 use std::fmt::Write;
 
 const SCRIPT: &str = include_str!("../scripts/mujoco_ers7.py");
@@ -131,16 +131,25 @@ fn mjcf(armature: f64) -> String {
         let [sx, sy, sz] = leg.shoulder().map(m);
         let xyz = |v: [f32; 3]| format!("{} {} {}", v[0], v[1], v[2]);
         let (knee, paw) = (knee_anchor(leg), leg_vector(leg, leg.paw()));
+        // As in rapier's world: the paws and shells meet everything (contype and conaffinity
+        // 3), the legs' bodies only the other legs (2; MuJoCo leaves out a body's parent).
         let shell: String = lower_leg_shell(leg)
             .into_iter()
             .map(|(a, b, r)| {
                 format!(
-                    "            <geom type=\"capsule\" fromto=\"{} {}\" size=\"{r}\" mass=\"0\" friction=\"1 0.005 0.0001\"/>\n",
+                    "            <geom type=\"capsule\" fromto=\"{} {}\" size=\"{r}\" mass=\"0\" contype=\"3\" conaffinity=\"3\" friction=\"1 0.005 0.0001\"/>\n",
                     xyz(a.into()),
                     xyz(b.into())
                 )
             })
             .collect();
+        let [thigh, shank] = leg_bodies(leg).map(|(a, b, r)| {
+            format!(
+                "<geom type=\"capsule\" fromto=\"{} {}\" size=\"{r}\" mass=\"0\" contype=\"2\" conaffinity=\"2\" friction=\"0.5 0.005 0.0001\"/>",
+                xyz(a.into()),
+                xyz(b.into())
+            )
+        });
         let name = format!("{leg:?}");
         let _ = write!(
             xml,
@@ -150,10 +159,12 @@ fn mjcf(armature: f64) -> String {
         <body name="upper_{name}">
           <joint name="j2_{name}" type="hinge" axis="{} 0 0" range="{}" {j2}/>
           <inertial pos="{}" mass="{}" diaginertia="{u} {u} {u}"/>
+          {thigh}
           <body name="shank_{name}" pos="{}">
             <joint name="j3_{name}" type="hinge" axis="0 {} 0" range="{}" {j3}/>
             <inertial pos="{}" mass="{}" diaginertia="{u2} {u2} {u2}"/>
-            <geom type="sphere" size="{}" pos="{}" mass="0" friction="1 0.005 0.0001"/>
+            <geom type="sphere" size="{}" pos="{}" mass="0" contype="3" conaffinity="3" friction="1 0.005 0.0001"/>
+            {shank}
 {shell}          </body>
         </body>
       </body>

@@ -582,7 +582,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("full duty: the share of the {JOINTS} joints' motor frames in which a servo was at full duty");
     println!(
-        "knee gap: the least distance between one side's front and hind knee axes (this robot's legs have no shape there and pass through each other)"
+        "knee gap: the least distance between one side's front and hind knee axes (their housings meet at about 26 mm)"
     );
     println!(
         "real figures: the fastest entry of each of the {RUNSWIFT_LOGS} and the {NORMAL_WALK_LOGS}; the grab-dribble walk's calibrated top step; UPenn's design speed; Tekkotsu's calibration of its default walk"

@@ -180,7 +180,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("{gaps} | {CLOSEST_REAL_KNEE_GAP_MM:.1} mm (NormalWalk forward)");
     println!(
-        "knee gap: the least distance between one side's front and hind knee axes in any of the motions; this robot's legs have no shape there and pass through each other, so a set under the closest real walk's goes where no real ERS-7's knees were seen to go"
+        "knee gap: the least distance between one side's front and hind knee axes in any of the motions; the knees' housings meet at about 26 mm, so a set under the closest real walk's knocks them together harder than any real walk was seen to"
     );
     Ok(())
 }

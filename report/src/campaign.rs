@@ -376,10 +376,10 @@ pub fn write(dir: &Path, out: &Path) -> anyhow::Result<Written> {
                  ERS-7: of the best forward and backward sets, those faster than the fastest real ERS-7s by more \
                  than {:.0} % ({:.0} mm/s forward, {:.0} backward, {:.0} sideways, {:.2} rad/s turning) at their \
                  own step periods (<code>gaitfarm bench speeds --period-sweep</code> checks every period). Knee \
-                 gap: the least distance between one side's front and hind knee axes in those motions; this \
-                 robot's legs pass through each other, and a set whose knees come closer than in any real walk \
-                 ({:.1} mm, <code>gaitfarm bench real-walks</code>) goes where no real ERS-7's knees were seen \
-                 to go.</p>{}",
+                 gap: the least distance between one side's front and hind knee axes in those motions; the \
+                 knees' housings meet at about 26 mm, and a set whose knees come closer than in any real walk \
+                 ({:.1} mm, <code>gaitfarm bench real-walks</code>) knocks them together harder than any real \
+                 walk was seen to.</p>{}",
                 gaitfarm_coordinator::campaign::reevaluation::FRESH_SEEDS,
                 100.0 * (ALLOWANCE - 1.0),
                 ALLOWANCE * REAL_TOPS.forward_mm_s,

@@ -27,9 +27,8 @@ pub struct Motion {
     pub turn_rad_s: f64,
     pub fell: bool,
     /// The least distance (mm) between one side's front and hind knee axes in any frame,
-    /// run-up included (`kinematics::knee_gap`): this robot's legs have no shape there and pass
-    /// through each other, where a real ERS-7's knee housings touch at about
-    /// [`CLOSEST_REAL_KNEE_GAP_MM`].
+    /// run-up included (`kinematics::knee_gap`). The knees' housings (`world::leg_bodies`) meet
+    /// at about 26 mm, a real ERS-7's at about [`CLOSEST_REAL_KNEE_GAP_MM`].
     pub knee_gap_mm: f64,
 }
 
@@ -106,12 +105,12 @@ pub const REAL_TOPS: RealTops =
 pub const ALLOWANCE: f64 = 1.25;
 
 /// The closest one side's knee axes come in any real walk on this robot (`bench real-walks`:
-/// rUNSWift's NormalWalk forward, 26.5 mm; UPenn's 27.2): real robots walked so, their knee
+/// rUNSWift's NormalWalk forward, 26.4 mm; UPenn's 26.9): real robots walked so, their knee
 /// housings (13 to 19 mm from the axis fore and aft, touretzkyds/Tekkotsu's
-/// `tools/mirage/media/ERS-7/*Knee.mesh`) touching or nearly. This robot's legs have no shape
-/// there and pass through each other; a set whose knees come closer goes where no real ERS-7's
-/// knees were seen to go.
-pub const CLOSEST_REAL_KNEE_GAP_MM: f64 = 26.5;
+/// `tools/mirage/media/ERS-7/*Knee.mesh`) touching or nearly. This robot's knee housings
+/// (`world::leg_bodies`) meet at 26 mm and give a few millimetres when pressed hard: a set whose
+/// knees come closer knocks them together harder than any real walk was seen to.
+pub const CLOSEST_REAL_KNEE_GAP_MM: f64 = 26.4;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RealTops {

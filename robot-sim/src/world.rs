@@ -129,6 +129,20 @@ pub fn knee_anchor(leg: Leg) -> Vector {
 const PAW_FRICTION: f32 = 1.0;
 const COWLING_FRICTION: f32 = 0.5;
 
+/// Each leg's collision group. Everything else (the floor, the torso) is only in `GROUP_1`
+/// (`SOLIDS`; rapier would put it in every group); the paws and shells are in it too and meet
+/// everything, while a leg's bodies (`leg_bodies`) are only in their leg's group and meet only
+/// the other legs.
+fn leg_group(leg: Leg) -> Group {
+    Group::from_bits_truncate(Group::GROUP_2.bits() << leg.index())
+}
+
+const SOLIDS: InteractionGroups = InteractionGroups::new(Group::GROUP_1, Group::ALL, InteractionTestMode::And);
+
+fn all_legs() -> Group {
+    Leg::ALL.iter().fold(Group::NONE, |groups, &leg| groups | leg_group(leg))
+}
+
 impl World {
     /// Builds the floor and the robot standing at `start`, legs straight, torso level and high
     /// enough for the paws to clear the floor; the servos then lower it into the gait's crouch.
@@ -158,7 +172,8 @@ impl World {
             ColliderBuilder::cuboid(20.0, 20.0, 0.05)
                 .translation(Vector::new(0.0, 0.0, -0.05))
                 .friction(surface::friction(surface) * grip)
-                .friction_combine_rule(CoefficientCombineRule::Min),
+                .friction_combine_rule(CoefficientCombineRule::Min)
+                .collision_groups(SOLIDS),
             Some(ground),
         );
 
@@ -178,7 +193,8 @@ impl World {
         let torso_collider = physics.insert_collider(
             ColliderBuilder::cuboid(half[0] as f32 * MM, half[1] as f32 * MM, half[2] as f32 * MM)
                 .density(0.0)
-                .friction(0.5),
+                .friction(0.5)
+                .collision_groups(SOLIDS),
             Some(torso),
         );
 
@@ -211,11 +227,14 @@ impl World {
                     0.02,
                 )),
             );
+            let meets_all =
+                InteractionGroups::new(Group::GROUP_1 | leg_group(leg), Group::ALL, InteractionTestMode::And);
             let paw = physics.insert_collider(
                 ColliderBuilder::ball(ers7::PAW_RADIUS as f32 * MM)
                     .translation(paw_centre)
                     .density(0.0)
-                    .friction(PAW_FRICTION * grip),
+                    .friction(PAW_FRICTION * grip)
+                    .collision_groups(meets_all),
                 Some(shank),
             );
             let shell = lower_leg_shell(leg)
@@ -224,12 +243,24 @@ impl World {
                     physics.insert_collider(
                         ColliderBuilder::capsule_from_endpoints(a, b, radius)
                             .density(0.0)
-                            .friction(COWLING_FRICTION * grip),
+                            .friction(COWLING_FRICTION * grip)
+                            .collision_groups(meets_all),
                         Some(shank),
                     )
                 })
                 .collect();
             shells.push(shell);
+            let meets_other_legs =
+                InteractionGroups::new(leg_group(leg), all_legs() - leg_group(leg), InteractionTestMode::And);
+            for (link, (a, b, radius)) in [upper, shank].into_iter().zip(leg_bodies(leg)) {
+                physics.insert_collider(
+                    ColliderBuilder::capsule_from_endpoints(a, b, radius)
+                        .density(0.0)
+                        .friction(COWLING_FRICTION)
+                        .collision_groups(meets_other_legs),
+                    Some(link),
+                );
+            }
             let side = leg.side() as f32;
             let j1 = servo_joint(Vector::new(0.0, -1.0, 0.0), pivot, Vector::ZERO, ers7::J1_LIMITS);
             let j2 = servo_joint(Vector::new(side, 0.0, 0.0), Vector::ZERO, Vector::ZERO, ers7::J2_LIMITS);
@@ -456,6 +487,18 @@ pub fn lower_leg_shell(leg: Leg) -> Vec<(Vector, Vector, f32)> {
         let end = LegPoint { bend: toes.bend - du / length * RADIUS, along: toes.along - dd / length * RADIUS };
         vec![(at(paw), at(end), RADIUS as f32 * MM)]
     }
+}
+
+/// A leg's bodies above its paw as capsules (end, end, radius): the upper leg's in its frame
+/// (from the J1/J2 pivot), the lower leg's in the lower leg's (from the knee). They meet only
+/// the other legs: without them a front and a hind leg on one side, whose knees point toward
+/// each other, pass through each other. Neither meets the floor: the real walks' knees are not
+/// known to have touched it, and the paws and shells are what rUNSWift's walks were measured
+/// standing on.
+pub fn leg_bodies(leg: Leg) -> [(Vector, Vector, f32); 2] {
+    let thigh = (leg_vector(leg, ers7::THIGH_TOP), leg_vector(leg, ers7::THIGH_BOTTOM), ers7::THIGH_RADIUS as f32 * MM);
+    let shank = (Vector::ZERO, leg_vector(leg, leg.paw()), ers7::SHANK_RADIUS as f32 * MM);
+    [thigh, shank]
 }
 
 #[cfg(test)]

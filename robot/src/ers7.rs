@@ -43,6 +43,18 @@ pub const FOREARM_ARC_RADIUS: f64 = 65.0;
 /// The point of the hind lower leg in front of the paw that rUNSWift's walks put on the floor
 /// (their `bbLegToesGnd`, measured 11 June 2005), relative to the knee.
 pub const HIND_TOES: LegPoint = LegPoint { bend: -35.0, along: 50.0 };
+/// The legs' bodies above the paws, from Tekkotsu's meshes of the ERS-7 (touretzkyds/Tekkotsu,
+/// `tools/mirage/media/ERS-7/*Elvtr.mesh` and `*Knee.mesh`), as capsules. The upper leg's body
+/// is 35 mm fore and aft from 15 mm above its pivot to 55 mm below it, where a narrow bracket
+/// carries the knee: a capsule from `THIGH_TOP` to `THIGH_BOTTOM`, relative to the pivot.
+pub const THIGH_TOP: LegPoint = LegPoint { bend: 0.0, along: 2.0 };
+pub const THIGH_BOTTOM: LegPoint = LegPoint { bend: 0.0, along: 38.0 };
+pub const THIGH_RADIUS: f64 = 17.0;
+/// The lower leg's housing reaches 14 mm from the knee's axis toward the other leg and is 37 to
+/// 45 mm thick below it: a capsule from the knee's axis to the paw's centre. 13 mm, not 14, so
+/// that NormalWalk's knees, 26.5 mm apart at their closest on this robot without the bodies,
+/// pass as they did on the real one.
+pub const SHANK_RADIUS: f64 = 13.0;
 
 /// Torso box half extents (mm); the outer width is 134.4 mm.
 pub const TORSO_HALF: [f64; 3] = [95.0, 55.0, 40.0];
