@@ -10,6 +10,7 @@ use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_protocol::HeadRequest;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_robot_sim::ers7::{CommandPipeline, Drive, JOINTS, ServoGains, full_duty_share};
+use gaitfarm_robot_sim::motion::KNEE_HOUSINGS_MEET_MM;
 use gaitfarm_robot_sim::real_walks::cmpack::{self, CmpackWalk, Velocity};
 use gaitfarm_robot_sim::real_walks::normal_walk::{self, NormalWalk, Stroke};
 use gaitfarm_robot_sim::real_walks::skelliptical::{self, Skelliptical, StepLengths};
@@ -582,7 +583,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("full duty: the share of the {JOINTS} joints' motor frames in which a servo was at full duty");
     println!(
-        "knee gap: the least distance between one side's front and hind knee axes (their housings meet at about 26 mm)"
+        "knee gap: the least distance between one side's front and hind knee axes (their housings meet at {KNEE_HOUSINGS_MEET_MM:.0} mm)"
     );
     println!(
         "real figures: the fastest entry of each of the {RUNSWIFT_LOGS} and the {NORMAL_WALK_LOGS}; the grab-dribble walk's calibrated top step; UPenn's design speed; Tekkotsu's calibration of its default walk"

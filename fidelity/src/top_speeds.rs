@@ -9,7 +9,9 @@ use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::ers7::Drive;
-pub use gaitfarm_robot_sim::motion::{CLOSEST_REAL_KNEE_GAP_MM, Motion, measure, measure_motion};
+pub use gaitfarm_robot_sim::motion::{
+    CLOSEST_REAL_KNEE_GAP_MM, KNEE_HOUSINGS_MEET_MM, Motion, measure, measure_motion,
+};
 use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::step_limits::steppable;
@@ -180,7 +182,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("{gaps} | {CLOSEST_REAL_KNEE_GAP_MM:.1} mm (NormalWalk forward)");
     println!(
-        "knee gap: the least distance between one side's front and hind knee axes in any of the motions; the knees' housings meet at about 26 mm, so a set under the closest real walk's knocks them together harder than any real walk was seen to"
+        "knee gap: the least distance between one side's front and hind knee axes in any of the motions; the knees' housings meet at {KNEE_HOUSINGS_MEET_MM:.0} mm, so a set under the closest real walk's knocks them together harder than any real walk was seen to"
     );
     Ok(())
 }

@@ -14,7 +14,9 @@ use gaitfarm_coordinator::campaign::reevaluation::{REEVALUATION_STORE, RaceResul
 use gaitfarm_coordinator::evolution::run_dir::STORE_FILE;
 use gaitfarm_protocol::GaitParams;
 use gaitfarm_protocol::evaluation::Terms;
-use gaitfarm_robot_sim::motion::{ALLOWANCE, CLOSEST_REAL_KNEE_GAP_MM, REAL_TOPS, TopSpeeds, nominal_top_speeds};
+use gaitfarm_robot_sim::motion::{
+    ALLOWANCE, CLOSEST_REAL_KNEE_GAP_MM, KNEE_HOUSINGS_MEET_MM, REAL_TOPS, TopSpeeds, nominal_top_speeds,
+};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -377,7 +379,7 @@ pub fn write(dir: &Path, out: &Path) -> anyhow::Result<Written> {
                  than {:.0} % ({:.0} mm/s forward, {:.0} backward, {:.0} sideways, {:.2} rad/s turning) at their \
                  own step periods (<code>gaitfarm bench speeds --period-sweep</code> checks every period). Knee \
                  gap: the least distance between one side's front and hind knee axes in those motions; the \
-                 knees' housings meet at about 26 mm, and a set whose knees come closer than in any real walk \
+                 knees' housings meet at {:.0} mm, and a set whose knees come closer than in any real walk \
                  ({:.1} mm, <code>gaitfarm bench real-walks</code>) knocks them together harder than any real \
                  walk was seen to.</p>{}",
                 gaitfarm_coordinator::campaign::reevaluation::FRESH_SEEDS,
@@ -386,6 +388,7 @@ pub fn write(dir: &Path, out: &Path) -> anyhow::Result<Written> {
                 ALLOWANCE * REAL_TOPS.backward_mm_s,
                 ALLOWANCE * REAL_TOPS.sideways_mm_s,
                 ALLOWANCE * REAL_TOPS.turn_rad_s,
+                KNEE_HOUSINGS_MEET_MM,
                 CLOSEST_REAL_KNEE_GAP_MM,
                 table(
                     &[

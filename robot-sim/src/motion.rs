@@ -27,8 +27,8 @@ pub struct Motion {
     pub turn_rad_s: f64,
     pub fell: bool,
     /// The least distance (mm) between one side's front and hind knee axes in any frame,
-    /// run-up included (`kinematics::knee_gap`). The knees' housings (`world::leg_bodies`) meet
-    /// at about 26 mm, a real ERS-7's at about [`CLOSEST_REAL_KNEE_GAP_MM`].
+    /// run-up included (`kinematics::knee_gap`). The knees' housings meet at
+    /// [`KNEE_HOUSINGS_MEET_MM`], a real ERS-7's at about [`CLOSEST_REAL_KNEE_GAP_MM`].
     pub knee_gap_mm: f64,
 }
 
@@ -111,6 +111,10 @@ pub const ALLOWANCE: f64 = 1.25;
 /// (`world::leg_bodies`) meet at 26 mm and give a few millimetres when pressed hard: a set whose
 /// knees come closer knocks them together harder than any real walk was seen to.
 pub const CLOSEST_REAL_KNEE_GAP_MM: f64 = 26.4;
+
+/// The knee gap at which this robot's knee housings meet (`world::leg_bodies`: the lower legs'
+/// capsules about the knees' axes).
+pub const KNEE_HOUSINGS_MEET_MM: f64 = 2.0 * crate::ers7::SHANK_RADIUS;
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RealTops {
