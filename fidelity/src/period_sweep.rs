@@ -101,8 +101,15 @@ pub struct GaitPoint {
     pub beyond_real: Vec<&'static str>,
 }
 
-/// `gait` at every step period of [`STEP_FRAMES`] (and its own), everything else as it is.
-pub fn parameter_set(gait: GaitParams, body: &BodyArgs, run_up_s: f64, timed_s: f64) -> anyhow::Result<Vec<GaitPoint>> {
+/// `gait` at every step period of [`STEP_FRAMES`] (and its own), everything else as it is,
+/// under `settings`.
+pub fn parameter_set(
+    gait: GaitParams,
+    settings: SolverSettings,
+    body: &BodyArgs,
+    run_up_s: f64,
+    timed_s: f64,
+) -> anyhow::Result<Vec<GaitPoint>> {
     let mut periods = STEP_FRAMES.to_vec();
     if !periods.contains(&gait.step_frames) {
         periods.push(gait.step_frames);
@@ -112,7 +119,7 @@ pub fn parameter_set(gait: GaitParams, body: &BodyArgs, run_up_s: f64, timed_s: 
         .into_iter()
         .map(|step_frames| {
             let gait = GaitParams { step_frames, ..gait };
-            let speeds = top_speeds(|| robot_with(gait, SolverSettings::PRODUCTION, body), run_up_s, timed_s)?;
+            let speeds = top_speeds(|| robot_with(gait, settings, body), run_up_s, timed_s)?;
             let straight_ahead = WalkRequest { forward_mm_s: MAX_LINEAR_SPEED_MM_S, ..WalkRequest::STAND };
             Ok(GaitPoint {
                 step_frames,
@@ -188,12 +195,13 @@ pub fn run_racing_walk(args: super::real_walks::Args) -> anyhow::Result<()> {
 /// `gaitfarm bench speeds --period-sweep`.
 pub fn run_parameter_sets(args: super::top_speeds::Args) -> anyhow::Result<()> {
     args.body.validate()?;
+    let settings = args.solver.settings();
     let mut sweeps = Vec::new();
     for source in &args.params {
         let gait = gaitfarm_cli::input_file::load_params(source)?;
-        let points = parameter_set(gait, &args.body, args.run_up, args.timed)?;
+        let points = parameter_set(gait, settings, &args.body, args.run_up, args.timed)?;
         if !args.json {
-            println!("{}", args.body.describe());
+            println!("{}; {settings}", args.body.describe());
             print_parameter_set(source, gait.step_frames, &points);
         }
         sweeps.push(serde_json::json!({ "params": source, "own_step_frames": gait.step_frames, "periods": points }));

@@ -5,6 +5,7 @@
 
 use super::body_args::BodyArgs;
 use anyhow::Context;
+use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_protocol::client_to_robot::RobotConfig;
 use gaitfarm_protocol::walk::{MAX_LINEAR_SPEED_MM_S, MAX_TURN_SPEED_RAD_S};
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
@@ -37,6 +38,9 @@ pub struct Args {
     /// The robot's body, changed
     #[command(flatten)]
     pub body: BodyArgs,
+    /// The physics solver, changed (to check a set under the fine reference)
+    #[command(flatten)]
+    pub solver: SolverArgs,
     /// Print the speeds as JSON instead of a table
     #[arg(long)]
     pub json: bool,
@@ -84,10 +88,11 @@ pub struct Envelope {
 /// The 8 walk directions (degrees, counter-clockwise from forward) and the two turns.
 const DIRECTIONS: [f64; 8] = [0.0, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0, -45.0];
 
-/// `gait`'s top speeds on a robot whose body is changed as `body` says.
+/// `gait`'s top speeds on a robot whose body is changed as `body` says, under `settings`.
 pub fn envelope(
     name: &str,
     gait: GaitParams,
+    settings: SolverSettings,
     body: &BodyArgs,
     run_up_s: f64,
     timed_s: f64,
@@ -100,7 +105,7 @@ pub fn envelope(
             left_mm_s: s * MAX_LINEAR_SPEED_MM_S,
             turn_rad_s: 0.0,
         };
-        let measured = measure_motion_with(gait, SolverSettings::PRODUCTION, body, request, run_up_s, timed_s)?;
+        let measured = measure_motion_with(gait, settings, body, request, run_up_s, timed_s)?;
         let planned = steppable(&gait, request);
         speeds.push(TopSpeed {
             motion: format!("{degrees:.0} deg"),
@@ -111,7 +116,7 @@ pub fn envelope(
     }
     for (motion, sign) in [("turn left", 1.0), ("turn right", -1.0)] {
         let request = WalkRequest { turn_rad_s: sign * MAX_TURN_SPEED_RAD_S, ..WalkRequest::STAND };
-        let measured = measure_motion_with(gait, SolverSettings::PRODUCTION, body, request, run_up_s, timed_s)?;
+        let measured = measure_motion_with(gait, settings, body, request, run_up_s, timed_s)?;
         speeds.push(TopSpeed {
             motion: motion.to_owned(),
             speed: sign * measured.turn_rad_s,
@@ -139,17 +144,18 @@ fn real_ers7(motion: &str) -> &'static str {
 pub fn run(args: Args) -> anyhow::Result<()> {
     args.body.validate()?;
     debug_assert!(!args.period_sweep, "lib.rs hands --period-sweep to period_sweep");
+    let settings = args.solver.settings();
     let mut envelopes = Vec::new();
     for source in &args.params {
         let gait = gaitfarm_cli::input_file::load_params(source)?;
-        envelopes.push(envelope(source, gait, &args.body, args.run_up, args.timed)?);
+        envelopes.push(envelope(source, gait, settings, &args.body, args.run_up, args.timed)?);
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&envelopes)?);
         return Ok(());
     }
     println!(
-        "top speeds from ground truth ({}): requests of {MAX_LINEAR_SPEED_MM_S:.0} mm/s or {MAX_TURN_SPEED_RAD_S:.0} rad/s, {} s run-up, {} s timed",
+        "top speeds from ground truth ({}; {settings}): requests of {MAX_LINEAR_SPEED_MM_S:.0} mm/s or {MAX_TURN_SPEED_RAD_S:.0} rad/s, {} s run-up, {} s timed",
         args.body.describe(),
         args.run_up,
         args.timed
