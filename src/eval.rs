@@ -4,6 +4,7 @@ use gaitfarm_bench::thread_cpu_time;
 use gaitfarm_cli::input_file::{load_params, load_settings};
 use gaitfarm_cli::solver_args::SolverArgs;
 use gaitfarm_cli::surface_arg::SurfaceArg;
+use gaitfarm_fidelity::body_args::BodyArgs;
 use gaitfarm_robot_sim::ers7::JOINTS;
 use gaitfarm_worker::evaluation::{Job, Outcome, Settings, TrajectoryRow, evaluate, servo_saturations};
 use gaitfarm_worker::fitness::Terms;
@@ -43,6 +44,9 @@ pub struct Args {
     /// what the settings do to the fitness terms)
     #[command(flatten)]
     pub solver: SolverArgs,
+    /// The robot's body, changed (as robust evaluation changes a job's robot)
+    #[command(flatten)]
+    pub body: BodyArgs,
 }
 
 pub async fn run(args: Args) -> anyhow::Result<()> {
@@ -62,7 +66,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         surface: args.surface.into(),
         always_run_backward: false,
-        body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+        body: args.body.variant()?,
     };
     let mut robot = InProcess::new(args.solver.settings());
     let mut rows = Vec::new();
@@ -73,6 +77,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         println!("{}", serde_json::to_string_pretty(&outcome)?);
     } else {
+        if !job.body.is_nominal() {
+            println!("robot: {}", args.body.describe());
+        }
         print_outcome(&outcome, cpu_s);
         print_servo_saturations(&rows);
         println!("trajectory written to {}", args.trajectory.display());

@@ -80,6 +80,29 @@ impl BodyArgs {
         Ok(())
     }
 
+    /// The same body as a job carries it (`Job::body`), each servo constant as a factor on the
+    /// robot's own, for what races a job (`gaitfarm eval`). The viscous friction is not one of a
+    /// job's factors, so it is refused here.
+    pub fn variant(&self) -> anyhow::Result<BodyVariant> {
+        self.validate()?;
+        if let Some(v) = self.viscous_friction {
+            anyhow::bail!(
+                "--viscous-friction {v}: a race's robot varies by the factors of robust evaluation, which leave the viscous friction as it is"
+            );
+        }
+        let leg = Drive::paper().servos[0];
+        let factor = |value: Option<f64>, nominal: f64| value.map_or(1.0, |v| v / nominal);
+        let variant = BodyVariant {
+            stall_torque: factor(self.stall_torque, leg.stall_torque),
+            no_load_speed: factor(self.no_load_speed, leg.no_load_speed),
+            armature: factor(self.armature, leg.armature),
+            dry_friction: factor(self.dry_friction, leg.dry_friction),
+            ..self.body()
+        };
+        variant.validate()?;
+        Ok(variant)
+    }
+
     /// `drive` with its leg servos changed as asked.
     pub fn apply(&self, drive: Drive) -> Drive {
         drive.with_leg_servos(|servo| {
@@ -142,6 +165,42 @@ mod tests {
             body.validate().unwrap();
             assert_eq!(body.apply(Drive::paper()), Drive::paper());
         }
+    }
+
+    #[test]
+    fn a_jobs_body_from_the_flags_gives_the_same_servos_as_the_flags_themselves() {
+        let flags = [
+            "bench",
+            "--stall-torque",
+            "0.95",
+            "--no-load-speed",
+            "30",
+            "--armature",
+            "0.004",
+            "--dry-friction",
+            "0.1",
+            "--mass",
+            "1.1",
+            "--extra-delay",
+            "2",
+        ];
+        let body = Command::parse_from(flags).body;
+        let variant = body.variant().unwrap();
+        let (from_factors, from_flags) = (Drive::paper().with_body(&variant), body.apply(Drive::paper()));
+        for (a, b) in from_factors.servos.iter().zip(&from_flags.servos) {
+            for (x, y) in [
+                (a.stall_torque, b.stall_torque),
+                (a.no_load_speed, b.no_load_speed),
+                (a.armature, b.armature),
+                (a.dry_friction, b.dry_friction),
+            ] {
+                assert!((x - y).abs() <= 1e-12 * y.abs().max(1.0), "{a:?} against {b:?}");
+            }
+        }
+        assert_eq!((variant.mass, variant.extra_delay_frames), (1.1, 2));
+        assert!(BodyArgs::default().variant().unwrap().is_nominal());
+        let viscous = Command::parse_from(["bench", "--viscous-friction", "0.2"]).body;
+        assert!(viscous.variant().unwrap_err().to_string().contains("--viscous-friction"));
     }
 
     #[test]
