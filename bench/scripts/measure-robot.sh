@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every figure of docs/benchmarks.md that depends on the robot or the course, measured again
-# in one go (about 20 minutes on two cores): run it after any change to the physics, the
+# in one go (about 25 minutes on two cores): run it after any change to the physics, the
 # walking engine, the camera or the course, then copy the figures into benchmarks.md.
 #
 # Usage: bench/scripts/measure-robot.sh OUT_DIR [BASELINE_BINARY]
@@ -29,7 +29,7 @@ for i in 1 2 3; do
   if [ -n "$baseline" ]; then "$baseline" bench sim > "sim-baseline-$i.txt" 2>&1; fi
   "$gaitfarm" bench sim > "sim-$i.txt" 2>&1
 done
-step "fidelity, straight and on the course"
+step "fidelity, straight and on the course (eight seeds each)"
 "$gaitfarm" bench fidelity --course > fidelity.txt 2>&1
 step "MuJoCo (skipped without pip's mujoco)"
 "$gaitfarm" bench mujoco --rounds 5 > mujoco.txt 2>&1 || true

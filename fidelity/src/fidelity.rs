@@ -40,12 +40,15 @@ pub struct Args {
     #[arg(long)]
     pub params: Vec<String>,
     /// Also race every set on the evaluation course (carpet, the paper's fitness) under both
-    /// settings: about 10 s of CPU per set and seed under the reference
+    /// settings: about 4 s of CPU per set and seed under the reference (6 min for the default
+    /// 11 sets on two cores)
     #[arg(long)]
     pub course: bool,
     /// How many sensor seeds (1, 2, ...) each set races on the course; the table and the rank
-    /// correlations are of the means over them
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100))]
+    /// correlations are of the means over them. One race is chaotic (its turns, aborts and the
+    /// eye's estimates): on one to three seeds even two fine settings rank the fitness only 0.85
+    /// to 0.88 alike, on eight 0.97 (docs/benchmarks.md, "Fidelity")
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub course_seeds: u64,
 }
 
