@@ -101,9 +101,9 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
         Which::RealWalks(args) if args.period_sweep => period_sweep::run_racing_walk(args),
         Which::RealWalks(args) => real_walks::run(args),
         Which::Mujoco(args) => mujoco::run(args),
-        Which::Vibration(args) => vibration::run(args).await,
-        Which::Reevaluate(args) => reevaluate::run(args).await,
-        Which::Transfer(args) => transfer::run(args).await,
+        Which::Vibration(args) => vibration::run(args),
+        Which::Reevaluate(args) => reevaluate::run(args),
+        Which::Transfer(args) => transfer::run(args),
         Which::Chaos(args) => chaos::run(args).await,
     }
 }

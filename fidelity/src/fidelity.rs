@@ -10,9 +10,10 @@ use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::known_gait::known_gait;
 use gaitfarm_protocol::{GaitParams, WalkRequest, gait_params::GENE_NAMES};
 use gaitfarm_robot_sim::world::SolverSettings;
-use gaitfarm_worker::evaluation::{Job, Outcome, Settings, evaluate};
-use gaitfarm_worker::in_process::InProcess;
+use gaitfarm_worker::evaluation::{Job, Outcome, Settings};
+use gaitfarm_worker::in_process::evaluate_here;
 use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -40,8 +41,8 @@ pub struct Args {
     #[arg(long)]
     pub params: Vec<String>,
     /// Also race every set on the evaluation course (carpet, the paper's fitness) under both
-    /// settings: about 4 s of CPU per set and seed under the reference (6 min for the default
-    /// 11 sets on two cores)
+    /// settings: about 3 s of CPU per set and seed, the races spread over every core (2.5 min
+    /// for the default 11 sets on two)
     #[arg(long)]
     pub course: bool,
     /// How many sensor seeds (1, 2, ...) each set races on the course; the table and the rank
@@ -53,7 +54,7 @@ pub struct Args {
 }
 
 /// One evaluation run of `gait` (both parts) on the default course.
-async fn course_outcome(gait: GaitParams, settings: SolverSettings, seed: u64) -> anyhow::Result<Outcome> {
+fn course_outcome(gait: GaitParams, settings: SolverSettings, seed: u64) -> anyhow::Result<Outcome> {
     let job = Job {
         forward_gait: gait,
         backward_gait: gait,
@@ -62,8 +63,7 @@ async fn course_outcome(gait: GaitParams, settings: SolverSettings, seed: u64) -
         always_run_backward: false,
         body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
     };
-    let mut robot = InProcess::new(settings);
-    Ok(evaluate(&mut robot, &job, &Settings::default(), None).await?)
+    evaluate_here(&job, settings, &Settings::default())
 }
 
 /// A set's races on the course, averaged over its seeds.
@@ -89,31 +89,22 @@ impl CourseMean {
 }
 
 /// The course's outcomes of every set on `seeds` sensor seeds under the tested and the
-/// reference settings, the two side by side, one per core, and their table.
+/// reference settings, and their table. Every race is a robot of its own, so all of them share
+/// the cores (rayon's pool) and come back in order: the numbers do not depend on the cores.
 fn race_the_course(sets: &[GaitParams], tested: SolverSettings, seeds: u64) -> anyhow::Result<()> {
-    // One runtime per thread for all of its evaluations.
     let race = |settings: SolverSettings| -> anyhow::Result<Vec<CourseMean>> {
-        let runtime = tokio::runtime::Builder::new_current_thread().build()?;
-        runtime.block_on(async {
-            let mut means = Vec::with_capacity(sets.len());
-            for set in sets {
-                let mut outcomes = Vec::new();
-                for seed in 1..=seeds {
-                    outcomes.push(course_outcome(*set, settings, seed).await?);
-                }
-                means.push(CourseMean::of(&outcomes));
-            }
-            Ok(means)
-        })
+        sets.par_iter()
+            .map(|set| {
+                let outcomes: Vec<Outcome> = (1..=seeds)
+                    .into_par_iter()
+                    .map(|seed| course_outcome(*set, settings, seed))
+                    .collect::<anyhow::Result<_>>()?;
+                Ok(CourseMean::of(&outcomes))
+            })
+            .collect()
     };
-    // Threads of their own: each blocks on its evaluations, outside the command's runtime.
-    let (production, reference) = std::thread::scope(|scope| {
-        let reference = scope.spawn(|| race(SolverSettings::REFERENCE));
-        let production = scope.spawn(|| race(tested));
-        (production.join(), reference.join())
-    });
-    let panicked = |_| anyhow::anyhow!("a course run panicked");
-    let (production, reference) = (production.map_err(panicked)??, reference.map_err(panicked)??);
+    let (production, reference) = rayon::join(|| race(tested), || race(SolverSettings::REFERENCE));
+    let (production, reference) = (production?, reference?);
     let on_seeds = if seeds == 1 { "seed 1".to_owned() } else { format!("the mean over seeds 1 to {seeds}") };
     println!("on the course ({on_seeds}): combined fitness, and forward xdot mm/s / zddot / dphi rad");
     println!("{:>4} {:>34} {:>34}", "set", "tested", "reference");
@@ -199,16 +190,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sets.push(gaitfarm_cli::input_file::load_params(source)?);
     }
     let measure = |settings: SolverSettings| -> Vec<f64> {
-        sets.iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
+        sets.par_iter().map(|s| forward_speed(*s, settings, args.seconds, args.request)).collect()
     };
-    // The two settings run side by side, one per core.
     let tested = args.solver.settings();
-    let (production, reference) = std::thread::scope(|scope| {
-        let reference = scope.spawn(|| measure(SolverSettings::REFERENCE));
-        let production = measure(tested);
-        (production, reference.join())
-    });
-    let reference = reference.map_err(|_| anyhow::anyhow!("the reference run panicked"))?;
+    let (production, reference) = rayon::join(|| measure(tested), || measure(SolverSettings::REFERENCE));
     println!("request {:.0} mm/s forward", args.request);
     println!("tested:    {tested}");
     println!("reference: {}", SolverSettings::REFERENCE);

@@ -4,6 +4,10 @@
 //! errors, the rectangle on odometry, the production solver against a fine reference, and
 //! evolved sets raced again on fresh seeds and on other robots. Run as `gaitfarm bench NAME`;
 //! docs/benchmarks.md has the figures.
+//!
+//! Each benchmark's robots are worlds of their own, so they run side by side on every core
+//! (rayon's pool; `RAYON_NUM_THREADS` gives it fewer) and come back in order: the numbers are
+//! the same on one thread as on many (tests/threads.rs).
 
 pub mod body_args;
 pub mod fidelity;

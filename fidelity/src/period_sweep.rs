@@ -15,6 +15,7 @@ use gaitfarm_robot_sim::motion::{ALLOWANCE, REAL_TOPS, top_speeds};
 use gaitfarm_robot_sim::real_walks::skelliptical::{self, StepLengths};
 use gaitfarm_robot_sim::step_limits::steppable;
 use gaitfarm_robot_sim::world::SolverSettings;
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// The PGs the racing walk is played at (rUNSWift's engine rounds its PG to whole frames).
@@ -39,29 +40,31 @@ pub struct WalkPoint {
     pub played: Played,
 }
 
-/// rUNSWift's racing walk at every PG of [`PGS`], its body changed as `body` says.
+/// rUNSWift's racing walk at every PG of [`PGS`], its body changed as `body` says (the PGs side
+/// by side on the cores).
 pub fn racing_walk(
     settings: SolverSettings,
     body: &BodyArgs,
     run_up_s: f64,
     timed_s: f64,
 ) -> anyhow::Result<Vec<WalkPoint>> {
-    PGS.map(|pg| {
-        let params = skelliptical::Parameters { half_step_frames: pg as f64, ..skelliptical::FAST_FORWARD };
-        let walk = RealWalk {
-            walk: "rUNSWift FF",
-            direction: Direction::Forward,
-            command: Command::Skelliptical(
-                params,
-                StepLengths { forward_cm: FF_TOP_COMMAND_CM, left_cm: 0.0, turn_ccw_deg: 0.0 },
-            ),
-            real: f64::NAN,
-            source: "no real figure at other PGs; the learner's choice is the check",
-        };
-        let played = play(&walk, settings, body, run_up_s, timed_s)?;
-        Ok(WalkPoint { pg, step_ms: 2.0 * pg as f64 * MOTOR_FRAME_SECONDS * 1e3, played })
-    })
-    .collect()
+    PGS.into_par_iter()
+        .map(|pg| {
+            let params = skelliptical::Parameters { half_step_frames: pg as f64, ..skelliptical::FAST_FORWARD };
+            let walk = RealWalk {
+                walk: "rUNSWift FF",
+                direction: Direction::Forward,
+                command: Command::Skelliptical(
+                    params,
+                    StepLengths { forward_cm: FF_TOP_COMMAND_CM, left_cm: 0.0, turn_ccw_deg: 0.0 },
+                ),
+                real: f64::NAN,
+                source: "no real figure at other PGs; the learner's choice is the check",
+            };
+            let played = play(&walk, settings, body, run_up_s, timed_s)?;
+            Ok(WalkPoint { pg, step_ms: 2.0 * pg as f64 * MOTOR_FRAME_SECONDS * 1e3, played })
+        })
+        .collect()
 }
 
 /// The PG at which the racing walk went fastest.
@@ -102,7 +105,7 @@ pub struct GaitPoint {
 }
 
 /// `gait` at every step period of [`STEP_FRAMES`] (and its own), everything else as it is,
-/// under `settings`.
+/// under `settings` (the periods side by side on the cores).
 pub fn parameter_set(
     gait: GaitParams,
     settings: SolverSettings,
@@ -116,7 +119,7 @@ pub fn parameter_set(
         periods.sort_by(f64::total_cmp);
     }
     periods
-        .into_iter()
+        .into_par_iter()
         .map(|step_frames| {
             let gait = GaitParams { step_frames, ..gait };
             let speeds = top_speeds(|| robot_with(gait, settings, body), run_up_s, timed_s)?;

@@ -18,6 +18,7 @@ use gaitfarm_robot_sim::real_walks::upenn::{self, UPennWalk, UpdateMotion};
 use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::robot::{LegMotion, SimRobot};
 use gaitfarm_robot_sim::world::SolverSettings;
+use rayon::prelude::*;
 use serde::Serialize;
 
 #[derive(Debug, clap::Args)]
@@ -512,11 +513,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     args.body.validate()?;
     debug_assert!(!args.period_sweep, "lib.rs hands --period-sweep to period_sweep");
     let play_all = |walks: &[RealWalk]| -> anyhow::Result<Vec<Played>> {
-        walks.iter().map(|walk| play(walk, settings, &args.body, args.run_up, args.timed)).collect()
+        walks.par_iter().map(|walk| play(walk, settings, &args.body, args.run_up, args.timed)).collect()
     };
     if args.curves {
         let curves = LOGS
-            .iter()
+            .par_iter()
             .map(|log| Ok((log, play_all(&log.walks().collect::<Vec<_>>())?)))
             .collect::<anyhow::Result<Vec<_>>>()?;
         if args.json {

@@ -12,8 +12,8 @@ use gaitfarm_protocol::walk::MAX_LINEAR_SPEED_MM_S;
 use gaitfarm_protocol::{GaitParams, WalkRequest};
 use gaitfarm_report::run_data::RunData;
 use gaitfarm_robot_sim::world::SolverSettings;
-use gaitfarm_worker::evaluation::evaluate;
-use gaitfarm_worker::in_process::InProcess;
+use gaitfarm_worker::in_process::evaluate_here;
+use rayon::prelude::*;
 use std::collections::HashSet;
 use std::path::PathBuf;
 
@@ -96,35 +96,36 @@ pub(super) fn statistics(terms: &[Terms]) -> (Terms, Terms) {
     (make(|v| v.0), make(|v| v.1))
 }
 
-/// Races `forward` and `backward` (one job per seed) and returns each part's statistics.
-async fn race(data: &RunData, forward: GaitParams, backward: GaitParams, seeds: &[u64]) -> anyhow::Result<[Raced; 2]> {
-    let (mut forward_terms, mut backward_terms) = (Vec::new(), Vec::new());
-    for &seed in seeds {
-        let job = Job {
-            forward_gait: forward,
-            backward_gait: backward,
-            seed,
-            surface: data.config.surface,
-            always_run_backward: true,
-            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
-        };
-        let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-        let outcome = evaluate(&mut robot, &job, &data.config.scoring, None).await?;
-        forward_terms.push(outcome.forward);
-        if let Some(terms) = outcome.backward {
-            backward_terms.push(terms);
-        }
-    }
+/// Races `forward` and `backward` (one job per seed, side by side) and returns each part's
+/// statistics.
+fn race(data: &RunData, forward: GaitParams, backward: GaitParams, seeds: &[u64]) -> anyhow::Result<[Raced; 2]> {
+    let outcomes = seeds
+        .par_iter()
+        .map(|&seed| {
+            let job = Job {
+                forward_gait: forward,
+                backward_gait: backward,
+                seed,
+                surface: data.config.surface,
+                always_run_backward: true,
+                body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+            };
+            evaluate_here(&job, SolverSettings::PRODUCTION, &data.config.scoring)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let forward_terms: Vec<Terms> = outcomes.iter().map(|o| o.forward).collect();
+    let backward_terms: Vec<Terms> = outcomes.iter().filter_map(|o| o.backward).collect();
     let top = |gait: GaitParams, sign: f64| -> anyhow::Result<f64> {
         let request = WalkRequest { forward_mm_s: sign * MAX_LINEAR_SPEED_MM_S, ..WalkRequest::STAND };
         let motion = measure_motion(gait, SolverSettings::PRODUCTION, request, 2.0, 3.0)?;
         Ok(if motion.fell { 0.0 } else { sign * motion.forward_mm_s })
     };
+    let (top_forward, top_backward) = rayon::join(|| top(forward, 1.0), || top(backward, -1.0));
     let (fm, fs) = statistics(&forward_terms);
     let (bm, bs) = statistics(&backward_terms);
     Ok([
-        Raced { mean: fm, spread: fs, top_mm_s: top(forward, 1.0)? },
-        Raced { mean: bm, spread: bs, top_mm_s: top(backward, -1.0)? },
+        Raced { mean: fm, spread: fs, top_mm_s: top_forward? },
+        Raced { mean: bm, spread: bs, top_mm_s: top_backward? },
     ])
 }
 
@@ -148,13 +149,15 @@ pub(super) fn run_name(dir: &std::path::Path) -> String {
     dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| dir.display().to_string())
 }
 
-async fn reevaluate(dir: &std::path::Path, seeds: usize) -> anyhow::Result<(RunResult, Vec<u64>)> {
+fn reevaluate(dir: &std::path::Path, seeds: usize) -> anyhow::Result<(RunResult, Vec<u64>)> {
     let data = RunData::load(&dir.join(gaitfarm_coordinator::evolution::run_dir::STORE_FILE))?;
     let fresh = fresh_seeds(&data, seeds);
     let known_backward = known_gait_of(&data, backward_population(&data))?;
-    let [known_forward, known_backward] = race(&data, known_gait_of(&data, "forward")?, known_backward, &fresh).await?;
+    let known_forward = known_gait_of(&data, "forward")?;
     let (forward, backward) = best_sets(dir, &data)?;
-    let [best_forward, best_backward] = race(&data, forward, backward, &fresh).await?;
+    let (known, best) =
+        rayon::join(|| race(&data, known_forward, known_backward, &fresh), || race(&data, forward, backward, &fresh));
+    let ([known_forward, known_backward], [best_forward, best_backward]) = (known?, best?);
     Ok((RunResult { name: run_name(dir), known_forward, known_backward, best_forward, best_backward }, fresh))
 }
 
@@ -181,11 +184,11 @@ fn row(run: &str, set: &str, raced: &Raced) -> String {
     )
 }
 
-pub async fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     let mut results = Vec::new();
     for dir in &args.runs {
-        let (result, seeds) = reevaluate(dir, args.seeds).await.with_context(|| format!("{}", dir.display()))?;
+        let (result, seeds) = reevaluate(dir, args.seeds).with_context(|| format!("{}", dir.display()))?;
         eprintln!("{}: raced again on seeds {seeds:?}", dir.display());
         results.push(result);
     }

@@ -17,6 +17,7 @@ use gaitfarm_robot_sim::robot::SimRobot;
 use gaitfarm_robot_sim::robot::default_config;
 use gaitfarm_robot_sim::step_limits::steppable;
 use gaitfarm_robot_sim::world::SolverSettings;
+use rayon::prelude::*;
 use serde::Serialize;
 
 #[derive(Debug, clap::Args)]
@@ -88,7 +89,8 @@ pub struct Envelope {
 /// The 8 walk directions (degrees, counter-clockwise from forward) and the two turns.
 const DIRECTIONS: [f64; 8] = [0.0, 45.0, 90.0, 135.0, 180.0, -135.0, -90.0, -45.0];
 
-/// `gait`'s top speeds on a robot whose body is changed as `body` says, under `settings`.
+/// `gait`'s top speeds on a robot whose body is changed as `body` says, under `settings`: each
+/// motion a robot of its own, all of them side by side on the cores.
 pub fn envelope(
     name: &str,
     gait: GaitParams,
@@ -97,33 +99,37 @@ pub fn envelope(
     run_up_s: f64,
     timed_s: f64,
 ) -> anyhow::Result<Envelope> {
-    let mut speeds = Vec::new();
-    for degrees in DIRECTIONS {
+    // Each motion's request, and how its speed is read: along the heading, or as a turn.
+    let straight = DIRECTIONS.map(|degrees| {
         let (s, c) = degrees.to_radians().sin_cos();
         let request = WalkRequest {
             forward_mm_s: c * MAX_LINEAR_SPEED_MM_S,
             left_mm_s: s * MAX_LINEAR_SPEED_MM_S,
             turn_rad_s: 0.0,
         };
-        let measured = measure_motion_with(gait, settings, body, request, run_up_s, timed_s)?;
-        let planned = steppable(&gait, request);
-        speeds.push(TopSpeed {
-            motion: format!("{degrees:.0} deg"),
-            speed: c * measured.forward_mm_s + s * measured.left_mm_s,
-            planned: planned.forward_mm_s.hypot(planned.left_mm_s),
-            measured,
-        });
-    }
-    for (motion, sign) in [("turn left", 1.0), ("turn right", -1.0)] {
-        let request = WalkRequest { turn_rad_s: sign * MAX_TURN_SPEED_RAD_S, ..WalkRequest::STAND };
-        let measured = measure_motion_with(gait, settings, body, request, run_up_s, timed_s)?;
-        speeds.push(TopSpeed {
-            motion: motion.to_owned(),
-            speed: sign * measured.turn_rad_s,
-            planned: sign * steppable(&gait, request).turn_rad_s,
-            measured,
-        });
-    }
+        (format!("{degrees:.0} deg"), request, Some((c, s)))
+    });
+    let turns = [("turn left", 1.0), ("turn right", -1.0)].map(|(motion, sign)| {
+        (motion.to_owned(), WalkRequest { turn_rad_s: sign * MAX_TURN_SPEED_RAD_S, ..WalkRequest::STAND }, None)
+    });
+    let motions: Vec<_> = straight.into_iter().chain(turns).collect();
+    let speeds = motions
+        .into_par_iter()
+        .map(|(motion, request, heading)| {
+            let measured = measure_motion_with(gait, settings, body, request, run_up_s, timed_s)?;
+            let planned = steppable(&gait, request);
+            let (speed, planned) = match heading {
+                Some((c, s)) => {
+                    (c * measured.forward_mm_s + s * measured.left_mm_s, planned.forward_mm_s.hypot(planned.left_mm_s))
+                }
+                None => {
+                    let sign = request.turn_rad_s.signum();
+                    (sign * measured.turn_rad_s, sign * planned.turn_rad_s)
+                }
+            };
+            Ok(TopSpeed { motion, speed, planned, measured })
+        })
+        .collect::<anyhow::Result<_>>()?;
     Ok(Envelope { params: name.to_owned(), step_frames: gait.step_frames, speeds })
 }
 
@@ -145,11 +151,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     args.body.validate()?;
     debug_assert!(!args.period_sweep, "lib.rs hands --period-sweep to period_sweep");
     let settings = args.solver.settings();
-    let mut envelopes = Vec::new();
-    for source in &args.params {
-        let gait = gaitfarm_cli::input_file::load_params(source)?;
-        envelopes.push(envelope(source, gait, settings, &args.body, args.run_up, args.timed)?);
-    }
+    let gaits = args.params.iter().map(|source| gaitfarm_cli::input_file::load_params(source));
+    let gaits = gaits.collect::<anyhow::Result<Vec<_>>>()?;
+    let envelopes = (args.params.par_iter().zip(&gaits))
+        .map(|(source, &gait)| envelope(source, gait, settings, &args.body, args.run_up, args.timed))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&envelopes)?);
         return Ok(());

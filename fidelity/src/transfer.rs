@@ -14,8 +14,9 @@ use gaitfarm_protocol::evaluation::Job;
 use gaitfarm_report::run_data::RunData;
 use gaitfarm_robot_sim::world::SolverSettings;
 
-use gaitfarm_worker::evaluation::{Settings, evaluate};
-use gaitfarm_worker::in_process::InProcess;
+use gaitfarm_worker::evaluation::Settings;
+use gaitfarm_worker::in_process::evaluate_here;
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::PathBuf;
 
@@ -69,45 +70,51 @@ pub struct Transfer {
     pub backward_kept_least: f64,
 }
 
-async fn race(entry: &Entry, body: BodyVariant, seeds: usize) -> anyhow::Result<(f64, f64)> {
-    let (mut forward, mut backward) = (Vec::new(), Vec::new());
-    for seed in (FIRST_SEED..).take(seeds) {
-        let job = Job {
-            forward_gait: entry.forward,
-            backward_gait: entry.backward,
-            seed,
-            surface: entry.surface,
-            always_run_backward: true,
-            body,
-        };
-        let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-        let outcome = evaluate(&mut robot, &job, &entry.scoring, None).await?;
-        forward.push(outcome.forward);
-        backward.extend(outcome.backward);
-    }
+/// The set's mean course xdot in each part on `body`, over `seeds` fresh seeds raced side by side.
+fn race(entry: &Entry, body: BodyVariant, seeds: usize) -> anyhow::Result<(f64, f64)> {
+    let seeds: Vec<u64> = (FIRST_SEED..).take(seeds).collect();
+    let outcomes = seeds
+        .into_par_iter()
+        .map(|seed| {
+            let job = Job {
+                forward_gait: entry.forward,
+                backward_gait: entry.backward,
+                seed,
+                surface: entry.surface,
+                always_run_backward: true,
+                body,
+            };
+            evaluate_here(&job, SolverSettings::PRODUCTION, &entry.scoring)
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let forward: Vec<_> = outcomes.iter().map(|o| o.forward).collect();
+    let backward: Vec<_> = outcomes.iter().filter_map(|o| o.backward).collect();
     Ok((statistics(&forward).0.xdot_mm_s, statistics(&backward).0.xdot_mm_s))
 }
 
-async fn transfer(entry: &Entry, robots: &[BodyVariant], seeds: usize) -> anyhow::Result<Transfer> {
-    let (nominal_forward, nominal_backward) = race(entry, BodyVariant::NOMINAL, seeds).await?;
-    let share = |xdot: f64, nominal: f64| if nominal > 0.0 { xdot / nominal } else { f64::NAN };
-    let mut on = vec![OnRobot {
-        body: BodyVariant::NOMINAL.to_string(),
-        forward_xdot_mm_s: nominal_forward,
-        backward_xdot_mm_s: nominal_backward,
-        forward_kept: 1.0,
-        backward_kept: 1.0,
-    }];
-    for &body in robots {
-        let (forward, backward) = race(entry, body, seeds).await?;
-        on.push(OnRobot {
+/// The set on the nominal robot and on each of `robots`, all of them side by side.
+fn transfer(entry: &Entry, robots: &[BodyVariant], seeds: usize) -> anyhow::Result<Transfer> {
+    let bodies: Vec<BodyVariant> = std::iter::once(BodyVariant::NOMINAL).chain(robots.iter().copied()).collect();
+    let raced = bodies.par_iter().map(|&body| race(entry, body, seeds)).collect::<anyhow::Result<Vec<_>>>()?;
+    let (nominal_forward, nominal_backward) = raced[0];
+    // The nominal robot keeps all of its own speed, whatever that is.
+    let share = |i: usize, xdot: f64, nominal: f64| match i {
+        0 => 1.0,
+        _ if nominal > 0.0 => xdot / nominal,
+        _ => f64::NAN,
+    };
+    let on: Vec<OnRobot> = bodies
+        .iter()
+        .zip(&raced)
+        .enumerate()
+        .map(|(i, (body, &(forward, backward)))| OnRobot {
             body: body.to_string(),
             forward_xdot_mm_s: forward,
             backward_xdot_mm_s: backward,
-            forward_kept: share(forward, nominal_forward),
-            backward_kept: share(backward, nominal_backward),
-        });
-    }
+            forward_kept: share(i, forward, nominal_forward),
+            backward_kept: share(i, backward, nominal_backward),
+        })
+        .collect();
     let others = &on[1..];
     let mean = |f: fn(&OnRobot) -> f64| others.iter().map(f).sum::<f64>() / others.len().max(1) as f64;
     let least = |f: fn(&OnRobot) -> f64| others.iter().map(f).fold(f64::INFINITY, f64::min);
@@ -151,13 +158,13 @@ fn entries(args: &Args) -> anyhow::Result<Vec<Entry>> {
     Ok(entries)
 }
 
-pub async fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!((1..=100).contains(&args.seeds), "--seeds must be 1 to 100");
     let robots = Robustness::default().ends();
     let mut results = Vec::new();
     for entry in entries(&args)? {
         eprintln!("{}: racing on {} robots, {} seeds each", entry.name, robots.len() + 1, args.seeds);
-        results.push(transfer(&entry, &robots, args.seeds).await?);
+        results.push(transfer(&entry, &robots, args.seeds)?);
     }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&results)?);

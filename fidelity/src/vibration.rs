@@ -6,9 +6,10 @@
 use gaitfarm_protocol::client_to_robot::Surface;
 use gaitfarm_protocol::evaluation::{Job, Outcome, Terms};
 use gaitfarm_robot_sim::world::SolverSettings;
-use gaitfarm_worker::evaluation::{Settings, evaluate};
+use gaitfarm_worker::evaluation::Settings;
 use gaitfarm_worker::fitness::{Vibration, Weights};
-use gaitfarm_worker::in_process::InProcess;
+use gaitfarm_worker::in_process::evaluate_here;
+use rayon::prelude::*;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -25,22 +26,23 @@ const MEASURES: [(Vibration, &str); 2] = [
     (Vibration::FrameMeanVariance, "frame-mean variance, (mm/s^2)^2"),
 ];
 
-/// The mean of each part's terms over `seeds`.
-async fn race(gait: gaitfarm_protocol::GaitParams, seeds: &[u64], vibration: Vibration) -> anyhow::Result<[Terms; 2]> {
+/// The mean of each part's terms over `seeds`, raced side by side.
+fn race(gait: gaitfarm_protocol::GaitParams, seeds: &[u64], vibration: Vibration) -> anyhow::Result<[Terms; 2]> {
     let settings = Settings { weights: Weights { vibration, ..Weights::default() }, ..Settings::default() };
-    let mut outcomes: Vec<Outcome> = Vec::new();
-    for &seed in seeds {
-        let job = Job {
-            forward_gait: gait,
-            backward_gait: gait,
-            seed,
-            surface: Surface::Carpet,
-            always_run_backward: true,
-            body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
-        };
-        let mut robot = InProcess::new(SolverSettings::PRODUCTION);
-        outcomes.push(evaluate(&mut robot, &job, &settings, None).await?);
-    }
+    let outcomes: Vec<Outcome> = seeds
+        .par_iter()
+        .map(|&seed| {
+            let job = Job {
+                forward_gait: gait,
+                backward_gait: gait,
+                seed,
+                surface: Surface::Carpet,
+                always_run_backward: true,
+                body: gaitfarm_protocol::body::BodyVariant::NOMINAL,
+            };
+            evaluate_here(&job, SolverSettings::PRODUCTION, &settings)
+        })
+        .collect::<anyhow::Result<_>>()?;
     let mean = |part: fn(&Outcome) -> Option<Terms>| {
         let terms: Vec<Terms> = outcomes.iter().filter_map(part).collect();
         super::reevaluate::statistics(&terms).0
@@ -48,7 +50,7 @@ async fn race(gait: gaitfarm_protocol::GaitParams, seeds: &[u64], vibration: Vib
     Ok([mean(|o| Some(o.forward)), mean(|o| o.backward)])
 }
 
-pub async fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(args: Args) -> anyhow::Result<()> {
     let seeds: Vec<u64> = args
         .seeds
         .split(',')
@@ -62,7 +64,7 @@ pub async fn run(args: Args) -> anyhow::Result<()> {
     for source in &args.params {
         let gait = gaitfarm_cli::input_file::load_params(source)?;
         for (vibration, name) in MEASURES {
-            let parts = race(gait, &seeds, vibration).await?;
+            let parts = race(gait, &seeds, vibration)?;
             for (part, t) in ["forward", "backward"].iter().zip(parts) {
                 let others = w.per_lateral_mm * t.dy_mm + w.per_heading_rad * t.dphi_rad + w.per_blind * t.p_blind;
                 println!(

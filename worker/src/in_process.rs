@@ -1,8 +1,10 @@
 //! A robot simulated in this process: the physics engine, behind the `in-process` feature, so
 //! that a worker that drives robots over zenoh (or a real ERS-7) carries none of it.
 
+use crate::evaluation::{Settings, evaluate};
 use crate::link::{LinkError, RobotLink};
 use gaitfarm_protocol::client_to_robot::RobotConfig;
+use gaitfarm_protocol::evaluation::{Job, Outcome};
 use gaitfarm_protocol::sensors::SensorFrame;
 use gaitfarm_protocol::{GaitParams, HeadRequest, WalkRequest};
 use gaitfarm_robot_sim::lens::CameraModel;
@@ -25,6 +27,15 @@ impl InProcess {
     pub fn with_camera(settings: SolverSettings, camera: CameraModel) -> Self {
         Self { settings, camera, robot: None }
     }
+}
+
+/// One evaluation run of `job` on a robot simulated in this thread, blocking it until the run
+/// ends: for the benchmarks, which race many at once, one per core. The evaluation is async
+/// only to drive a robot over a link; a robot in this process never makes it wait.
+pub fn evaluate_here(job: &Job, settings: SolverSettings, scoring: &Settings) -> anyhow::Result<Outcome> {
+    let runtime = tokio::runtime::Builder::new_current_thread().build()?;
+    let mut robot = InProcess::new(settings);
+    Ok(runtime.block_on(evaluate(&mut robot, job, scoring, None))?)
 }
 
 impl RobotLink for InProcess {
