@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Every figure of docs/benchmarks.md that depends on the robot or the course, measured again
-# in one go (about 25 minutes on two cores): run it after any change to the physics, the
+# in one go (about 15 minutes on two cores): run it after any change to the physics, the
 # walking engine, the camera or the course, then copy the figures into benchmarks.md.
 #
 # Usage: bench/scripts/measure-robot.sh OUT_DIR [BASELINE_BINARY]
